@@ -241,11 +241,14 @@ def cmd_discretization(args: argparse.Namespace) -> int:
                 slopes = ", ".join(f"z_{i}: {s:.2f} (Levant {o})" for i, (s, o) in
                                    enumerate(zip(d["slope"], d["expected_order"])))
                 print(f"{name:26} {method:15} log-log slopes {slopes}")
-        r = result["closed_loop"]["ratios"]
-        print(f"d_2 step RMS explicit/implicit: {r['d2_step_rms_explicit_over_implicit']:.1f}x; "
-              f"hover position RMS implicit/explicit: {r['hover_position_rms_implicit_over_explicit']:.3f}; "
-              "maneuver chattering explicit/implicit: "
-              + ", ".join(f"{k} {v:.2f}" for k, v in r["maneuver_chattering_explicit_over_implicit"].items()))
+        for method, r in result["closed_loop"]["ratios_by_method"].items():
+            print(f"{method}: d_2 step RMS explicit/{method}: {r['d2_step_rms_explicit_over_method']:.1f}x; "
+                  f"hover position RMS {method}/explicit: {r['hover_position_rms_method_over_explicit']:.3f}; "
+                  f"maneuver chattering explicit/{method}: "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in r["maneuver_chattering_explicit_over_method"].items())
+                  + "; smooth segments: "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in
+                              r["maneuver_chattering_smooth_segments_explicit_over_method"].items()))
         print(f"wrote {fig_path}")
     _emit_json(result, args.json)
     return 0

@@ -38,7 +38,7 @@ __all__ = ["FTDO_DISCRETIZATIONS", "HelicopterParams", "SurfaceGains", "FTDOGain
 
 Vec2 = tuple[float, float]
 #: How the FTDOs are advanced between samples (``[ftdo] discretization``; conventions).
-FTDO_DISCRETIZATIONS: tuple[str, ...] = ("explicit-euler", "implicit")
+FTDO_DISCRETIZATIONS: tuple[str, ...] = ("explicit-euler", "implicit", "livne-levant")
 Mat3 = tuple[Vec3, Vec3, Vec3]
 Mat34 = tuple[Vec4, Vec4, Vec4]
 
@@ -204,12 +204,14 @@ class FTDOGains(_Validated):
         (lambda_0^3, lambda_1^3) of the observer of d_3; paper: 3, 3.
     L3 : float
         Paper: 10.
-    discretization : {"explicit-euler", "implicit"}
+    discretization : {"explicit-euler", "implicit", "livne-levant"}
         How the observers advance between samples: ``explicit-euler`` (the
-        default, z + h z') or ``implicit`` (backward Euler of the first-order
+        default, z + h z'), ``implicit`` (backward Euler of the first-order
         d_2, d_3 observers solved in closed form, of the third-order d_1
-        observer by a fixed number of Newton steps on its scalar equation).
-        See :mod:`heli_sym.control.observers`.
+        observer by a fixed number of Newton steps on its scalar equation) or
+        ``livne-levant`` (explicit Euler plus the Taylor terms of Livne and
+        Levant 2014 on the third-order d_1 observer; the first-order ones are
+        explicit Euler). See :mod:`heli_sym.control.observers`.
     """
 
     _section = "ftdo"

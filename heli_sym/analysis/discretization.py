@@ -12,10 +12,11 @@ Two parts:
   ``|z_i - f^(i)| ~ h^(n+1-i)`` (Levant 2003, "Higher-order sliding modes,
   differentiation and output-feedback control", Int. J. Control 76(9-10), Theorem 7:
   with sampling step tau the accuracy is ``mu_i tau^(n-i+1)``). Both observers have
-  both methods (the third-order implicit step: Newton on its scalar equation).
+  every method (the third-order implicit step: Newton on its scalar equation; the
+  Livne-Levant step of the first-order observer is explicit Euler, it has no Taylor term).
 * *closed loop* at the project's h: the targets of the issue on the disturbed hover
   (seed 0: step-to-step RMS of the d_2 estimates over t >= 10 s, position RMS error)
-  and CSMC's input chattering index on the maneuver, implicit against explicit Euler,
+  and CSMC's input chattering index on the maneuver, each method against explicit Euler,
   both over the whole run (the issue's metric) and over the *smooth segments* of the
   reference: the maneuver's reference (51) has derivative jumps at its breakpoints
   (a 7.9 m/s velocity jump of y_r at t = 2 s and 10 s, ...), and the response to those
@@ -33,7 +34,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from heli_sym.control.observers import ftdo_rhs, implicit_first_order_step, implicit_step
+from heli_sym.control.observers import ftdo_rhs, implicit_first_order_step, implicit_step, livne_levant_step
 from heli_sym.conventions import H, QUICK_DURATIONS
 from heli_sym.params import FTDO_DISCRETIZATIONS, default_gains
 
@@ -58,6 +59,9 @@ def _observer_chunk(order: int, method: str, lam: list[float], L: float, h: floa
         nxt = ca.vertcat(z0n, z1n)
     elif method == "implicit":
         nxt = ca.vertcat(*implicit_step(zs, f, 0.0, lam, L, h)[0])
+    elif method == "livne-levant":  # explicit Euler plus the Taylor terms of the higher states
+        zd, _ = ftdo_rhs(zs, f, 0.0, lam, L)
+        nxt = ca.vertcat(*livne_levant_step(zs, zd, h))
     else:  # explicit Euler: z(t_k + h) from z(t_k) and the sample f(t_k)
         zd, _ = ftdo_rhs(zs, f, 0.0, lam, L)
         nxt = ca.vertcat(*[zi + h * d for zi, d in zip(zs, zd)])
@@ -173,13 +177,31 @@ def smooth_chattering(result: Any, guard: float = BREAKPOINT_GUARD) -> dict[str,
     return out
 
 
+def _ratios(e: dict[str, Any], m: dict[str, Any]) -> dict[str, Any]:
+    """Explicit Euler's numbers over method ``m``'s (the hover position the other way round)."""
+    def per_input(key: str) -> dict[str, float]:
+        return {n: e[key][n] / m[key][n] for n in e[key]}
+    return {"d2_step_rms_explicit_over_method": e["d2_step_rms"] / m["d2_step_rms"],
+            "hover_position_rms_method_over_explicit": m["hover_position_rms_m"] / e["hover_position_rms_m"],
+            "maneuver_chattering_explicit_over_method": per_input("maneuver_chattering"),
+            "maneuver_chattering_smooth_segments_explicit_over_method": per_input("maneuver_chattering_smooth_segments"),
+            "maneuver_chattering_smooth_no_disturbance_explicit_over_method":
+                per_input("maneuver_chattering_smooth_no_disturbance")}
+
+
 def closed_loop_targets(quick: bool = False, backend: str = "auto") -> dict[str, Any]:
-    """The issue's targets at the project's h, implicit against explicit Euler (seed 0).
+    """The issue's targets at the project's h, every method against explicit Euler (seed 0).
+
+    Besides the issue's metrics, the maneuver's smooth-segment chattering index is also
+    measured without the disturbance (``disturbance = "none"``): with the paper's gusts
+    and Delta on, part of the input's content above 25 Hz is the continuous law's
+    response to them, which no discretisation of the observers removes.
 
     Parameters
     ----------
     quick : bool, default False
-        Short runs (the report's quick durations; the d_2 statistic then uses the second half).
+        Short runs (the report's quick durations; the d_2 statistic then uses the second half;
+        the undisturbed maneuver is skipped, its quick form has no smooth segment).
     backend : {"auto", "c", "casadi"}
         Simulation backend.
 
@@ -187,9 +209,12 @@ def closed_loop_targets(quick: bool = False, backend: str = "auto") -> dict[str,
     -------
     dict
         Per method the d_2 step RMS, the hover position RMS error and the maneuver chattering
-        indices, and the ratios explicit / implicit.
+        indices; ``ratios_by_method`` (each method other than explicit Euler: explicit / method,
+        keys ``*_explicit_over_method``) and ``ratios`` (the implicit method's, keys
+        ``*_explicit_over_implicit``).
     """
     from heli_sym.sim.loop import simulate
+    from heli_sym.sim.metrics import INPUTS
 
     t_from = QUICK_DURATIONS["hover"] / 2 if quick else 10.0
     out: dict[str, Any] = {"seed": 0, "d2_from_s": t_from, "methods": {}}
@@ -200,6 +225,8 @@ def closed_loop_targets(quick: bool = False, backend: str = "auto") -> dict[str,
                        duration=QUICK_DURATIONS["hover"] if quick else None)
         man = simulate("maneuver", "csmc", gains=gs, seed=0, backend=backend, progress=False,
                        duration=QUICK_DURATIONS["maneuver"] if quick else None)
+        calm = ({n: float("nan") for n in INPUTS} if quick else smooth_chattering(
+            simulate("maneuver", "csmc", gains=gs, disturbance="none", seed=0, backend=backend, progress=False)))
         k = hov.t >= t_from
         step = np.diff(hov.d_hat[k][:, 3:6], axis=0)
         out["methods"][method] = {
@@ -207,16 +234,11 @@ def closed_loop_targets(quick: bool = False, backend: str = "auto") -> dict[str,
             "hover_position_rms_m": float(np.sqrt(np.mean(np.sum((hov.x[:, 0:3] - hov.P_r) ** 2, axis=1)))),
             "maneuver_chattering": man.metrics["chattering"],
             "maneuver_chattering_smooth_segments": smooth_chattering(man),
+            "maneuver_chattering_smooth_no_disturbance": calm,
             "maneuver_rms_error": man.metrics["rms_error"]}
-    e, i = out["methods"]["explicit-euler"], out["methods"]["implicit"]
-    out["ratios"] = {
-        "d2_step_rms_explicit_over_implicit": e["d2_step_rms"] / i["d2_step_rms"],
-        "hover_position_rms_implicit_over_explicit": i["hover_position_rms_m"] / e["hover_position_rms_m"],
-        "maneuver_chattering_explicit_over_implicit": {
-            n: e["maneuver_chattering"][n] / i["maneuver_chattering"][n] for n in e["maneuver_chattering"]},
-        "maneuver_chattering_smooth_segments_explicit_over_implicit": {
-            n: e["maneuver_chattering_smooth_segments"][n] / i["maneuver_chattering_smooth_segments"][n]
-            for n in e["maneuver_chattering_smooth_segments"]}}
+    e = out["methods"]["explicit-euler"]
+    out["ratios_by_method"] = {m: _ratios(e, out["methods"][m]) for m in FTDO_DISCRETIZATIONS if m != "explicit-euler"}
+    out["ratios"] = {k.replace("method", "implicit"): v for k, v in out["ratios_by_method"]["implicit"].items()}
     return out
 
 

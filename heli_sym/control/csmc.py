@@ -8,7 +8,8 @@ import casadi as ca
 import numpy as np
 
 from heli_sym.control.base import SURFACE_LAYOUT, Controller, StepParts, surface_layout
-from heli_sym.control.observers import euler_step, ftdo_rhs, implicit_first_order_step, implicit_step, sig
+from heli_sym.control.observers import (euler_step, ftdo_rhs, implicit_first_order_step, implicit_step,
+                                        livne_levant_step, sig)
 from heli_sym.params import GainSet
 
 __all__ = ["CSMC", "sliding_norm_term"]
@@ -45,6 +46,10 @@ class CSMC(Controller):
     closed form, :func:`heli_sym.control.observers.implicit_step` for the third-order
     d_1, a fixed number of Newton steps on its scalar equation); the law then uses
     the corrected states and the v_i evaluated at the implicit solution.
+    With ``discretization = "livne-levant"`` the d_1 observer is advanced by
+    :func:`heli_sym.control.observers.livne_levant_step` (explicit Euler plus the Taylor
+    terms ``h^2/2 z^1_2 + h^3/6 z^1_3`` on z^1_0 and ``h^2/2 z^1_3`` on z^1_1); the
+    first-order d_2, d_3 observers have no Taylor term and step as in explicit Euler.
     """
 
     name = "csmc"
@@ -114,7 +119,8 @@ class CSMC(Controller):
             z2_dot, _ = ftdo_rhs(z2, s["xi4"], P4, [g["lambda2"][0], g["lambda2"][1]], g["L2"])
             z3_dot, _ = ftdo_rhs(z3, s["xi6"], psidd, [g["lambda3"][0], g["lambda3"][1]], g["L3"])
             z2_next, z3_next = euler_step(z2, z2_dot, h), euler_step(z3, z3_dot, h)
-            z1_next = euler_step(z1, z1_dot, h)
+            z1_next = (livne_levant_step(z1, z1_dot, h) if self.discretization == "livne-levant"
+                       else euler_step(z1, z1_dot, h))
         mem_next = ca.vertcat(T + h * Td, Td + h * u_t[3], *z1_next, *z2_next, *z3_next)
         return StepParts(self._allocate(s, T, u_t), mem_next, ca.vertcat(sigma, sigma_psi),
                          ca.vertcat(z1[1], z2[1], z3[1]), T)

@@ -30,6 +30,16 @@ monotone inclusion ``e + sum_i h^(i+1) c_i sig(e, (n-i)/(n+1)) + h^(n+1) c_n s =
 it is a polynomial with positive coefficients, solved by a fixed number
 (:data:`NEWTON_ITERATIONS`) of Newton steps from an upper bound within a factor 4
 of the root (monotone convergence: the polynomial is increasing and convex).
+
+``[ftdo] discretization = "livne-levant"`` is the explicit discretisation of Livne and
+Levant (2014, "Proper discretization of homogeneous differentiators", Automatica 50(8),
+2007-2014; also Levant and Livne 2019, Eur. J. Control) (:func:`livne_levant_step`): the
+explicit Euler step with the sample f(t_k), plus the Taylor terms
+``sum_{s=2}^{n-i} h^s / s! z_{i+s}`` on each state, so that ``z_i(t_k + h)`` is the
+Taylor polynomial of order n - i of the estimated signal. It keeps Levant's
+asymptotic accuracies ``|z_i - f^(i)| ~ h^(n+1-i)`` that plain explicit Euler loses for
+the derivatives (z_i then carries a ``h f^(i+1) / 2`` forward-difference bias). For a
+first-order observer (n = 1) there is no Taylor term: it *is* explicit Euler.
 """
 
 from __future__ import annotations
@@ -38,7 +48,8 @@ from typing import Any, Sequence
 
 import casadi as ca
 
-__all__ = ["NEWTON_ITERATIONS", "sig", "ftdo_outputs", "ftdo_rhs", "euler_step", "implicit_first_order_step",
+__all__ = ["NEWTON_ITERATIONS", "sig", "ftdo_outputs", "ftdo_rhs", "euler_step", "livne_levant_step",
+           "implicit_first_order_step",
            "implicit_first_order_residual", "nonrecursive_gains", "implicit_step", "implicit_residual",
            "ftdo_function"]
 
@@ -101,6 +112,39 @@ def ftdo_rhs(z: Sequence[Any], f: Any, drift: Any, lambdas: Sequence[Any], L: An
 def euler_step(z: Sequence[Any], z_dot: Sequence[Any], h: float) -> list[Any]:
     """Explicit Euler: ``z + h z_dot`` entry by entry."""
     return [zi + h * zd for zi, zd in zip(z, z_dot)]
+
+
+def livne_levant_step(z: Sequence[Any], z_dot: Sequence[Any], h: float) -> list[Any]:
+    """The Livne-Levant (2014) step: explicit Euler plus the Taylor terms of the higher states.
+
+    ``z_i+ = z_i + h z_i' + sum_{s=2}^{n-i} h^s / s! z_{i+s}`` (n = len(z) - 1), with ``z_i'``
+    the continuous right-hand side at the current sample (:func:`ftdo_rhs`, which already holds
+    ``h z_{i+1}``). For n = 1 this is :func:`euler_step`.
+
+    Parameters
+    ----------
+    z : sequence of n+1 expressions
+        The states z_0 .. z_n at the current sample.
+    z_dot : sequence of n+1 expressions
+        Their right-hand sides at the current sample.
+    h : float
+        Sample time [s].
+
+    Returns
+    -------
+    list
+        The states at the next sample.
+    """
+    n = len(z) - 1
+    out = []
+    for i, (zi, zd) in enumerate(zip(z, z_dot)):
+        nxt = zi + h * zd
+        fact = 1.0
+        for s_ in range(2, n - i + 1):
+            fact *= s_
+            nxt = nxt + (h ** s_ / fact) * z[i + s_]
+        out.append(nxt)
+    return out
 
 
 def implicit_first_order_step(z0: Any, z1: Any, f: Any, drift: Any, lam0: Any, lam1: Any, L: Any,

@@ -31,7 +31,7 @@ def get_controller(name: str, params: HelicopterParams | None = None,
         ``csmc``, ``smc`` or ``endo-smc`` (case-insensitive).
     params : HelicopterParams, optional
         Helicopter parameters; the paper's eq. (50) by default.
-    discretization : {"explicit-euler", "implicit"}
+    discretization : {"explicit-euler", "implicit", "livne-levant"}
         How the observers advance (``[ftdo] discretization``).
 
     Returns

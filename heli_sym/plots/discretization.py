@@ -10,7 +10,7 @@ __all__ = ["OKABE_ITO", "discretization_figure"]
 
 #: Okabe-Ito colour-blind-safe palette (orange, sky blue, bluish green, vermillion, blue, reddish purple).
 OKABE_ITO = ("#E69F00", "#56B4E9", "#009E73", "#D55E00", "#0072B2", "#CC79A7")
-_LS = {"explicit-euler": "-", "implicit": "--"}
+_LS = {"explicit-euler": "-", "implicit": "--", "livne-levant": ":"}
 _MARK = ("o", "s", "^", "D")
 
 

@@ -21,9 +21,16 @@ def test_observer_study_slopes_match_levant_where_expected():
     # the implicit estimate chatters orders of magnitude less at every h
     assert all(i < 1e-3 * e for i, e in zip(first["implicit"]["chattering"], first["explicit-euler"]["chattering"]))
     third = r["observers"]["third-order (d_1 gains)"]["methods"]
-    assert list(third) == ["explicit-euler", "implicit"] and abs(third["explicit-euler"]["slope"][0] - 4) < 0.3
+    assert list(third) == ["explicit-euler", "implicit", "livne-levant"]
+    assert abs(third["explicit-euler"]["slope"][0] - 4) < 0.3
     assert max(third["implicit"]["error"][0]) < 1e-12  # implicit z_0 lands on the sample
     assert all(i < 0.1 * e for i, e in zip(third["implicit"]["chattering"], third["explicit-euler"]["chattering"]))
+    # Livne-Levant keeps every one of Levant's orders 4, 3, 2, 1 that explicit Euler loses for z_1, z_2
+    ll = third["livne-levant"]
+    assert all(abs(s - o) < 0.2 for s, o in zip(ll["slope"], ll["expected_order"])), ll["slope"]
+    assert abs(third["explicit-euler"]["slope"][1] - 3) > 1  # (explicit Euler: about 1)
+    # for the first-order observer it has no Taylor term: identical to explicit Euler
+    assert first["livne-levant"]["error"] == first["explicit-euler"]["error"]
 
 
 def test_smooth_segments_leave_out_the_breakpoints_and_the_ends():
@@ -41,3 +48,4 @@ def test_discretization_command_quick(tmp_path, capsys):
     assert (tmp_path / "discretization.png").stat().st_size > 0
     assert data["closed_loop"]["ratios"]["d2_step_rms_explicit_over_implicit"] > 1
     assert np.isfinite(data["closed_loop"]["ratios"]["hover_position_rms_implicit_over_explicit"])
+    assert set(data["closed_loop"]["ratios_by_method"]) == {"implicit", "livne-levant"}

@@ -10,8 +10,8 @@ import pytest
 
 from heli_sym import jit
 from heli_sym.control.observers import (NEWTON_ITERATIONS, ftdo_outputs, ftdo_rhs, implicit_first_order_residual,
-                                        implicit_first_order_step, implicit_residual, implicit_step, nonrecursive_gains,
-                                        sig)
+                                        implicit_first_order_step, implicit_residual, implicit_step, livne_levant_step,
+                                        nonrecursive_gains, sig)
 from heli_sym.control.registry import controller_for, get_controller
 from heli_sym.conventions import H
 from heli_sym.errors import ParameterError
@@ -85,7 +85,7 @@ def test_gain_file_key_loads_and_rejects_unknown_methods(tmp_path):
     gs = load_gains(str(p))
     assert gs.ftdo.discretization == "implicit" and default_gains().ftdo.discretization == "explicit-euler"
     assert controller_for("csmc", gs).discretization == "implicit"
-    with pytest.raises(ParameterError, match="ftdo.discretization.*explicit-euler, implicit"):
+    with pytest.raises(ParameterError, match="ftdo.discretization.*explicit-euler, implicit, livne-levant"):
         gains_from_dict({"ftdo": {"discretization": "rk4"}})
     with pytest.raises(ParameterError, match="ftdo.discretization: expected a string"):
         gains_from_dict({"ftdo": {"discretization": 1.0}})
@@ -96,14 +96,16 @@ def test_default_step_is_the_explicit_one_and_implicit_differs():
     a = get_controller("csmc", gs.helicopter).step_function(H)
     b = get_controller("csmc", gs.helicopter, "explicit-euler").step_function(H)
     c = get_controller("csmc", gs.helicopter, "implicit").step_function(H)
+    d = get_controller("csmc", gs.helicopter, "livne-levant").step_function(H)
     assert str(a) == str(b) and a.serialize() == b.serialize()
-    assert a.serialize() != c.serialize()
+    assert a.serialize() != c.serialize() and a.serialize() != d.serialize() != c.serialize()
 
 
 @pytest.mark.skipif(jit.find_compiler() is None, reason="no C compiler")
-def test_implicit_controller_vm_equals_compiled_c():
+@pytest.mark.parametrize("method", ["implicit", "livne-levant"])
+def test_implicit_controller_vm_equals_compiled_c(method):
     gs = default_gains()
-    gs = gs.replace(ftdo=dataclasses.replace(gs.ftdo, discretization="implicit"))
+    gs = gs.replace(ftdo=dataclasses.replace(gs.ftdo, discretization=method))
     ctrl = controller_for("csmc", gs)
     fn = ctrl.step_function(H)
     cfn = jit.compile_function(fn)
@@ -189,3 +191,54 @@ def test_third_order_implicit_estimates_do_not_chatter_on_a_cubic():
     assert np.max(np.abs(zi[3, tail] - 1.0)) < 1e-4
     assert np.max(np.abs(np.diff(zi[3, tail]))) < 1e-4
     assert np.max(np.abs(np.diff(ze[3, tail]))) > 1e-2
+
+
+# -- Livne-Levant (2014): explicit Euler plus Taylor terms ----------------------------------------------------------
+def _ll_run(f, n: int, h: float = H):
+    """The third-order observer (d_1 gains) advanced by livne_levant_step from z = (f(0), 0, 0, 0)."""
+    z, fs = ca.SX.sym("z", 4), ca.SX.sym("f")
+    zs = [z[i] for i in range(4)]
+    zd, _ = ftdo_rhs(zs, fs, 0.0, list(LAM_D1), L_D1)
+    step = ca.Function("ll", [z, fs], [ca.vertcat(*livne_levant_step(zs, zd, h))]).mapaccum("ll_acc", n)
+    t = np.arange(n) * h  # z(t_k + h) from the sample f(t_k)
+    return np.arange(1, n + 1) * h, np.array(step(np.array([f(0.0), 0, 0, 0]), f(t)[None, :]))
+
+
+def test_livne_levant_step_adds_exactly_the_taylor_terms():
+    h = 1e-3
+    z, zd = ca.SX.sym("z", 4), ca.SX.sym("zd", 4)
+    nxt = ca.Function("n", [z, zd], [ca.vertcat(*livne_levant_step([z[i] for i in range(4)],
+                                                                   [zd[i] for i in range(4)], h))])
+    zz, dd = np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.5, -1.0, 2.0, -3.0])
+    got = np.array(nxt(zz, dd)).ravel()
+    want = zz + h * dd + np.array([h ** 2 / 2 * 3 + h ** 3 / 6 * 4, h ** 2 / 2 * 4, 0, 0])
+    assert np.allclose(got, want, rtol=0, atol=1e-15)
+    # first order: no Taylor term, the explicit Euler step
+    z0, z1, d0, d1 = (ca.SX.sym(n) for n in ("z0", "z1", "d0", "d1"))
+    one = ca.Function("o", [z0, z1, d0, d1], livne_levant_step([z0, z1], [d0, d1], h))
+    assert [float(v) for v in one(1.0, 2.0, 3.0, 4.0)] == [1.0 + h * 3.0, 2.0 + h * 4.0]
+
+
+def test_livne_levant_is_exact_on_a_cubic():
+    # f = (t - 3)^3 / 6 (third derivative 1 <= L, fourth 0): every state converges to the exact derivative;
+    # the Taylor terms advance z_0..z_2 along the cubic, so what remains is the sign term's O(c_3 h) ripple,
+    # of order h^(n+1-i) on z_i (explicit Euler leaves z_1, z_2 biased by h f^(i+1) / 2 on top)
+    n = 8000
+    f = [lambda t: (t - 3) ** 3 / 6, lambda t: (t - 3) ** 2 / 2, lambda t: t - 3, lambda t: np.ones_like(t)]
+    t, z = _ll_run(f[0], n)
+    tail = slice(n - 2000, n)
+    err = [float(np.max(np.abs(z[i, tail] - f[i](t[tail])))) for i in range(4)]
+    c3h = nonrecursive_gains(LAM_D1, L_D1)[3] * H  # the top estimate's step
+    # (measured: 3.5e-10, 3.9e-7, 2.8e-4, 2 c_3 h; explicit Euler: 1.3e-10, 2.5e-3, 1.2e-3, 2 c_3 h)
+    assert err[3] <= 2 * c3h * (1 + 1e-9) and err[2] < 1e-3 and err[1] < 1e-5 and err[0] < 1e-7, err
+    # bounded step-to-step variation: the top estimate moves by at most about c_3 h per sample
+    assert np.max(np.abs(np.diff(z[3, tail]))) <= c3h * (1 + 1e-9)
+
+
+def test_livne_levant_controller_from_a_gains_file(tmp_path):
+    p = tmp_path / "g.toml"
+    p.write_text('[ftdo]\ndiscretization = "livne-levant"\n')
+    gs = load_gains(str(p))
+    ctrl = controller_for("csmc", gs)
+    assert ctrl.discretization == "livne-levant"
+    assert ctrl.memory0(np.zeros(NX)).size == len(ctrl.memory_names)

@@ -266,13 +266,15 @@ def test_reproduction_study_gives_default_best_figures_and_conclusions(built: di
 
 def test_discretization_section_orders_targets_and_decision(built: dict) -> None:
     d = built["json"]["sections"]["discretization"]["data"]
-    assert len(d["orders"]) == 2 * (2 + 4)  # two methods x (first-order: 2 states, third-order: 4)
+    assert len(d["orders"]) == 3 * (2 + 4)  # three methods x (first-order: 2 states, third-order: 4)
     first = {(r["method"], r["state"]): r for r in d["orders"] if r["observer"].startswith("first")}
     assert first[("explicit-euler", "z_0")]["agrees"] and first[("explicit-euler", "z_0")]["expected"] == 2
     assert first[("implicit", "z_0")]["exact"]
     t = {x["name"].split(" ")[0]: x for x in d["targets"]}
     assert t["d_2"]["met"] and t["d_2"]["value"] >= 10
-    assert d["decision"] == ("implicit" if all(x["met"] for x in d["targets"]) else "explicit-euler")
+    assert set(d["targets_by_method"]) == {"implicit", "livne-levant"} and d["targets"] == d["targets_by_method"]["implicit"]
+    assert d["decision"] == next((m for m in ("implicit", "livne-levant")
+                                  if all(x["met"] for x in d["targets_by_method"][m])), "explicit-euler")
     ids = {v["id"]: v for v in built["json"]["verdicts"]}
     assert ids["discretization.default"]["status"] == ("pass" if d["decision"] == d["default"] else "warn")
     assert ids["discretization.orders"]["kind"] == "heli-sym"

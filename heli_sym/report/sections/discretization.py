@@ -2,8 +2,8 @@
 
 From :func:`heli_sym.analysis.discretization.discretization_study` (what ``heli-sym
 discretization`` computes; ``--quick`` in the quick report): the steady-state error of
-every observer state against the sample time h for explicit Euler and the implicit
-step, the log-log slopes beside Levant's asymptotic orders, the figure, the three
+every observer state against the sample time h for explicit Euler, the implicit
+step and the Livne-Levant step, the log-log slopes beside Levant's asymptotic orders, the figure, the three
 targets of the study on the closed loop and the decision on the default it implies.
 """
 
@@ -52,33 +52,35 @@ def order_rows(observer: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def target_rows(closed: dict[str, Any]) -> list[dict[str, Any]]:
-    """The study's three closed-loop targets, measured, implicit against explicit Euler.
+def target_rows(closed: dict[str, Any], method: str = "implicit") -> list[dict[str, Any]]:
+    """The study's three closed-loop targets, measured, ``method`` against explicit Euler.
 
     Parameters
     ----------
     closed : dict
         The ``"closed_loop"`` part of the study.
+    method : str, default "implicit"
+        A discretisation other than explicit Euler (a key of ``closed["ratios_by_method"]``).
 
     Returns
     -------
     list of dict
-        ``{"name", "value", "target", "met"}``: the d_2 step-RMS ratio (explicit / implicit,
+        ``{"name", "value", "target", "met"}``: the d_2 step-RMS ratio (explicit / method,
         at least :data:`~heli_sym.report.constants.DISC_D2_TARGET`), the hover position RMS ratio
-        (implicit / explicit, at most ``DISC_HOVER_TARGET``) and the smallest maneuver
-        chattering ratio over the inputs (explicit / implicit, at least ``DISC_CHATTER_TARGET``).
+        (method / explicit, at most ``DISC_HOVER_TARGET``) and the smallest maneuver
+        chattering ratio over the inputs (explicit / method, at least ``DISC_CHATTER_TARGET``).
     """
-    r = closed["ratios"]
-    ch = r["maneuver_chattering_explicit_over_implicit"]
+    r = closed["ratios_by_method"][method]
+    ch = r["maneuver_chattering_explicit_over_method"]
     worst = min(T2_COLS, key=lambda c: ch[c])
+    d2 = r["d2_step_rms_explicit_over_method"]
+    pos = r["hover_position_rms_method_over_explicit"]
     return [
         {"name": f"d_2 estimates' step-to-step RMS on the disturbed hover (t >= {num(closed['d2_from_s'])} s), "
-                 "explicit / implicit", "value": r["d2_step_rms_explicit_over_implicit"],
-         "target": f">= {DISC_D2_TARGET:g}", "met": r["d2_step_rms_explicit_over_implicit"] >= DISC_D2_TARGET},
-        {"name": "hover position RMS error, implicit / explicit", "value": r["hover_position_rms_implicit_over_explicit"],
-         "target": f"<= {DISC_HOVER_TARGET:g}",
-         "met": r["hover_position_rms_implicit_over_explicit"] <= DISC_HOVER_TARGET},
-        {"name": f"CSMC input chattering index on the maneuver, explicit / implicit (smallest: {worst})",
+                 f"explicit / {method}", "value": d2, "target": f">= {DISC_D2_TARGET:g}", "met": d2 >= DISC_D2_TARGET},
+        {"name": f"hover position RMS error, {method} / explicit", "value": pos,
+         "target": f"<= {DISC_HOVER_TARGET:g}", "met": pos <= DISC_HOVER_TARGET},
+        {"name": f"CSMC input chattering index on the maneuver, explicit / {method} (smallest: {worst})",
          "value": ch[worst], "target": f">= {DISC_CHATTER_TARGET:g}", "met": ch[worst] >= DISC_CHATTER_TARGET},
     ]
 
@@ -93,7 +95,7 @@ def _figure(ctx: Context, observer: dict[str, Any]) -> str:
     atomic_write_bytes(ctx.fig_dir / "discretization.png", png)
     return (f'<figure id="fig-discretization"><img alt="discretization" src="data:image/png;base64,'
             f'{base64.b64encode(png).decode("ascii")}"><figcaption>Steady-state error of each observer state '
-            "against the sample time (log-log), explicit Euler solid, implicit dashed; the legend gives the fitted "
+            "against the sample time (log-log), explicit Euler solid, implicit dashed, Livne-Levant dotted; the legend gives the fitted "
             f'slope beside Levant\'s order. <span class="muted">(file {FIG_DIR}/discretization.png)</span>'
             "</figcaption></figure>")
 
@@ -117,10 +119,14 @@ def section_discretization(ctx: Context) -> dict[str, Any]:
 
     study = ctx.memo("discretization", lambda: discretization_study(quick=ctx.quick))
     obs, closed = study["observer"], study["closed_loop"]
-    orders, targets = order_rows(obs), target_rows(closed)
-    decision = "implicit" if all(t["met"] for t in targets) else "explicit-euler"
+    others = list(closed["ratios_by_method"])
+    by_method = {m: target_rows(closed, m) for m in others}
+    orders, targets = order_rows(obs), by_method["implicit"]
+    # the first method (in FTDO_DISCRETIZATIONS order) that meets every target, else explicit Euler
+    decision = next((m for m in others if all(t["met"] for t in by_method[m])), "explicit-euler")
     default = default_gains().ftdo.discretization
-    data = {"study": study, "orders": orders, "targets": targets, "decision": decision, "default": default,
+    data = {"study": study, "orders": orders, "targets": targets, "targets_by_method": by_method,
+            "decision": decision, "default": default,
             "quick": ctx.quick}
     errors: list[str] = []
     quick = (f" <strong>Quick mode:</strong> observer runs of {num(obs['duration_s'])} s instead of "
@@ -130,7 +136,9 @@ def section_discretization(ctx: Context) -> dict[str, Any]:
              f"{esc(', '.join(num(h * 1e3) for h in SAMPLE_TIMES))} ms, explicit Euler (the default, "
              "<code>[ftdo] discretization = \"explicit-euler\"</code>) against the implicit step "
              "(<code>\"implicit\"</code>: backward Euler, closed form for the first-order observers, 8 Newton steps "
-             "for the third-order one). Levant's asymptotic accuracy with sampling step h is |z_i - f^(i)| ~ "
+             "for the third-order one) and the Livne-Levant step (<code>\"livne-levant\"</code>: explicit Euler plus "
+             "the Taylor terms h^s/s! z_(i+s) of Livne and Levant 2014, Automatica 50(8); for the first-order "
+             "observers it is explicit Euler). Levant's asymptotic accuracy with sampling step h is |z_i - f^(i)| ~ "
              "h^(n+1-i) (Levant 2003, Int. J. Control 76(9-10), Theorem 7): the log-log slope of the steady-state "
              f"error against h should be that order (within {DISC_ORDER_TOL:g} here).{quick}</p>"]
     hs = obs["observers"][next(iter(obs["observers"]))]["methods"]["explicit-euler"]["h_ms"]
@@ -152,28 +160,40 @@ def section_discretization(ctx: Context) -> dict[str, Any]:
     m = closed["methods"]
     parts.append(f'<h3 id="discretization-targets">Closed loop at h = {num(H * 1e3)} ms (seed {closed["seed"]}): '
                  "the targets</h3>")
-    parts.append(table(["metric", "explicit Euler", "implicit"], [
-        ["d_2 step-to-step RMS (hover)", esc(num(m["explicit-euler"]["d2_step_rms"], 3)),
-         esc(num(m["implicit"]["d2_step_rms"], 3))],
-        ["hover position RMS error [m]", esc(num(m["explicit-euler"]["hover_position_rms_m"], 4)),
-         esc(num(m["implicit"]["hover_position_rms_m"], 4))]]
-        + [[f"maneuver chattering index {c} [rad]", esc(num(m["explicit-euler"]["maneuver_chattering"][c], 3)),
-            esc(num(m["implicit"]["maneuver_chattering"][c], 3))] for c in T2_COLS], cls="numbers"))
-    parts.append(table(["target", "measured", "required", "met"],
-                       [[esc(t["name"]), esc(num(t["value"], 4)), esc(t["target"]),
-                         status_badge("pass" if t["met"] else "warn")] for t in targets], cls="numbers"))
-    met = sum(t["met"] for t in targets)
-    parts.append(f'<p id="discretization-decision"><strong>Decision on the default:</strong> {met} of '
-                 f"{len(targets)} targets met, so the study's choice is <code>{esc(decision)}</code>; heli-sym's "
+    methods = list(m)
+    parts.append(table(["metric"] + methods, [
+        ["d_2 step-to-step RMS (hover)"] + [esc(num(m[k]["d2_step_rms"], 3)) for k in methods],
+        ["hover position RMS error [m]"] + [esc(num(m[k]["hover_position_rms_m"], 4)) for k in methods]]
+        + [[f"maneuver chattering index {c} [rad]"] + [esc(num(m[k]["maneuver_chattering"][c], 3)) for k in methods]
+           for c in T2_COLS]
+        + [[f"the same over the smooth segments {c} [rad]"]
+           + [esc(num(m[k]["maneuver_chattering_smooth_segments"][c], 3)) for k in methods] for c in T2_COLS]
+        + [[f"the same, smooth segments, no disturbance {c} [rad]"]
+           + [esc(num(m[k]["maneuver_chattering_smooth_no_disturbance"][c], 3)) for k in methods] for c in T2_COLS],
+        cls="numbers"))
+    parts.append(table(["method", "target", "measured", "required", "met"],
+                       [[esc(k), esc(t["name"]), esc(num(t["value"], 4)), esc(t["target"]),
+                         status_badge("pass" if t["met"] else "warn")] for k in others for t in by_method[k]],
+                       cls="numbers"))
+    met = ", ".join(f"{k} {sum(t['met'] for t in by_method[k])}" for k in others)
+    parts.append(f'<p id="discretization-decision"><strong>Decision on the default:</strong> targets met of '
+                 f"{len(targets)}: {esc(met)}, so the study's choice is <code>{esc(decision)}</code>; heli-sym's "
                  f"default gain set uses <code>{esc(default)}</code>"
                  + (" (consistent)." if decision == default else " (<strong>not</strong> what the study implies).")
                  + "</p>")
-    smooth = closed["ratios"]["maneuver_chattering_smooth_segments_explicit_over_implicit"]
-    if all(isinstance(v, float) and math.isfinite(v) for v in smooth.values()):
+    rb = closed["ratios_by_method"]
+    smooth = {k: rb[k]["maneuver_chattering_smooth_segments_explicit_over_method"] for k in others}
+    calm = {k: rb[k]["maneuver_chattering_smooth_no_disturbance_explicit_over_method"] for k in others}
+    if all(isinstance(v, float) and math.isfinite(v) for d in smooth.values() for v in d.values()):
         parts.append("<p>Over the reference's smooth segments only (the maneuver less 1 s either side of each "
-                     "derivative jump of reference (51), where the response is the same for both discretisations), "
-                     "the chattering ratios explicit / implicit are "
-                     + esc(", ".join(f"{c} {num(smooth[c], 3)}" for c in T2_COLS)) + ".</p>")
+                     "derivative jump of reference (51), where the response is the same for every discretisation), "
+                     "the chattering ratios explicit / method are "
+                     + esc("; ".join(f"{k}: " + ", ".join(f"{c} {num(smooth[k][c], 3)}" for c in T2_COLS)
+                                     for k in others))
+                     + ", and with the disturbance off (what is left is then the observers' own chattering and the "
+                     "index's floor on a smooth input) "
+                     + esc("; ".join(f"{k}: " + ", ".join(f"{c} {num(calm[k][c], 3)}" for c in T2_COLS)
+                                     for k in others)) + ".</p>")
     else:
         parts.append("<p>The quick maneuver has no stretch of 1 s clear of the reference's derivative jumps, so the "
                      "smooth-segment chattering ratios are computed in the full report only.</p>")
