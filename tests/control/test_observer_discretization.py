@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import shutil
+import subprocess
 
 import casadi as ca
 import numpy as np
@@ -242,3 +244,22 @@ def test_livne_levant_controller_from_a_gains_file(tmp_path):
     ctrl = controller_for("csmc", gs)
     assert ctrl.discretization == "livne-levant"
     assert ctrl.memory0(np.zeros(NX)).size == len(ctrl.memory_names)
+
+
+@pytest.mark.skipif(jit.find_compiler() is None or shutil.which("make") is None, reason="no C compiler or make")
+@pytest.mark.parametrize("method", ["implicit", "livne-levant"])
+def test_exported_c_of_each_method_builds_and_matches_the_vm(tmp_path, method):
+    # the standalone export compiles the gain set's discretisation in; its own test checks it against the VM
+    from heli_sym.codegen import export as codegen
+
+    base = default_gains()
+    gs = base.replace(ftdo=dataclasses.replace(base.ftdo, discretization=method))
+    codegen.export("csmc", tmp_path, gains=gs)
+    default = codegen.render("csmc")
+    mine = codegen.render("csmc", gains=gs)
+    assert any(default[k] != mine[k] for k in default)  # the method changes the generated step
+    proc = subprocess.run(["make", "-s", f"CC={jit.find_compiler()}", "all"], cwd=tmp_path / "csmc",
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    proc = subprocess.run(["./test_csmc"], cwd=tmp_path / "csmc", capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "all" in proc.stdout and "passed" in proc.stdout, proc.stdout
