@@ -37,6 +37,8 @@ __all__ = [
     "source_hash",
     "library_path",
     "compile_function",
+    "compile_source",
+    "source_library_path",
     "is_cached",
     "checksum_path",
     "entry_state",
@@ -118,9 +120,28 @@ def source_hash(source: str, compiler: str, flags: tuple[str, ...] = CFLAGS) -> 
 
 def library_path(fn: ca.Function, compiler: str | None = None) -> tuple[Path, str]:
     """Where the compiled ``fn`` lives in the cache, and its source."""
-    compiler = compiler or find_compiler() or "cc"
     src = generate_source(fn)
-    return cache_dir() / f"{fn.name()}_{source_hash(src, compiler)[:20]}.so", src
+    return source_library_path(fn.name(), src, compiler), src
+
+
+def source_library_path(name: str, source: str, compiler: str | None = None) -> Path:
+    """Where the library of the C ``source`` exporting the CasADi Function ``name`` lives in the cache.
+
+    Parameters
+    ----------
+    name : str
+        The Function the source exports (CasADi's external API).
+    source : str
+        Complete C source.
+    compiler : str, optional
+        Compiler executable; default :func:`find_compiler`.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    compiler = compiler or find_compiler() or "cc"
+    return cache_dir() / f"{name}_{source_hash(source, compiler)[:20]}.so"
 
 
 def _digest(path: Path) -> str:
@@ -160,7 +181,7 @@ class _CacheUnwritable(Exception):
     """The cache folder cannot hold a new entry (the caller falls back to the VM)."""
 
 
-def _build(fn: ca.Function, compiler: str, so: Path, src: str) -> None:
+def _build(name: str, compiler: str, so: Path, src: str) -> None:
     """Compile ``src`` into ``so`` via a temporary file renamed into place, then its checksum."""
     try:
         so.parent.mkdir(parents=True, exist_ok=True)
@@ -168,14 +189,14 @@ def _build(fn: ca.Function, compiler: str, so: Path, src: str) -> None:
     except OSError as exc:
         raise _CacheUnwritable(f"{so.parent}: {exc.strerror or exc}") from None
     with tmp_dir as tmp:
-        c_file = Path(tmp) / f"{fn.name()}.c"
+        c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
         tmp_so = Path(tmp) / so.name
         proc = subprocess.run([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
-            raise CompileError(f"compiling {fn.name()} failed: {first}")
+            raise CompileError(f"compiling {name} failed: {first}")
         tmp_sum = Path(tmp) / checksum_path(so).name
         tmp_sum.write_text(_digest(tmp_so) + "\n")
         # the library first, its checksum last: an entry whose checksum is missing or
@@ -204,10 +225,44 @@ def compile_function(fn: ca.Function, compiler: str | None = None) -> ca.Functio
     casadi.Function
         The compiled function (or ``fn`` when the cache is unwritable), same signature.
     """
+    compiled, _ = _compile(fn.name(), generate_source(fn), compiler, fn)
+    return compiled
+
+
+def compile_source(name: str, source: str, compiler: str | None = None,
+                   fallback: ca.Function | None = None) -> tuple[ca.Function, Path | None]:
+    """Compile C ``source`` exporting the CasADi Function ``name`` (or reuse the cached library) and load it.
+
+    The same cache, checksums and fallbacks as :func:`compile_function`, for source that is
+    not one CasADi Function's code generation (e.g. a generated step with a hand-written
+    loop around it, :func:`heli_sym.sim.step.chunk_source`).
+
+    Parameters
+    ----------
+    name : str
+        The Function the source exports (CasADi's external API: ``name``, ``name_n_in``, ...).
+    source : str
+        Complete C source.
+    compiler : str, optional
+        Compiler executable; default :func:`find_compiler`.
+    fallback : casadi.Function, optional
+        What to return when the cache folder cannot be used (the same computation in the
+        VM); without it that case raises :class:`heli_sym.errors.HeliSymError`.
+
+    Returns
+    -------
+    tuple
+        The loaded Function and its library's path (None when ``fallback`` was returned).
+    """
+    return _compile(name, source, compiler, fallback)
+
+
+def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | None) -> tuple[ca.Function, Path | None]:
+    """Load ``src``'s library from the cache, building it first when needed (see :func:`compile_function`)."""
     compiler = compiler or find_compiler()
     if compiler is None:
         raise HeliSymError("no C compiler found (cc, gcc or clang, or set CC)")
-    so, src = library_path(fn, compiler)
+    so = source_library_path(name, src, compiler)
     # concurrent builders (campaign workers) need no lock: each builds in its own temporary
     # folder and renames complete files into place, so a loaded library is always whole
     try:
@@ -215,21 +270,22 @@ def compile_function(fn: ca.Function, compiler: str | None = None) -> ca.Functio
         if state != "ok":
             if state not in ("missing", "has no checksum"):  # no checksum: old or cut-short build
                 note(f"cached library {so} {state}: rebuilding it")
-            _build(fn, compiler, so, src)
+            _build(name, compiler, so, src)
         try:
-            return ca.external(fn.name(), str(so))
+            return ca.external(name, str(so)), so
         except RuntimeError:  # checksum fine yet not loadable: rebuild once
             note(f"cached library {so} cannot be loaded: rebuilding it")
-            _build(fn, compiler, so, src)
-            return ca.external(fn.name(), str(so))
-    except _CacheUnwritable as exc:
-        note(f"compile cache not writable ({exc}): using the CasADi virtual machine (slower); "
-             "set HELI_SYM_CACHE to a writable folder")
-        return fn
-    except OSError as exc:
-        note(f"compile cache not usable ({exc.filename or so.parent}: {exc.strerror or exc}): "
-             "using the CasADi virtual machine (slower); set HELI_SYM_CACHE to a writable folder")
-        return fn
+            _build(name, compiler, so, src)
+            return ca.external(name, str(so)), so
+    except (_CacheUnwritable, OSError) as exc:
+        if isinstance(exc, _CacheUnwritable):
+            why = f"compile cache not writable ({exc})"
+        else:
+            why = f"compile cache not usable ({exc.filename or so.parent}: {exc.strerror or exc})"
+        if fallback is None:
+            raise HeliSymError(f"{why}; set HELI_SYM_CACHE to a writable folder") from None
+        note(f"{why}: using the CasADi virtual machine (slower); set HELI_SYM_CACHE to a writable folder")
+        return fallback, None
 
 
 def backend_of(fn: ca.Function) -> str:
@@ -267,11 +323,7 @@ def compile_to_library(fn: ca.Function, compiler: str | None = None) -> tuple[ca
         The compiled function and the path of its library in :func:`cache_dir`; the path is
         None when :func:`compile_function` fell back to the VM (an unusable cache).
     """
-    compiled = compile_function(fn, compiler)
-    if backend_of(compiled) != "c":
-        return compiled, None
-    so, _ = library_path(fn, compiler or find_compiler())
-    return compiled, so
+    return _compile(fn.name(), generate_source(fn), compiler, fn)
 
 
 def is_cached(fn: ca.Function, compiler: str | None = None) -> bool:

@@ -67,11 +67,11 @@ MPC_SAMPLES = (10, 50)
 _WARM_SCRIPT = r"""
 import sys, time
 from heli_sym import jit
-from heli_sym.analysis.bench import _loop_chunk_function
-fn = _loop_chunk_function()
-hit = jit.is_cached(fn)
+from heli_sym.analysis.bench import _loop_chunk_source
+name, src = _loop_chunk_source()
+hit = jit.entry_state(jit.source_library_path(name, src)) == "ok"
 t = time.perf_counter()
-jit.compile_function(fn)
+jit.compile_source(name, src)
 print(hit, time.perf_counter() - t)
 """
 
@@ -101,12 +101,19 @@ def _loop_setup() -> tuple[Any, Any, Any, Any]:
     return gs, ctrl, sc, dist
 
 
-def _loop_chunk_function(chunk: int = 1000) -> ca.Function:
-    """The closed-loop chunk ``simulate`` compiles for the maneuver (VM form)."""
-    from heli_sym.sim.step import chunk_of, closed_loop_step
+def _loop_step() -> ca.Function:
+    """The closed-loop step ``simulate`` flies for the maneuver."""
+    from heli_sym.sim.step import closed_loop_step
 
     _, ctrl, sc, dist = _loop_setup()
-    return chunk_of(closed_loop_step(ctrl, sc, dist.terms), chunk)
+    return closed_loop_step(ctrl, sc, dist.terms)
+
+
+def _loop_chunk_source(chunk: int = 1000) -> tuple[str, str]:
+    """Name and C source of the closed-loop chunk ``simulate`` compiles for the maneuver."""
+    from heli_sym.sim.step import chunk_source
+
+    return chunk_source(_loop_step(), chunk)
 
 
 def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
@@ -130,11 +137,11 @@ def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
         out["c_vs_casadi_max_abs"] = float(np.max(np.abs(out["c_x_final"] - out["casadi_x_final"])))
         # the compiled chunk alone, inputs pre-tiled (what simulate() could reach)
         gs, ctrl, sc, dist = _loop_setup()
-        fn = jit.compile_function(_loop_chunk_function())
-        n = fn.size2_in(1)
+        fn, _ = jit.compile_source(*_loop_chunk_source())
+        n = fn.size2_in(3)
         S = ca.DM(np.concatenate([np.asarray(sc.x0), ctrl.memory0(np.asarray(sc.x0)), [0.0]]))
-        G = ca.DM(np.tile(ctrl.gain_vector(gs)[:, None], (1, n)))
-        P = ca.DM(np.tile(dist.delta_vector()[:, None], (1, n)))
+        G = ca.DM(ctrl.gain_vector(gs))
+        P = ca.DM(dist.delta_vector())
         W = ca.DM(dist.wind_table(n, H).T)
         per_chunk = _best(lambda: fn(S, G, P, W), 3 if quick else 10)
         out["c_kernel_s"] = per_chunk * duration / (n * H)
@@ -191,9 +198,12 @@ def _loading(have_cc: bool) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="heli-sym-bench-") as tmp:
         os.environ["HELI_SYM_CACHE"] = tmp
         try:
-            loop_fn = _loop_chunk_function()
-            t = time.perf_counter()
-            jit.compile_function(loop_fn)
+            from heli_sym.sim.step import chunk_source
+
+            loop_step = _loop_step()
+            t = time.perf_counter()  # C generation included, as it was when the chunk went through compile_function
+            loop_src = chunk_source(loop_step, 1000)
+            jit.compile_source(*loop_src)
             out["cold_loop_s"] = time.perf_counter() - t
             _, ctrl, _, _ = _loop_setup()
             step = ctrl.step_function(H)
@@ -201,7 +211,7 @@ def _loading(have_cc: bool) -> dict[str, Any]:
             jit.compile_function(step)
             out["cold_step_s"] = time.perf_counter() - t
             t = time.perf_counter()
-            jit.compile_function(loop_fn)
+            jit.compile_source(*loop_src)
             out["warm_loop_in_process_s"] = time.perf_counter() - t
             env = dict(os.environ, HELI_SYM_CACHE=tmp)
             proc = subprocess.run([sys.executable, "-c", _WARM_SCRIPT], capture_output=True, text=True, env=env)

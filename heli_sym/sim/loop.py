@@ -140,11 +140,11 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     x0 = np.asarray(sc.x0, float)
     S = np.concatenate([x0, ctrl.memory0(x0), [0.0]])
     p_gain = ctrl.gain_vector(gs)
-    # per-step constant inputs tiled once, outputs written in place (FunctionBuffer: no DM copies)
+    # gains and Delta: one column for every step; outputs written in place (FunctionBuffer: no DM copies)
     n_chunks = -(-n_steps // chunk)
     n_S = S.size
-    p_gain_t = np.ascontiguousarray(np.tile(p_gain, (chunk, 1)))  # column-major (n, chunk)
-    delta_t = np.ascontiguousarray(np.tile(dist.delta_vector(), (chunk, 1)))
+    p_gain = np.ascontiguousarray(p_gain, dtype=float)
+    delta = np.ascontiguousarray(dist.delta_vector(), dtype=float)
     wind = dist.wind_table(n_chunks * chunk, H)  # row k: the wind at the RK4 stage times of step k
     S_hist = np.empty((n_chunks * chunk + 1, n_S))  # row k: S_k (row 0 the initial state)
     S_hist[0] = S
@@ -154,8 +154,8 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     n_bad = np.zeros(1)  # failing samples of the chunk, counted by the compiled step (its "ok" output)
     buf, evaluate = fn.buffer()
     buf.set_arg(0, memoryview(S_in))
-    buf.set_arg(1, memoryview(p_gain_t))
-    buf.set_arg(2, memoryview(delta_t))
+    buf.set_arg(1, memoryview(p_gain))
+    buf.set_arg(2, memoryview(delta))
     show = sys.stderr.isatty() if progress is None else progress
     bar = None
     if show and n_chunks > 3:

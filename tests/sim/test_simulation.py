@@ -94,7 +94,7 @@ def test_backend_in_the_metrics_is_the_one_that_ran(monkeypatch):
     assert simulate("hover", "csmc", duration=0.1, backend="casadi", progress=False).metrics["backend"] == "casadi"
     # a "c" request whose chunk comes back as the VM Function must not be reported as compiled code
     monkeypatch.setattr(step, "CHUNK_MEMO", {})
-    monkeypatch.setattr(loop.jit, "compile_function", lambda fn, compiler=None: fn)
+    monkeypatch.setattr(loop.jit, "compile_source", lambda name, src, compiler=None, fallback=None: (fallback, None))
     monkeypatch.setattr(loop.jit, "find_compiler", lambda: "cc")
     assert simulate("hover", "csmc", duration=0.1, backend="c", progress=False).metrics["backend"] == "casadi"
 
