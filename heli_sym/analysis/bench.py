@@ -129,8 +129,15 @@ def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
         simulate("maneuver", "csmc", backend=b, duration=1.0, progress=False)  # warm-up: build / compile / load
         # best of a few full runs: the first full-length run also pays first-touch page faults of its
         # ~40 MB of result arrays, which is the allocator, not the closed loop
-        runs = [simulate("maneuver", "csmc", backend=b, progress=False) for _ in range(repeats)]
+        runs, cpu = [], []
+        for _ in range(repeats):
+            c0 = time.process_time()
+            runs.append(simulate("maneuver", "csmc", backend=b, progress=False))
+            cpu.append(time.process_time() - c0)
         out[f"{b}_s"] = min(r.metrics["wall_s"] for r in runs)
+        # CPU seconds of the whole simulate() call (set-up and reference check included): on a machine
+        # shared with other jobs the wall time measures the scheduler, the CPU time the closed loop
+        out[f"{b}_cpu_s"] = min(cpu)
         out[f"{b}_runs_s"] = [r.metrics["wall_s"] for r in runs]
         out[f"{b}_x_final"] = runs[-1].x_final
     if have_cc:
@@ -152,10 +159,13 @@ def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
     agree_T = 0.2 if quick else 0.5
     out["numpy_agreement"] = {"duration_s": agree_T, **nl.agreement(duration=agree_T)}
     T = 1.0 if quick else 2.0
+    c0 = time.process_time()
     res = nl.closed_loop("maneuver", duration=T)
+    cpu = time.process_time() - c0
     out["numpy_measured_duration_s"] = T
     out["numpy_measured_s"] = res["wall_s"]
     out["numpy_s"] = res["wall_s"] * duration / T
+    out["numpy_cpu_s"] = cpu * duration / T
     return out
 
 
@@ -379,7 +389,8 @@ def _ratios(res: dict[str, Any]) -> dict[str, Any]:
                         "numpy_over_c": _ratio(cl.get("numpy_s"), cl.get("c_s")),
                         "vm_over_c_kernel": _ratio(cl.get("casadi_s"), k),
                         "numpy_over_c_kernel": _ratio(cl.get("numpy_s"), k),
-                        "c_share_outside_compiled_code": (1 - k / cl["c_s"]) if k and cl.get("c_s") else None},
+                        "c_share_outside_compiled_code": (1 - k / cl["c_s"]) if k and cl.get("c_s") else None,
+                        "numpy_over_c_cpu": _ratio(cl.get("numpy_cpu_s"), cl.get("c_cpu_s"))},
         "step": {"vm_over_c_mapped": _ratio(st.get("casadi_mapped_us"), st.get("c_mapped_us"))},
     }
 
@@ -436,9 +447,9 @@ def bench_document(res: dict[str, Any]) -> dict[str, Any]:
     closed = {
         "scenario": cl.get("scenario"), "controller": cl.get("controller"), "disturbance": cl.get("disturbance"),
         "duration_s": cl.get("duration_s"),
-        "c": {"s": cl.get("c_s"), "runs_s": cl.get("c_runs_s")},
-        "vm": {"s": cl.get("casadi_s"), "runs_s": cl.get("casadi_runs_s")},
-        "numpy": {"s": cl.get("numpy_s"), "measured_s": cl.get("numpy_measured_s"),
+        "c": {"s": cl.get("c_s"), "runs_s": cl.get("c_runs_s"), "cpu_s": cl.get("c_cpu_s")},
+        "vm": {"s": cl.get("casadi_s"), "runs_s": cl.get("casadi_runs_s"), "cpu_s": cl.get("casadi_cpu_s")},
+        "numpy": {"s": cl.get("numpy_s"), "measured_s": cl.get("numpy_measured_s"), "cpu_s": cl.get("numpy_cpu_s"),
                   "measured_duration_s": cl.get("numpy_measured_duration_s"), "scaled_to_duration": True},
         "c_kernel": {"s": cl.get("c_kernel_s"), "step_us": cl.get("c_kernel_step_us")},
         "numpy_agreement": cl.get("numpy_agreement"), "c_vs_vm_max_abs": cl.get("c_vs_casadi_max_abs"),
@@ -514,6 +525,10 @@ def format_report(res: dict[str, Any]) -> str:
         if c_s:
             lines.append(f"  (simulate() with the C backend spends {100 * (1 - k / c_s):.0f}% of its time outside "
                          "the compiled code: per-chunk argument conversion and checks)")
+    if cl.get("numpy_cpu_s") and cl.get("c_cpu_s"):
+        lines.append(f"  CPU time (whole simulate() call, numpy scaled): C {_fmt(cl['c_cpu_s'], ' s')}, numpy "
+                     f"{_fmt(cl['numpy_cpu_s'], ' s')}: {cl['numpy_cpu_s'] / cl['c_cpu_s']:.3g}x (wall ratios "
+                     "on a busy machine measure the scheduler too)")
     if "c_kernel_step_us" in cl:
         lines.append(f"  (C kernel: {_fmt(cl['c_kernel_step_us'], ' us')} per closed-loop step incl. plant, "
                      "reference and disturbance)")
