@@ -8,6 +8,11 @@ user's cache directory (``$XDG_CACHE_HOME/heli-sym`` or ``~/.cache/heli-sym``).
 
 When no C compiler is found the caller falls back to CasADi's virtual machine
 (:func:`resolve_backend`) with one line saying why.
+
+The same folder and the same rule of trust hold other derived artefacts (e.g. the
+serialised CasADi Functions of :func:`heli_sym.model.derivation.derive_terms`):
+:func:`content_hash` names an entry, :func:`write_cached` installs it with its
+checksum file last, :func:`read_cached` returns its bytes only when they match.
 """
 
 from __future__ import annotations
@@ -41,6 +46,9 @@ __all__ = [
     "checksum_path",
     "entry_state",
     "backend_of",
+    "content_hash",
+    "read_cached",
+    "write_cached",
 ]
 
 BACKENDS = ("auto", "c", "casadi")
@@ -108,12 +116,28 @@ def generate_source(fn: ca.Function) -> str:
     return gen.dump()
 
 
-def source_hash(source: str, compiler: str, flags: tuple[str, ...] = CFLAGS) -> str:
+def content_hash(*parts: str | bytes) -> str:
+    """SHA-256 (hex) of ``parts`` in order, each followed by a NUL byte: the name of a cache entry.
+
+    Parameters
+    ----------
+    *parts : str or bytes
+        Everything the entry depends on (text is UTF-8 encoded).
+
+    Returns
+    -------
+    str
+    """
     h = hashlib.sha256()
-    for part in (source, os.path.basename(compiler), " ".join(flags), ca.__version__):
-        h.update(part.encode())
+    for part in parts:
+        h.update(part.encode() if isinstance(part, str) else part)
         h.update(b"\0")
     return h.hexdigest()
+
+
+def source_hash(source: str, compiler: str, flags: tuple[str, ...] = CFLAGS) -> str:
+    """Cache key of a compiled library: its C source, the compiler's name, the flags and the CasADi version."""
+    return content_hash(source, os.path.basename(compiler), " ".join(flags), ca.__version__)
 
 
 def library_path(fn: ca.Function, compiler: str | None = None) -> tuple[Path, str]:
@@ -176,12 +200,78 @@ def _build(fn: ca.Function, compiler: str, so: Path, src: str) -> None:
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
             raise CompileError(f"compiling {fn.name()} failed: {first}")
-        tmp_sum = Path(tmp) / checksum_path(so).name
-        tmp_sum.write_text(_digest(tmp_so) + "\n")
-        # the library first, its checksum last: an entry whose checksum is missing or
-        # does not match (a build cut short, a concurrent writer) is rebuilt, never loaded
-        os.replace(tmp_so, so)
-        os.replace(tmp_sum, checksum_path(so))
+        _install(tmp_so, so)
+
+
+def _install(tmp_file: Path, dest: Path) -> None:
+    """Move a complete ``tmp_file`` (in the cache folder) to ``dest``, then its checksum file.
+
+    The entry first, its checksum last: an entry whose checksum is missing or does not
+    match (a write cut short, a concurrent writer) is rebuilt, never used.
+    """
+    tmp_sum = tmp_file.with_name(tmp_file.name + ".sha256")
+    tmp_sum.write_text(_digest(tmp_file) + "\n")
+    os.replace(tmp_file, dest)
+    os.replace(tmp_sum, checksum_path(dest))
+
+
+def write_cached(path: Path, data: bytes) -> bool:
+    """Install ``data`` as the cache entry ``path`` (atomically, its checksum file last).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The entry, in :func:`cache_dir`.
+    data : bytes
+        Its content.
+
+    Returns
+    -------
+    bool
+        False when the cache folder cannot be written (nothing is left behind; the
+        caller goes on without the cache).
+    """
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".write-") as tmp:
+            tmp_file = Path(tmp) / path.name
+            tmp_file.write_bytes(data)
+            _install(tmp_file, path)
+    except OSError:
+        return False
+    return True
+
+
+def read_cached(path: Path) -> bytes | None:
+    """The bytes of the cache entry ``path`` when its checksum matches, else None.
+
+    A missing entry is None silently; one that fails its checksum (or has none, or
+    cannot be read) is None with one line on stderr saying it is rebuilt.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The entry, in :func:`cache_dir`.
+
+    Returns
+    -------
+    bytes or None
+    """
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        note(f"cached {path} cannot be read ({exc.strerror or exc}): rebuilding it")
+        return None
+    try:
+        recorded = checksum_path(path).read_text().strip()
+    except OSError:
+        recorded = ""
+    if hashlib.sha256(data).hexdigest() != recorded:
+        note(f"cached {path} {'fails its checksum' if recorded else 'has no checksum'}: rebuilding it")
+        return None
+    return data
 
 
 def compile_function(fn: ca.Function, compiler: str | None = None) -> ca.Function:

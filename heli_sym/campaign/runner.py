@@ -264,7 +264,8 @@ def warm_workers(client: Any, specs: list[dict[str, Any]], addrs: list[str]) -> 
     CasADi graph or its C source to find the library: each build returns the compiled closed loop
     (:func:`heli_sym.sim.step.chunk_artefact`: file name = content hash, SHA-256, bytes for a host
     without the shared disk cache), every spec of that key names it (``spec["artefact"]``, without
-    the bytes) and the loads carry it. No task is pinned to a worker address (a worker lost during
+    the bytes) and the loads carry it, with the derived terms its controller needs (so no worker
+    derives the model either). No task is pinned to a worker address (a worker lost during
     the warm-up had its pinned tasks wait forever for an address the restarted worker no longer
     has): the builds are ordinary tasks the scheduler may move, and the loads are one
     :meth:`~distributed.Client.run` per worker of :func:`warm_here`, which works in a thread beside
@@ -304,7 +305,7 @@ def warm_workers(client: Any, specs: list[dict[str, Any]], addrs: list[str]) -> 
     # ship each compiled chunk by its content hash: the specs name it, the loads carry its bytes
     for s in specs:
         if s["build_key"] in shipped:
-            s["artefact"] = {n: v for n, v in shipped[s["build_key"]].items() if n != "data"}
+            s["artefact"] = {n: v for n, v in shipped[s["build_key"]].items() if n not in ("data", "terms")}
     loads = [{**f, **({"artefact": shipped[k]} if k in shipped else {})} for k, f in firsts.items()]
     loaded = client.run(warm_here, loads, on_error="return")
     for addr in sorted(loaded):

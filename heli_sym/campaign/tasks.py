@@ -14,7 +14,10 @@ Compiled closed loops are built once per campaign and shipped by content hash: a
 may carry ``artefact`` (:func:`heli_sym.sim.step.chunk_artefact`: library name, file name
 in the disk cache, SHA-256, and in the warm-up its bytes), which the worker loads with
 :func:`heli_sym.sim.step.load_chunk_artefact` -- no CasADi graph, no C source, no hash
-computed again.  A spec with ``return_artefact`` asks :func:`warm_task` to return it.
+computed again.  A spec with ``return_artefact`` asks :func:`warm_task` to return it, with
+the serialised derived terms (:func:`heli_sym.model.derivation.export_terms`, named by their
+content hash) that the controller's initial memory needs: a worker installs them in its disk
+cache first, so it neither derives the model nor builds a graph.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from heli_sym.control.mpc import solver as mpc_solver
 from heli_sym.control.registry import MPC_CONTROLLERS, controller_for, get_controller
 from heli_sym.conventions import H
 from heli_sym.errors import HeliSymError, SimulationError
+from heli_sym.model.derivation import export_terms, import_terms
 from heli_sym.sim import mpc_loop, step
 from heli_sym.sim.disturbance import disturbance_table, make_disturbance
 from heli_sym.sim.loop import simulate
@@ -111,7 +115,8 @@ def warm_task(spec: dict[str, Any]) -> dict[str, Any]:
         ``worker``, ``pid``, ``controller``, ``build_key``, ``built`` (functions
         added to the memos), ``seconds``, ``error`` (None, or the message of a
         failed build), ``shipped`` (the compiled chunk came with the spec, no graph
-        was built) and, when the spec asks (``return_artefact``), ``artefact``
+        was built), ``derived`` (the model was derived in this process, not loaded;
+        absent for the MPC baselines) and, when the spec asks (``return_artefact``), ``artefact``
         (:func:`heli_sym.sim.step.chunk_artefact` with its bytes).
     """
     t0 = time.perf_counter()
@@ -130,12 +135,18 @@ def warm_task(spec: dict[str, Any]) -> dict[str, Any]:
             rec["built"] = len(_cache_keys() - before)
             rec["seconds"] = time.perf_counter() - t0
             return rec
+        shipped_terms = (spec.get("artefact") or {}).get("terms")
+        if shipped_terms:  # before the controller is made: it loads these instead of deriving
+            import_terms(gs.helicopter, shipped_terms)
         ctrl, terms, chunk = chunk_args(spec, sc)
         rec["shipped"] = _load_shipped(spec, ctrl, sc, terms, chunk)
         if not rec["shipped"]:
             step.chunk_function(ctrl, sc, terms, chunk, spec["backend"])
         if spec.get("return_artefact") and spec["backend"] == "c":
             rec["artefact"] = step.chunk_artefact(ctrl, sc, terms, chunk, with_data=True)
+            if rec["artefact"] is not None:
+                rec["artefact"]["terms"] = export_terms(gs.helicopter)
+        rec["derived"] = ctrl.der.source == "derived"
     except HeliSymError as exc:
         rec["error"] = str(exc)
     rec["built"] = len(_cache_keys() - before)

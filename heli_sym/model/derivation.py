@@ -14,18 +14,27 @@ result, never typed in:
 The same chain is computed in CasADi SX (numerics, code generation) and,
 for the pieces shown as closed forms, in sympy.  The paper's printed
 equations (:mod:`heli_sym.model.printed`) are then checked as claims.
+
+:func:`derive_terms` keeps its CasADi Functions in the disk cache of
+:mod:`heli_sym.jit` (serialised; named by the hash of this module's and the plant
+module's source, the helicopter parameters and the CasADi version), so a process
+that only flies or ships compiled code (a campaign worker) loads them in
+milliseconds instead of building the SX graphs again (seconds).
 """
 
 from __future__ import annotations
 
 import functools
+import json
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 import sympy as sp
 
+from heli_sym import jit
 from heli_sym.checks import Check
 from heli_sym.model.plant import (
     CASADI,
@@ -39,7 +48,7 @@ from heli_sym.params import HelicopterParams
 
 __all__ = ["N_EXT", "STATE_NAMES", "EXT_NAMES", "INPUT_NAMES", "DIST_NAMES", "ExtendedSystem", "extended_system",
            "sample_points", "eval_many", "simplify_trig", "symbolic_zero", "RelativeDegree", "relative_degree",
-           "nominal_relative_degree", "DerivedTerms", "derive_terms", "sympy_forms"]
+           "nominal_relative_degree", "DerivedTerms", "TERM_FUNCTIONS", "derive_terms", "terms_cache_path", "export_terms", "import_terms", "sympy_forms"]
 
 N_EXT = 14  # extended state dimension n_e
 STATE_NAMES = ["x", "y", "z", "V_x", "V_y", "V_z", "phi", "theta", "psi", "p", "q", "r"]
@@ -283,11 +292,19 @@ def _chain(ext: ExtendedSystem, h: Any, order: int) -> list[Any]:
     return out
 
 
+#: The Functions of :class:`DerivedTerms`, in order (what the disk cache holds).
+TERM_FUNCTIONS = ("f_p", "K", "f_psi", "g_psi", "xi3", "xi4", "psi_dot", "d1", "d2", "d3")
+#: The modules whose code builds the terms (their source is part of the cache key).
+_BUILDERS = ("derivation.py", "plant.py")
+_CACHE_FORMAT = "heli-sym derived terms 1"
+
+
 @dataclass
 class DerivedTerms:
     """The CasADi Functions a controller needs (see :class:`heli_sym.verify.claims.Derivation`), without the checks.
 
-    ``pieces`` holds the symbolic intermediate results the claim checks reuse.
+    :attr:`pieces` holds the symbolic intermediate results the claim checks reuse;
+    terms loaded from the disk cache derive them again on first use.
     """
 
     params: HelicopterParams
@@ -301,7 +318,56 @@ class DerivedTerms:
     d1: ca.Function
     d2: ca.Function
     d3: ca.Function
-    pieces: dict[str, Any]
+    _pieces: dict[str, Any] | None = field(default=None, repr=False)
+    #: Where the Functions came from: ``"derived"`` (built here) or ``"cache"`` (loaded from disk).
+    source: str = "derived"
+
+    @property
+    def pieces(self) -> dict[str, Any]:
+        """The symbolic intermediate results (derived on first use when the terms came from the cache)."""
+        if self._pieces is None:
+            self._pieces = _derive(self.params)._pieces
+        return self._pieces
+
+
+def terms_cache_path(params: HelicopterParams) -> Path:
+    """The disk-cache entry of :func:`derive_terms` for ``params``.
+
+    Named by :func:`heli_sym.jit.content_hash` of the source of the modules that build
+    the terms (this one and :mod:`heli_sym.model.plant`), the parameters and the CasADi
+    version: a change to any of them is a different entry.
+
+    Parameters
+    ----------
+    params : HelicopterParams
+        Helicopter parameters.
+
+    Returns
+    -------
+    pathlib.Path
+        In :func:`heli_sym.jit.cache_dir`.
+    """
+    here = Path(__file__).parent
+    key = jit.content_hash(_CACHE_FORMAT, *((here / f).read_bytes() for f in _BUILDERS), repr(params),
+                           ca.__version__)
+    return jit.cache_dir() / f"derived_terms_{key[:20]}.json"
+
+
+def _pack(terms: DerivedTerms) -> bytes:
+    fns = {n: getattr(terms, n).serialize() for n in TERM_FUNCTIONS}
+    return json.dumps({"format": _CACHE_FORMAT, "functions": fns}, sort_keys=True).encode()
+
+
+def _unpack(data: bytes) -> dict[str, ca.Function] | None:
+    """The Functions of a cache entry, or None when it is not a complete one of this format."""
+    try:
+        doc = json.loads(data)
+        fns = {n: ca.Function.deserialize(doc["functions"][n]) for n in TERM_FUNCTIONS}
+    except (ValueError, KeyError, TypeError, RuntimeError):
+        return None
+    if doc.get("format") != _CACHE_FORMAT or any(f.name() != n for n, f in fns.items()):
+        return None
+    return fns
 
 
 @functools.lru_cache(maxsize=4)
@@ -309,7 +375,10 @@ def derive_terms(params: HelicopterParams | None = None) -> DerivedTerms:
     """Derive f_p, K(T_m), f_psi, the psi input row, xi_3, xi_4, psi_dot and d_1..d_3.
 
     The Lie-derivative work of :func:`derive` without the claim checks and the
-    relative-degree analysis: what controllers and simulations need.
+    relative-degree analysis: what controllers and simulations need.  The Functions
+    are cached on disk (:func:`terms_cache_path`, checksummed like a compiled library);
+    a corrupt entry is derived again with one line on stderr, an unwritable cache is
+    skipped.
 
     Parameters
     ----------
@@ -319,9 +388,76 @@ def derive_terms(params: HelicopterParams | None = None) -> DerivedTerms:
     Returns
     -------
     DerivedTerms
+        ``source`` says whether they were derived or loaded.
     """
     if params is None:
         params = HelicopterParams()
+    try:
+        path: Path | None = terms_cache_path(params)
+    except OSError:  # the package's source cannot be read (e.g. a zip import): no cache
+        path = None
+    if path is not None:
+        data = jit.read_cached(path)
+        fns = _unpack(data) if data is not None else None
+        if data is not None and fns is None:
+            jit.note(f"cached {path} is not a derivation of this version: rebuilding it")
+        if fns is not None:
+            return DerivedTerms(params, **fns, source="cache")
+    terms = _derive(params)
+    if path is not None:
+        jit.write_cached(path, _pack(terms))
+    return terms
+
+
+def export_terms(params: HelicopterParams) -> dict[str, Any] | None:
+    """The cache entry of :func:`derive_terms` for ``params``, to ship to a process without this disk cache.
+
+    Parameters
+    ----------
+    params : HelicopterParams
+        Helicopter parameters (derived, or loaded, first).
+
+    Returns
+    -------
+    dict or None
+        ``{"file", "data"}`` (the entry's name, which is its content hash, and its bytes);
+        None when there is no trusted entry (an unwritable cache).
+    """
+    derive_terms(params)
+    path = terms_cache_path(params)
+    data = jit.read_cached(path)
+    return None if data is None else {"file": path.name, "data": data}
+
+
+def import_terms(params: HelicopterParams, shipped: dict[str, Any]) -> bool:
+    """Install shipped terms (:func:`export_terms`) in this disk cache, so :func:`derive_terms` loads them.
+
+    Installed only when the entry is named as this process would name it (same
+    builder source, parameters and CasADi version) and holds every Function.
+
+    Parameters
+    ----------
+    params : HelicopterParams
+        Helicopter parameters.
+    shipped : dict
+        :func:`export_terms`'s result.
+
+    Returns
+    -------
+    bool
+        Whether a trusted entry is now in the cache (False: :func:`derive_terms` derives).
+    """
+    path = terms_cache_path(params)
+    if jit.entry_state(path) == "ok":
+        return True
+    data = shipped.get("data")
+    if shipped.get("file") != path.name or not isinstance(data, bytes) or _unpack(data) is None:
+        return False
+    return jit.write_cached(path, data)
+
+
+def _derive(params: HelicopterParams) -> DerivedTerms:
+    """The derivation itself (no cache)."""
     ext = extended_system(params, CASADI)
     X = ext.X
     P, Theta, Omega, T_m, T_m_dot = X[0:3], X[6:9], X[9:12], X[12], X[13]

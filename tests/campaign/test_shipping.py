@@ -64,3 +64,27 @@ def test_an_artefact_of_other_disturbance_parts_is_not_loaded(monkeypatch):
     assert terms == ("delta", "wind")
     assert step.load_chunk_artefact(ctrl, sc, ("delta",), chunk, art) is False  # a gust-free run of the same key
     assert step.load_chunk_artefact(ctrl, sc, terms, chunk, art) is True
+
+
+def test_a_fresh_worker_neither_derives_the_model_nor_builds_a_graph(tmp_path, monkeypatch):
+    from heli_sym.model import derivation
+
+    first = tasks.warm_task(_spec(return_artefact=True))
+    art = first["artefact"]
+    assert art["terms"]["file"] == derivation.terms_cache_path(load_gains("default").helicopter).name
+
+    # a fresh process on a host without this disk cache: empty memos, empty cache, deriving or building fails
+    monkeypatch.setattr(step, "CHUNK_MEMO", {})
+    monkeypatch.setattr(step, "ARTEFACTS", {})
+    monkeypatch.setattr(tasks, "_SCENARIOS", {})
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
+    derivation.derive_terms.cache_clear()
+    monkeypatch.setattr(derivation, "_derive", lambda params: pytest.fail("the model was derived on the worker"))
+    monkeypatch.setattr(step, "closed_loop_step", lambda *a, **k: pytest.fail("the graph was rebuilt"))
+    try:
+        rec = tasks.warm_task(_spec(artefact=art))
+        assert rec["error"] is None and rec["shipped"] is True and rec["derived"] is False
+        row = tasks.run_task(_spec(artefact={k: v for k, v in art.items() if k not in ("data", "terms")}))
+        assert row["status"] == "ok" and row["cache_hit"] is True and row["rms_error_x"] > 0
+    finally:
+        derivation.derive_terms.cache_clear()  # no terms of the private cache left in the memo
