@@ -25,6 +25,7 @@ from contextlib import ExitStack, contextmanager
 from typing import Any, Iterator
 
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
+from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_task, warm_task
 
 __all__ = ["SCHEDULER_TIMEOUT_S", "execute", "cluster_client", "local_cluster", "warm_workers", "warm_here"]
@@ -55,7 +56,8 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
     rows : list of dict
         One per spec, in spec order.
     info : dict
-        ``scheduler``, ``workers`` (address: ``{"pid"}``), ``warmup`` (records of
+        ``scheduler``, ``workers`` (address: ``{"pid"}``, and ``ready_s``: seconds from the
+        process's creation to the end of its preload, :func:`heli_sym.campaign.ready.startup_seconds`), ``warmup`` (records of
         :func:`heli_sym.campaign.tasks.warm_task`) and ``timing`` (``startup_s``,
         ``warmup_s``, ``runs_s``, ``total_s``).
 
@@ -74,6 +76,10 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         pids: dict[str, int] = client.run(os.getpid)
         addrs = sorted(pids)
         info["workers"] = {a: {"pid": pids[a]} for a in addrs}
+        ready = client.run(startup_seconds, on_error="return")
+        for a in addrs:
+            if isinstance(ready.get(a), float):  # None: not started with the preload (an external scheduler's)
+                info["workers"][a]["ready_s"] = ready[a]
         info["timing"]["startup_s"] = time.perf_counter() - t_start
 
         t0 = time.perf_counter()
@@ -154,6 +160,9 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
 def local_cluster(workers: int) -> Any:
     """LocalCluster of ``workers`` processes, one thread each, without dask's malloc-trim setting.
 
+    Each worker runs the preloads :mod:`heli_sym.campaign.quiet` (SIGINT ignored) and
+    :mod:`heli_sym.campaign.ready` (the imports and sympy's first use paid while it starts).
+
     The nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` in the workers' environment
     by default; with it glibc returns freed memory eagerly and a run that
     allocates per chunk pays for fresh pages (measured 1.6x slower per run
@@ -179,7 +188,7 @@ def local_cluster(workers: int) -> Any:
         with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
             cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=":0", silence_logs=logging.CRITICAL,
-                                   preload=["heli_sym.campaign.quiet"])
+                                   preload=["heli_sym.campaign.quiet", "heli_sym.campaign.ready"])
             with _sigint_ignored_while_spawning(workers):
                 cluster.scale(workers)
     except BaseException:  # e.g. a Ctrl-C while the workers start: close what was started

@@ -292,4 +292,4 @@ def test_throughput_report_prints_the_ratio_against_the_target():
             "workers": {w: {"runs_per_s": 5.0 * w * 0.9, "runs_s": 1.0, "startup_s": 0.3, "warmup_s": 1.4,
                             "task_wall_s_mean": 0.2, "compiled_once_per_worker": True} for w in (1, 2)}}
     text = format_throughput(fake)
-    assert "1.80x" in text and ">= 1.7x" in text and "met" in text
+    assert "1.80x" in text and f">= {TARGET_SPEEDUP:g}x" in text and "met" in text
