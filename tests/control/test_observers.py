@@ -279,8 +279,11 @@ def test_implicit_step_newton_start_and_first_iterate():
     c = nonrecursive_gains(LAM3, L3)
     a = [h ** (i + 1) * c[i] for i in range(n)]
     b = h ** 4 * c[3]
-    zz = np.array([0.5, -1.0, 2.0, 1.0])
-    for target in (0.3, -0.02, 5.0, 1e-5):
+    # targets where each of the four one-term bounds is the smallest (|w| = 0.3 ... 1e-5: the m^(1/4) and a_0 terms,
+    # 1e-6: the a_1 term, 6e-7: the a_2 term); the small ones with z = 0 so that w is exact
+    cases = [(np.array([0.5, -1.0, 2.0, 1.0]), t) for t in (0.3, -0.02, 5.0, 1e-5)] + [(np.zeros(4), t)
+                                                                                      for t in (1e-6, -6e-7)]
+    for zz, target in cases:
         fv = sum(h ** j * zz[j] for j in range(4)) - target
         m = abs(target) - b
         rho0 = min([m ** 0.25] + [(m / a[i]) ** (1 / (n - i)) for i in range(n)])
