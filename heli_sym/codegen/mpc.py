@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -123,7 +123,9 @@ def mpc_functions(gains: Any = None, options: Any = None) -> MPCFunctions:
     ConfigError
         Invalid options (a blocking :func:`heli_sym.control.mpc.checks.mpc_checks` failure).
     """
-    o = mpc_options(options)
+    # the C wrapper (templates mpc.c) calls the NLP solver's signature: the export generates sqpmethod
+    # (the same RTI step as the default one-QP qrqp step, bit for bit; rti_solver is not in the solver's hash)
+    o = replace(mpc_options(options), rti_solver="sqpmethod")
     gs = load_gains(gains)
     params = gs.helicopter
     require_checks(o, params)

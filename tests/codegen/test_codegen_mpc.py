@@ -100,7 +100,7 @@ def test_export_writes_the_documented_interface(exported):
             "mpc_work_t *work);") in header
     assert "NOT reentrant" in header
     name = re.search(r'#define MPC_SOLVER_NAME "(\w+)"', header).group(1)
-    nm = mpc_solver.get_nmpc(mpc_options.MPCOptions(**OPTIONS), load_params(), "casadi")
+    nm = mpc_solver.get_nmpc(mpc_options.MPCOptions(**OPTIONS, rti_solver="sqpmethod"), load_params(), "casadi")
     assert name == nm.solver_vm.name() and name.startswith("mpc_rti_N4_")
     gen = (folder / "mpc_gen.c").read_text()
     assert f"int {name}(const casadi_real** arg" in gen and "int mpc_dob(const casadi_real** arg" in gen
@@ -134,7 +134,7 @@ def test_export_is_byte_stable_and_checked(exported, tmp_path):
 
 
 def test_solver_memory_pool_must_be_declared():
-    nm = mpc_solver.get_nmpc(mpc_options.MPCOptions(**OPTIONS), load_params(), "casadi")
+    nm = mpc_solver.get_nmpc(mpc_options.MPCOptions(**OPTIONS, rti_solver="sqpmethod"), load_params(), "casadi")
     with pytest.raises(codegen_common.CodegenError, match="memory"):
         codegen_common.generate_c("mpc_gen", [nm.solver_vm])
     gen = codegen_common.generate_c("mpc_gen", [nm.solver_vm], memory_pool=(nm.solver_vm.name(),))

@@ -13,9 +13,12 @@ from heli_sym.conventions import H
 from heli_sym.errors import ConfigError
 from heli_sym.params import MPCGains, mpc_rules
 
-__all__ = ['MODES', 'MPCOptions']
+__all__ = ['MODES', 'RTI_SOLVERS', 'MPCOptions']
 
 MODES = ("rti", "converged")
+
+#: How an RTI step is solved: one linearisation and one QP (qrqp or hpipm), or ``sqpmethod`` with one iteration.
+RTI_SOLVERS = ("qrqp", "hpipm", "sqpmethod")
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,13 @@ class MPCOptions:
         solver to return its initial guess, used to test failure handling).
     rti_warmup : int, default 5
         SQP iterations at the first sample of an RTI run.
+    rti_solver : {"qrqp", "hpipm", "sqpmethod"}, default "qrqp"
+        How one RTI step is solved (``"rti"`` mode): ``"qrqp"`` and ``"hpipm"``
+        linearise once and solve one QP with that solver
+        (:mod:`heli_sym.control.mpc.rti`; hpipm on the OCP stage structure, CasADi
+        VM only); ``"sqpmethod"`` is CasADi's SQP method with one iteration and
+        qrqp (the same step, with a second constraint Jacobian per call; what the
+        C export generates).  ``"converged"`` mode always uses ``sqpmethod``.
     tol_pr, tol_du : float
         Primal / dual tolerances of ``"converged"`` mode.
     offset_free : bool, default False
@@ -78,6 +88,7 @@ class MPCOptions:
     mode: str = "rti"
     max_iter: int = 20
     rti_warmup: int = 5
+    rti_solver: str = "qrqp"
     tol_pr: float = 1e-6
     tol_du: float = 1e-4
     offset_free: bool = False
@@ -98,6 +109,9 @@ class MPCOptions:
         mpc_rules(self, "MPCOptions.", ConfigError)
         if self.mode not in MODES:
             raise ConfigError(f"MPCOptions.mode: choose one of {', '.join(MODES)}, got {self.mode!r}")
+        if self.rti_solver not in RTI_SOLVERS:
+            raise ConfigError(f"MPCOptions.rti_solver: choose one of {', '.join(RTI_SOLVERS)}, "
+                              f"got {self.rti_solver!r}")
         for name in ("max_iter", "rti_warmup"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:

@@ -17,7 +17,13 @@ Formulation
   (small-angle hover thrust: ``theta_r = -a_x^b / g``, ``phi_r = a_y^b / g`` in the
   yaw-rotated frame); ``psi_r``; rates ``(0, 0, psi_r')``.  Inputs are
   referenced to the hover trim u = 0.
-* Solver: CasADi ``nlpsol("sqpmethod")`` with ``qpsol="qrqp"`` -- the
+* RTI step (``options.rti_solver``, default ``"qrqp"``): one CasADi Function that
+  linearises once and solves one QP (:mod:`heli_sym.control.mpc.rti`: qrqp, or
+  hpipm on the stage structure); ``"sqpmethod"`` keeps the solver below with one
+  iteration (the same step, bit-identical with qrqp, but two constraint Jacobians
+  per call).
+* Solver (``"converged"`` mode, ``rti_solver="sqpmethod"`` and the C export): CasADi
+  ``nlpsol("sqpmethod")`` with ``qpsol="qrqp"`` -- the
   combination CasADi documents as C-code-generatable (casadi issues #2200,
   #2307: "Codegen of QRQP+SQP").  The Hessian is the constant Gauss-Newton
   one of the least-squares cost, passed through the ``hess_lag`` option, so
@@ -33,10 +39,10 @@ Formulation
   other than success / "Maximum_Iterations_Exceeded" keeps the last applied
   input, is counted (``metrics["mpc"]["failures"]``) and the run continues.
   With ``max_iter`` reached in ``"converged"`` mode the iterate is used and
-  counted in ``max_iter_hits``.  Compiled solvers (backend ``"c"``) expose no
-  statistics, so there a failure is an exception or a non-finite solution, and
+  counted in ``max_iter_hits``.  Compiled solvers (backend ``"c"``) and the
+  one-QP RTI step expose no statistics, so there a failure is an exception or a non-finite solution, and
   SQP iteration counts are not reported.
-* Code generation: the whole ``nlpsol`` Function (sqpmethod + qrqp + the
+* Code generation: the whole solver Function (the RTI step or sqpmethod, qrqp, the
   SX model functions) goes through :func:`heli_sym.jit.compile_function`
   (CasADi ``CodeGenerator``, one self-contained C file, compiled with the
   project flags and cached by source hash in :func:`heli_sym.jit.cache_dir`);
@@ -78,11 +84,13 @@ import numpy as np
 
 from heli_sym import jit
 from heli_sym.control.mpc.options import MPCOptions
+from heli_sym.control.mpc.rti import rti_step_function
+from heli_sym.errors import ConfigError
 from heli_sym.model.plant import NU, NX, plant_rhs
 from heli_sym.params import HelicopterParams
 
 __all__ = ["OK_STATUSES", "discrete_model", "reference_states", "NMPC", "hash_options", "get_nmpc", "SOLVER_MEMO",
-           "NOT_IN_SOLVER"]
+           "NOT_IN_SOLVER", "solver_kind"]
 
 OK_STATUSES = ("Solve_Succeeded", "Maximum_Iterations_Exceeded")
 
@@ -118,7 +126,7 @@ def reference_states(scenario: Any, t_nodes: np.ndarray, g: float = 9.81) -> np.
 
 
 class NMPC:
-    """The multiple-shooting NLP, its sqpmethod/qrqp solver and the warm start.
+    """The multiple-shooting NLP, its solver (one-QP RTI step or sqpmethod/qrqp) and the warm start.
 
     Parameters
     ----------
@@ -126,6 +134,11 @@ class NMPC:
     params : HelicopterParams
     backend : {"casadi", "c"}
         ``"c"`` compiles the whole solver Function to C (cached by source hash).
+
+    Raises
+    ------
+    ConfigError
+        ``rti_solver="hpipm"`` with ``backend="c"`` (its generated C needs the HPIPM libraries).
     """
 
     def __init__(self, options: MPCOptions, params: HelicopterParams, backend: str = "casadi") -> None:
@@ -133,10 +146,12 @@ class NMPC:
         self.params = params
         self.backend = backend
         self.N = options.n_intervals
+        self.kind = solver_kind(options)
+        if self.kind == "hpipm" and backend == "c":
+            raise ConfigError("MPCOptions.rti_solver 'hpipm' runs in the CasADi VM only (its generated C needs "
+                              "the HPIPM and BLASFEO libraries): use rti_solver 'qrqp' with the C backend")
         self.F = discrete_model(params, options.dt)
-        self.nlp, self.hess = self._build()
-        self.solver_vm = self._solver("converged" if options.mode == "converged" else "rti")
-        self.solver = jit.compile_function(self.solver_vm) if backend == "c" else self.solver_vm
+        self.nlp, self.hess, self.hess_diag = self._build()
         self.nw = self.nlp["x"].numel()
         self.ng = self.nlp["g"].numel()
         lbx, ubx = np.full(self.nw, -np.inf), np.full(self.nw, np.inf)
@@ -144,6 +159,13 @@ class NMPC:
             o = i * (NX + NU) + NX
             lbx[o:o + NU], ubx[o:o + NU] = options.u_lower, options.u_upper
         self.lbx, self.ubx = lbx, ubx
+        if self.kind == "sqpmethod":
+            self.solver_vm = self._solver("converged" if options.mode == "converged" else "rti")
+        else:
+            tag = hash_options(options, params)
+            self.solver_vm = rti_step_function(self.nlp, self.F, self.hess_diag, lbx, ubx, self.N,
+                                               f"mpc_rti{self.kind}_N{self.N}_{tag}", self.kind)
+        self.solver = jit.compile_function(self.solver_vm) if backend == "c" else self.solver_vm
         self.w = np.zeros(self.nw)
         self.lam_x = np.zeros(self.nw)
         self.lam_g = np.zeros(self.ng)
@@ -159,7 +181,8 @@ class NMPC:
         """
         f = self.solver
         self._args = {name: np.zeros(f.nnz_in(i)) for i, name in enumerate(f.name_in())}
-        self._args["lbx"][:], self._args["ubx"][:] = self.lbx, self.ubx  # lbg = ubg = 0: equality constraints
+        if "lbx" in self._args:  # the NLP solver; the RTI step has its bounds built in
+            self._args["lbx"][:], self._args["ubx"][:] = self.lbx, self.ubx  # lbg = ubg = 0: equality constraints
         self._res = {name: np.zeros(f.nnz_out(i)) for i, name in enumerate(f.name_out())}
         self._buf, self._evaluate = f.buffer()
         for i, name in enumerate(f.name_in()):
@@ -168,7 +191,7 @@ class NMPC:
             self._buf.set_res(i, memoryview(self._res[name]))
 
     # -- construction ------------------------------------------------------
-    def _build(self) -> tuple[dict[str, Any], ca.Function]:
+    def _build(self) -> tuple[dict[str, Any], ca.Function, np.ndarray]:
         o, N = self.options, self.N
         X = [ca.SX.sym(f"X{i}", NX) for i in range(N + 1)]
         U = [ca.SX.sym(f"U{i}", NU) for i in range(N)]
@@ -193,7 +216,7 @@ class NMPC:
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
         hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [ca.diag(lam_f * ca.DM(hdiag))],
                            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
-        return {"x": w, "p": p, "f": J, "g": g}, hess
+        return {"x": w, "p": p, "f": J, "g": g}, hess, hdiag
 
     def _solver(self, mode: str) -> ca.Function:
         o = self.options
@@ -239,8 +262,8 @@ class NMPC:
         return {k: self._res[k].copy() for k in ("x", "lam_x", "lam_g")}
 
     def stats(self) -> dict[str, Any]:
-        """Solver statistics of the last call (VM backend only; empty for compiled code)."""
-        if self.backend == "c":
+        """Solver statistics of the last call (VM sqpmethod only; empty for compiled code and the RTI step)."""
+        if self.backend == "c" or self.kind != "sqpmethod":
             return {}
         try:
             return dict(self._buf.stats())
@@ -308,7 +331,24 @@ class NMPC:
 
 #: Options that do not change the solver (the offset-free observer runs outside it): left out of its hash,
 #: so "mpc" and "mpc-of" share one solver and one compiled library.
-NOT_IN_SOLVER = ("offset_free",)
+#: ``rti_solver`` is left out too: the solver kind is part of the Function's name (:func:`solver_kind`).
+NOT_IN_SOLVER = ("offset_free", "rti_solver")
+
+
+def solver_kind(options: MPCOptions) -> str:
+    """The solver an NMPC of these options builds: ``"sqpmethod"``, or the QP of the one-QP RTI step.
+
+    Parameters
+    ----------
+    options : MPCOptions
+        ``"converged"`` mode always gives ``"sqpmethod"``; ``"rti"`` mode gives ``options.rti_solver``.
+
+    Returns
+    -------
+    str
+        ``"qrqp"``, ``"hpipm"`` or ``"sqpmethod"``.
+    """
+    return "sqpmethod" if options.mode == "converged" else options.rti_solver
 
 
 def hash_options(options: MPCOptions, params: HelicopterParams) -> str:
@@ -325,7 +365,7 @@ SOLVER_MEMO: dict[tuple[Any, ...], NMPC] = {}
 
 def get_nmpc(options: MPCOptions, params: HelicopterParams, backend: str) -> NMPC:
     """A fresh-state NMPC, reusing the (expensive) solver of an identical configuration."""
-    key = (hash_options(options, params), backend)
+    key = (hash_options(options, params), solver_kind(options), backend)
     if key not in SOLVER_MEMO:
         SOLVER_MEMO[key] = NMPC(options, params, backend)
     m = SOLVER_MEMO[key]
