@@ -237,7 +237,7 @@ def _mpc(quick: bool, have_cc: bool) -> dict[str, Any]:
     """
     from heli_sym.analysis.mpc_bench import mpc_benchmark
 
-    out = mpc_benchmark(n=MPC_SAMPLES[0] if quick else MPC_SAMPLES[1])
+    out = mpc_benchmark(n=MPC_SAMPLES[0] if quick else MPC_SAMPLES[1], compile_cpu=not quick and have_cc)
     if not have_cc:
         out["note"] = "no C compiler: VM only"
     return out
@@ -473,6 +473,14 @@ def _format_mpc(mp: dict[str, Any] | None) -> list[str]:
         lines.append(f"  {what:<36} {'   '.join(row)}{extra}")
     if "max_abs_diff" in mp:
         lines.append(f"  C vs VM cold-start solutions: max |diff| = {mp['max_abs_diff']:.1e}")
+    for kind, e in (mp.get("rti_solvers") or {}).items():
+        cells = [f"{lab} {_fmt(e[b]['median_ms'], ' ms')}" for b, lab in (("c", "C"), ("vm", "VM")) if e.get(b)]
+        comp = e.get("compile")
+        du = max((v for v in e["max_abs_du_vs_sqpmethod"].values() if v is not None), default=None)
+        lines.append(f"  RTI step {kind:<10} {'   '.join(cells)}"
+                     + (f"   C/VM {e['c_over_vm']:.2f}" if e.get("c_over_vm") else "")
+                     + (f"   compile {comp['cpu_s']:.1f} s CPU" if comp else "")
+                     + (f"   max |u - u_sqpmethod| {du:.1e}" if du is not None else ""))
     if "note" in mp:
         lines.append(f"  {mp['note']}")
     return lines

@@ -3,20 +3,25 @@
 from __future__ import annotations
 
 import dataclasses
+import resource
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from heli_sym import jit
-from heli_sym.control.mpc.options import MPCOptions
+from heli_sym.control.mpc.options import RTI_SOLVERS, MPCOptions
 from heli_sym.control.mpc.solver import NMPC, get_nmpc, reference_states
+from heli_sym.conventions import H
 from heli_sym.model.plant import NU, NX
 from heli_sym.params import HelicopterParams, load_gains
 from heli_sym.sim.mpc_loop import simulate_mpc
 from heli_sym.sim.scenario import load_scenario
 
-__all__ = ['hover_problems', 'codegen_agreement', 'mpc_benchmark']
+__all__ = ['hover_problems', 'codegen_agreement', 'mpc_benchmark', 'rti_solver_comparison', 'compile_cpu_seconds']
 
 def hover_problems(mpc: NMPC, n: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
     """``n`` random problems around the hover, as ``(w0, p)`` pairs (cold guess, parameters).
@@ -83,8 +88,114 @@ def codegen_agreement(options: MPCOptions | None = None, params: HelicopterParam
             "backends": {"vm": jit.backend_of(vm.solver), "compiled": jit.backend_of(cc.solver)}}
 
 
+def compile_cpu_seconds(fn: Any, compiler: str | None = None) -> dict[str, Any]:
+    """CPU time of compiling ``fn``'s generated C with the project flags, in a scratch folder (no cache).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The Function to generate and compile.
+    compiler : str, optional
+        Compiler executable; default :func:`heli_sym.jit.find_compiler`.
+
+    Returns
+    -------
+    dict
+        ``{"cpu_s", "source_bytes", "flags"}``: user + system CPU of the compiler process.
+
+    Raises
+    ------
+    heli_sym.jit.CompileError
+        The compiler failed.
+    """
+    compiler = compiler or jit.find_compiler()
+    src = jit.generate_source(fn)
+    with tempfile.TemporaryDirectory(prefix="heli-sym-compile-") as tmp:
+        c_file = Path(tmp) / f"{fn.name()}.c"
+        c_file.write_text(src)
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        proc = subprocess.run([compiler, *jit.CFLAGS, str(c_file), "-o", str(Path(tmp) / "f.so"), "-lm"],
+                              capture_output=True, text=True)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise jit.CompileError(f"compiling {fn.name()} failed: {(proc.stderr.strip().splitlines() or [''])[0]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"cpu_s": float(cpu), "source_bytes": len(src.encode()), "flags": " ".join(jit.CFLAGS)}
+
+
+def rti_solver_comparison(n: int = 50, options: MPCOptions | None = None, params: HelicopterParams | None = None,
+                          compile_cpu: bool = False) -> dict[str, Any]:
+    """The RTI step of every ``rti_solver`` side by side, interleaved on the same warm-started samples.
+
+    The measured states of the first ``n`` samples of the maneuver (paper disturbance,
+    :func:`heli_sym.sim.mpc_loop.simulate_mpc` with ``"sqpmethod"`` on the VM) are fed,
+    sample by sample, to every solver and backend in turn (hpipm: VM only), each
+    warm-started from its own previous solution as in the closed loop; so every solver
+    sees the same problems under the same machine load.  The first sample (cold start,
+    RTI warm-up) is left out of the times.
+
+    Parameters
+    ----------
+    n : int, default 50
+        MPC samples.
+    options : MPCOptions, optional
+        Default options when omitted (``rti_solver`` is replaced by each solver in turn).
+    params : HelicopterParams, optional
+        Plant and model parameters (paper values when omitted).
+    compile_cpu : bool, default False
+        Also compile each solver's generated C once from scratch and record the compiler's CPU
+        seconds (:func:`compile_cpu_seconds`; seconds for qrqp, tens of seconds for sqpmethod at N = 30).
+
+    Returns
+    -------
+    dict
+        ``{solver: {"vm": {"median_ms", "p95_ms", "failures", "ran"}, "c": {...} or None, "c_over_vm",
+        "max_abs_du_vs_sqpmethod": {"vm", "c"}, "compile": {...} (with ``compile_cpu``)}}``.
+    """
+    o = options or MPCOptions()
+    params = params or HelicopterParams()
+    gains = dataclasses.replace(load_gains("default"), helicopter=params)
+    backends = ["casadi"] + (["c"] if jit.find_compiler() is not None else [])
+    sc = load_scenario("maneuver")
+    ref = simulate_mpc(sc, gains=gains, duration=n * o.dt, options=dataclasses.replace(o, rti_solver="sqpmethod"))
+    m = o.steps_per_sample
+    node_dt = o.dt * np.arange(o.n_intervals + 1)
+    solvers = {(kind, be): get_nmpc(dataclasses.replace(o, rti_solver=kind), params, be)
+               for kind in RTI_SOLVERS for be in backends if not (kind == "hpipm" and be == "c")}
+    times: dict[tuple[str, str], list[float]] = {key: [] for key in solvers}
+    inputs: dict[tuple[str, str], list[np.ndarray]] = {key: [] for key in solvers}
+    fails = dict.fromkeys(solvers, 0)
+    for k in range(n):
+        x_meas = ref.x[k * m]
+        x_ref = reference_states(sc, k * m * H + node_dt, params.g)
+        for key, s in solvers.items():
+            u, info = s.step(x_meas, x_ref, np.zeros(6))
+            fails[key] += int(u is None)
+            inputs[key].append(np.full(NU, np.nan) if u is None else u)
+            if k:
+                times[key].append(info["time_s"] * 1e3)
+    out: dict[str, Any] = {}
+    for kind in RTI_SOLVERS:
+        entry: dict[str, Any] = {"vm": None, "c": None}
+        for be in backends:
+            key, name = (kind, be), ("vm" if be == "casadi" else "c")
+            if key in solvers:
+                st = np.asarray(times[key])
+                entry[name] = {"median_ms": float(np.median(st)), "p95_ms": float(np.percentile(st, 95)),
+                               "failures": fails[key], "ran": jit.backend_of(solvers[key].solver)}
+        entry["c_over_vm"] = (entry["c"]["median_ms"] / entry["vm"]["median_ms"]) if entry["c"] else None
+        entry["max_abs_du_vs_sqpmethod"] = {
+            ("vm" if be == "casadi" else "c"): (float(np.max(np.abs(np.array(inputs[kind, be])
+                                                                    - np.array(inputs["sqpmethod", be]))))
+                                                if (kind, be) in solvers else None) for be in ("casadi", "c")}
+        if compile_cpu and "c" in backends and kind != "hpipm":
+            entry["compile"] = compile_cpu_seconds(solvers[kind, "casadi"].solver_vm)
+        out[kind] = entry
+    return out
+
+
 def mpc_benchmark(n: int = 50, options: MPCOptions | None = None, params: HelicopterParams | None = None,
-                  seed: int = 0) -> dict[str, Any]:
+                  seed: int = 0, compile_cpu: bool = False) -> dict[str, Any]:
     """Solve time per MPC step, compiled C vs CasADi VM.
 
     Two measurements per backend:
@@ -105,19 +216,21 @@ def mpc_benchmark(n: int = 50, options: MPCOptions | None = None, params: Helico
         Plant and model parameters (paper values when omitted).
     seed : int, default 0
         Seed of the random cold-start problems.
+    compile_cpu : bool, default False
+        Passed to :func:`rti_solver_comparison` (compiler CPU seconds of each solver).
 
     Returns
     -------
     dict
-        ``{"mode", "N", "n", "vm": {...}, "c": {...} or None, "speedup_median",
-        "max_abs_diff"}``; each backend entry holds ``closed_loop`` and
+        ``{"mode", "N", "n", "rti_solver", "vm": {...}, "c": {...} or None, "speedup_median",
+        "max_abs_diff", "rti_solvers"}`` (``rti_solvers``: :func:`rti_solver_comparison`, in ``"rti"`` mode); each backend entry holds ``closed_loop`` and
         ``cold_start`` with ``median_ms`` and ``p95_ms``.  ``max_abs_diff`` is the
         largest difference of the cold-start solutions of the two backends.
     """
     o = options or MPCOptions()
     params = params or HelicopterParams()
     gains = dataclasses.replace(load_gains("default"), helicopter=params)
-    out: dict[str, Any] = {"mode": o.mode, "N": o.n_intervals, "n": int(n)}
+    out: dict[str, Any] = {"mode": o.mode, "N": o.n_intervals, "n": int(n), "rti_solver": o.rti_solver}
     backends = ["casadi"] + (["c"] if jit.find_compiler() is not None else [])
     sols: dict[str, list[np.ndarray]] = {}
     for be in backends:
@@ -141,4 +254,6 @@ def mpc_benchmark(n: int = 50, options: MPCOptions | None = None, params: Helico
         out["max_abs_diff"] = float(max(np.max(np.abs(a - b)) for a, b in zip(sols["vm"], sols["c"])))
     else:
         out["c"] = None
+    if o.mode == "rti":
+        out["rti_solvers"] = rti_solver_comparison(n, o, params, compile_cpu)
     return out

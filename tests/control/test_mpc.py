@@ -9,10 +9,12 @@ import pytest
 
 from heli_sym import jit
 from heli_sym.errors import ConfigError
-from heli_sym.analysis.mpc_bench import codegen_agreement
+from heli_sym.analysis.mpc_bench import codegen_agreement, hover_problems
 from heli_sym.control.mpc.checks import mpc_checks
 from heli_sym.control.mpc.options import MPCOptions
+from heli_sym.control.mpc.rti import rti_step_function
 from heli_sym.control.mpc.solver import NMPC
+from heli_sym.params import HelicopterParams
 from heli_sym.sim.mpc_loop import simulate_mpc
 
 
@@ -124,7 +126,58 @@ def test_blocking_check_failure_stops_simulation():
     ({"observer_gain": 2.0}, "observer_gain"),
     ({"u_lower": (0.3, -0.2, -0.2, -0.4), "u_upper": (0.3, 0.2, 0.2, 0.4)}, "u_lower"),
     ({"Q_rate": (1.0, float("nan"), 1.0)}, "Q_rate"),
+    ({"rti_solver": "osqp"}, "rti_solver"),
 ])
 def test_options_validation_names_field(kwargs, field):
     with pytest.raises(ConfigError, match=field):
         MPCOptions(**kwargs)
+
+
+SHORT = MPCOptions(horizon_s=0.25)  # N = 5: small solvers, quick to build and compile
+
+
+def _nmpc(kind, backend="casadi"):
+    return NMPC(dataclasses.replace(SHORT, rti_solver=kind), HelicopterParams(), backend)
+
+
+def test_one_qp_rti_step_is_the_sqpmethod_step():
+    new, old, hp = _nmpc("qrqp"), _nmpc("sqpmethod"), _nmpc("hpipm")
+    assert (new.kind, old.kind, hp.kind) == ("qrqp", "sqpmethod", "hpipm")
+    assert new.solver_vm.name().startswith("mpc_rtiqrqp_N5_") and old.solver_vm.is_a("Nlpsol", True)
+    assert "lbx" not in new.solver_vm.name_in()  # bounds are constants of the step
+    rng = np.random.default_rng(3)
+    for w0, p in hover_problems(old, 4, seed=1):
+        lx, lg = rng.normal(size=old.nw) * 1e-2, rng.normal(size=old.ng) * 1e-2  # warm-start duals
+        a, b, c = old.call(w0, p, lx, lg), new.call(w0, p, lx, lg), hp.call(w0, p, lx, lg)
+        assert np.max(np.abs(a["x"] - w0)) > 1e-3  # the step moved the guess
+        np.testing.assert_allclose(b["x"], a["x"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b["lam_g"], a["lam_g"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(new.input_of(c["x"]), new.input_of(a["x"]), rtol=0, atol=1e-7)
+
+
+def test_one_qp_rti_step_flies_the_sqpmethod_closed_loop():
+    runs = {k: simulate_mpc("hover", duration=1.0, options=dataclasses.replace(SHORT, rti_solver=k))
+            for k in ("qrqp", "sqpmethod")}
+    np.testing.assert_allclose(runs["qrqp"].u, runs["sqpmethod"].u, rtol=0, atol=1e-12)
+    assert runs["qrqp"].metrics["mpc"]["failures"] == 0
+    assert runs["qrqp"].metrics["mpc"]["sqp_iterations"]["max"] == SHORT.rti_warmup + 1
+
+
+@pytest.mark.needs_cc
+def test_one_qp_rti_step_runs_compiled(tmp_path, monkeypatch):
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
+    cc, old = _nmpc("qrqp", "c"), _nmpc("sqpmethod")
+    assert jit.backend_of(cc.solver) == "c"  # the generated step really runs
+    for w0, p in hover_problems(old, 3):
+        z = np.zeros
+        a, b = old.call(w0, p, z(old.nw), z(old.ng)), cc.call(w0, p, z(cc.nw), z(cc.ng))
+        np.testing.assert_allclose(cc.input_of(b["x"]), old.input_of(a["x"]), rtol=0, atol=1e-10)
+    assert [p.name for p in tmp_path.glob("*.so")][0].startswith("mpc_rtiqrqp_N5_")
+
+
+def test_bad_rti_solver_choices_are_refused():
+    with pytest.raises(ConfigError, match="hpipm.*VM only.*qrqp"):
+        _nmpc("hpipm", "c")
+    old = _nmpc("sqpmethod")
+    with pytest.raises(ValueError, match="choose one of qrqp, hpipm"):
+        rti_step_function(old.nlp, old.F, old.hess_diag, old.lbx, old.ubx, old.N, "x", qp="osqp")
