@@ -15,12 +15,14 @@
 * **loading**: cold compile + load of the closed-loop chunk and of the step
   (empty temporary ``HELI_SYM_CACHE``) and warm load (cached library, in a
   fresh process);
-* **NMPC solve per step**: the baseline's solver (``sqpmethod`` + ``qrqp``,
+* **NMPC solve per step**: the baseline's solver (the one-QP RTI step with ``qrqp``,
   default :class:`heli_sym.control.mpc.options.MPCOptions`) compiled to C against the
   CasADi VM, median and p95 per MPC step, through
   :func:`heli_sym.analysis.mpc_bench.mpc_benchmark` (warm-started RTI steps of the
-  maneuver, and cold starts from random hover states); the first run on a
-  machine compiles the solver (about 45 s for N = 30, then cached).
+  maneuver, and cold starts from random hover states), and every ``rti_solver``
+  (qrqp, hpipm, sqpmethod) side by side on the same samples with its compiler CPU
+  (full run); the first run on a machine compiles the solvers (about 5 s for the
+  qrqp step, 40 s for sqpmethod at N = 30, then cached).
 
 :func:`format_report` prints the numbers, the ratios and where each stands
 against its target (PASS/MISS).  Timings are measurements, never asserted
