@@ -333,15 +333,19 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
     res["campaign"] = _campaign(quick, have_cc)
     res["disturbance"] = wind_table_figures(quick)
     cl, st, ld, mp = res["closed_loop"], res["step"], res["loading"], res["mpc"]
+    side = (mp.get("rti_solvers") or {}).get(mp.get("rti_solver")) or {}
     values = {
         "loop_vs_numpy": cl["numpy_s"] / cl["c_s"] if "numpy_s" in cl and "c_s" in cl else None,
         "loop_vs_vm": cl["casadi_s"] / cl["c_s"] if "c_s" in cl else None,
         "warm_load_s": ld.get("warm_loop_s"),
         "cold_load_s": ld.get("cold_loop_s"),
         "step_us": st.get("c_mapped_us"),
-        "mpc_step_ms": (mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
-        "mpc_c_vs_vm": _ratio((mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
-                              (mp.get("vm") or {}).get("closed_loop", {}).get("median_ms")),
+        # the configured RTI solver's interleaved C and VM steps (same samples, same load) when measured
+        "mpc_step_ms": (side.get("c") or {}).get("median_ms") if side.get("c") else
+        (mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
+        "mpc_c_vs_vm": side.get("c_over_vm") if side.get("c") else
+        _ratio((mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
+               (mp.get("vm") or {}).get("closed_loop", {}).get("median_ms")),
         "campaign_speedup": res["campaign"].get("speedup"),
     }
     res["targets"] = [{"key": k, "what": what, "op": op, "target": tgt, "value": values[k],

@@ -34,7 +34,12 @@ def _fake(missed: bool) -> dict:
         "step": {"function": "csmc_step", "n_mapped": 10, "c_mapped_us": 1.0, "c_single_call_us": 9.0,
                  "casadi_mapped_us": 4.0, "casadi_single_call_us": 20.0},
         "mpc": {"mode": "rti", "N": 30, "n": 10, "vm": {"closed_loop": {"median_ms": 6.0, "p95_ms": 7.0}},
-                "c": {"closed_loop": {"median_ms": 1.5, "p95_ms": 2.0}}, "speedup_median": {"closed_loop": 4.0}},
+                "c": {"closed_loop": {"median_ms": 1.5, "p95_ms": 2.0}}, "speedup_median": {"closed_loop": 4.0},
+                "rti_solver": "qrqp",
+                "rti_solvers": {"qrqp": {"c": {"median_ms": 1.25}, "vm": {"median_ms": 2.5}, "c_over_vm": 0.5,
+                                         "compile": {"cpu_s": 4.8}, "max_abs_du_vs_sqpmethod": {"c": 0.0, "vm": 0.0}},
+                                "hpipm": {"c": None, "vm": {"median_ms": 6.0}, "c_over_vm": None,
+                                          "max_abs_du_vs_sqpmethod": {"c": None, "vm": 1e-10}}}},
         "campaign": {"speedup": 1.9, "workers": {1: {"runs_per_s": 1.0}, 2: {"runs_per_s": 1.9}},
                      "formatted": "campaign throughput: ..."},
         "targets": [{"key": "loop_vs_numpy", "what": "C closed loop vs numpy loop (speed-up)", "op": ">=",
@@ -76,6 +81,9 @@ def test_report_wording_says_what_is_faster_than_what():
     assert "the C backend is 5x faster than this" in text
     assert "C is 4x faster than the VM per step" in text
     assert "1 missed" in text
+    assert re.search(r"RTI step qrqp +C 1\.25 ms   VM 2\.5 ms   C/VM 0\.50   compile 4\.8 s CPU   "
+                     r"max \|u - u_sqpmethod\| 0\.0e\+00", text), text
+    assert re.search(r"RTI step hpipm +VM 6 ms   max \|u - u_sqpmethod\| 1\.0e-10", text), text
 
 
 @pytest.mark.slow
