@@ -33,9 +33,17 @@ QP solvers (``RTI_QP``):
   equality is stage 0's general constraint, rows reordered and the dynamics rows
   negated to HPIPM's ``x_{k+1} = A x_k + B u_k`` form inside the Function; the
   multipliers are mapped back to the NLP's layout).  Its generated C includes
-  the HPIPM and BLASFEO headers and links their libraries; measured slower than
-  qrqp on this problem (see :func:`heli_sym.analysis.mpc_bench.rti_solver_comparison`),
-  so it is a VM-only choice.
+  the HPIPM and BLASFEO headers and links their libraries, which the project's
+  compile step does not do, so it is a CasADi VM choice only.
+
+Measured (``heli-sym bench``, N = 30, the same warm-started maneuver samples
+interleaved, 2-core machine under load): qrqp step C 1.38 ms, VM 2.24 ms;
+sqpmethod C 2.72 ms, VM 10.8 ms; hpipm VM 6.2 ms.  Generated C: the qrqp step
+0.65 MB, 4.8 s of compiler CPU at -O2; sqpmethod 4.9 MB, 43 s.  With warm starts
+qrqp needs one active-set iteration on most samples, so the step is one sparse
+KKT factorisation (the linearisation itself is 25 us in C).  HPIPM's C, built
+by hand against CasADi's bundled libraries, took 47 ms per step and did not
+reproduce the qrqp inputs.
 """
 
 from __future__ import annotations
