@@ -15,12 +15,14 @@
 * **loading**: cold compile + load of the closed-loop chunk and of the step
   (empty temporary ``HELI_SYM_CACHE``) and warm load (cached library, in a
   fresh process);
-* **NMPC solve per step**: the baseline's solver (``sqpmethod`` + ``qrqp``,
+* **NMPC solve per step**: the baseline's solver (the one-QP RTI step with ``qrqp``,
   default :class:`heli_sym.control.mpc.options.MPCOptions`) compiled to C against the
   CasADi VM, median and p95 per MPC step, through
   :func:`heli_sym.analysis.mpc_bench.mpc_benchmark` (warm-started RTI steps of the
-  maneuver, and cold starts from random hover states); the first run on a
-  machine compiles the solver (about 45 s for N = 30, then cached).
+  maneuver, and cold starts from random hover states), and every ``rti_solver``
+  (qrqp, hpipm, sqpmethod) side by side on the same samples with its compiler CPU
+  (full run); the first run on a machine compiles the solvers (about 5 s for the
+  qrqp step, 40 s for sqpmethod at N = 30, then cached).
 
 :func:`format_report` prints the numbers, the ratios and where each stands
 against its target (PASS/MISS).  Timings are measurements, never asserted
@@ -257,7 +259,7 @@ def _mpc(quick: bool, have_cc: bool) -> dict[str, Any]:
     """
     from heli_sym.analysis.mpc_bench import mpc_benchmark
 
-    out = mpc_benchmark(n=MPC_SAMPLES[0] if quick else MPC_SAMPLES[1])
+    out = mpc_benchmark(n=MPC_SAMPLES[0] if quick else MPC_SAMPLES[1], compile_cpu=not quick and have_cc)
     if not have_cc:
         out["note"] = "no C compiler: VM only"
     return out
@@ -351,15 +353,19 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
     res["campaign"] = _campaign(quick, have_cc)
     res["disturbance"] = wind_table_figures(quick)
     cl, st, ld, mp = res["closed_loop"], res["step"], res["loading"], res["mpc"]
+    side = (mp.get("rti_solvers") or {}).get(mp.get("rti_solver")) or {}
     values = {
         "loop_vs_numpy": cl["numpy_s"] / cl["c_s"] if "numpy_s" in cl and "c_s" in cl else None,
         "loop_vs_vm": cl["casadi_s"] / cl["c_s"] if "c_s" in cl else None,
         "warm_load_s": ld.get("warm_loop_s"),
         "cold_load_s": ld.get("cold_loop_s"),
         "step_us": st.get("c_mapped_us"),
-        "mpc_step_ms": (mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
-        "mpc_c_vs_vm": _ratio((mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
-                              (mp.get("vm") or {}).get("closed_loop", {}).get("median_ms")),
+        # the configured RTI solver's interleaved C and VM steps (same samples, same load) when measured
+        "mpc_step_ms": (side.get("c") or {}).get("median_ms") if side.get("c") else
+        (mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
+        "mpc_c_vs_vm": side.get("c_over_vm") if side.get("c") else
+        _ratio((mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
+               (mp.get("vm") or {}).get("closed_loop", {}).get("median_ms")),
         "campaign_speedup": res["campaign"].get("speedup"),
     }
     res["targets"] = [{"key": k, "what": what, "op": op, "target": tgt, "value": values[k],
@@ -494,6 +500,14 @@ def _format_mpc(mp: dict[str, Any] | None) -> list[str]:
         lines.append(f"  {what:<36} {'   '.join(row)}{extra}")
     if "max_abs_diff" in mp:
         lines.append(f"  C vs VM cold-start solutions: max |diff| = {mp['max_abs_diff']:.1e}")
+    for kind, e in (mp.get("rti_solvers") or {}).items():
+        cells = [f"{lab} {_fmt(e[b]['median_ms'], ' ms')}" for b, lab in (("c", "C"), ("vm", "VM")) if e.get(b)]
+        comp = e.get("compile")
+        du = max((v for v in e["max_abs_du_vs_sqpmethod"].values() if v is not None), default=None)
+        lines.append(f"  RTI step {kind:<10} {'   '.join(cells)}"
+                     + (f"   C/VM {e['c_over_vm']:.2f}" if e.get("c_over_vm") else "")
+                     + (f"   compile {comp['cpu_s']:.1f} s CPU" if comp else "")
+                     + (f"   max |u - u_sqpmethod| {du:.1e}" if du is not None else ""))
     if "note" in mp:
         lines.append(f"  {mp['note']}")
     return lines
