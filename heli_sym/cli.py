@@ -278,7 +278,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from heli_sym.report.build import build_report
 
     summary = build_report(out_dir=args.out, seed=args.seed, quick=args.quick, quiet=args.quiet,
-                           command_line=" ".join(["heli-sym", *sys.argv[1:]]))
+                           cache=not args.no_cache, command_line=" ".join(["heli-sym", *sys.argv[1:]]))
     counts = summary["summary"]
     print(f"wrote {summary['html']}: heli-sym {counts['heli-sym']['fail']} failing checks, "
           f"{summary['n_section_errors']} section errors; the paper: {counts['paper']['fails']} fails, "
@@ -489,6 +489,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="disturbance seed (default 0)")
     p.add_argument("--quick", action="store_true", help="short runs (for tests and a first look)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--no-cache", action="store_true",
+                   help="compute every section afresh (default: reuse sections cached by a hash of their inputs)")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bench", help="measured speed of the generated code vs the VM and numpy")

@@ -41,6 +41,8 @@ __all__ = [
     "checksum_path",
     "entry_state",
     "backend_of",
+    "store_entry",
+    "load_entry",
 ]
 
 BACKENDS = ("auto", "c", "casadi")
@@ -154,6 +156,74 @@ def entry_state(so: Path) -> str:
     except OSError as exc:
         return f"cannot be read ({exc.strerror or exc})"
     return "ok" if actual == recorded else "fails its checksum"
+
+
+def store_entry(path: Path, data: bytes) -> bool:
+    """Write a cache entry and its checksum (:func:`checksum_path`), each by a rename: the entry first.
+
+    The same discipline as the compiled libraries: an entry whose checksum is missing or
+    does not match (a write cut short, a concurrent writer) is never trusted by
+    :func:`load_entry`.
+
+    Parameters
+    ----------
+    path : Path
+        The entry, inside :func:`cache_dir`.
+    data : bytes
+        Its content.
+
+    Returns
+    -------
+    bool
+        False when the cache folder cannot be written (a read-only cache only costs speed).
+    """
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp:
+            tmp_entry, tmp_sum = Path(tmp) / path.name, Path(tmp) / checksum_path(path).name
+            tmp_entry.write_bytes(data)
+            tmp_sum.write_text(hashlib.sha256(data).hexdigest() + "\n")
+            os.replace(tmp_entry, path)
+            os.replace(tmp_sum, checksum_path(path))
+    except OSError:
+        return False
+    return True
+
+
+def load_entry(path: Path, what: str = "cache entry") -> bytes | None:
+    """The content of a cache entry written by :func:`store_entry`, or None when it must be rebuilt.
+
+    A missing entry is None silently; one that fails its checksum (truncated, overwritten)
+    or cannot be read is None with one line on stderr saying it is rebuilt.
+
+    Parameters
+    ----------
+    path : Path
+        The entry.
+    what : str, default "cache entry"
+        How the line names it (for example "cached report section derivations").
+
+    Returns
+    -------
+    bytes or None
+    """
+    if not path.exists():
+        return None
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        state = f"cannot be read ({exc.strerror or exc})"
+    else:
+        try:
+            recorded = checksum_path(path).read_text().strip()
+        except OSError:
+            state = "has no checksum"
+        else:
+            if hashlib.sha256(data).hexdigest() == recorded:
+                return data
+            state = "fails its checksum"
+    note(f"{what} {path} {state}: rebuilding it")
+    return None
 
 
 class _CacheUnwritable(Exception):

@@ -103,6 +103,9 @@ _FUNCTIONS: dict[str, Callable[[Context], dict[str, Any]]] = {
     "discretization": section_discretization,
     "codegen": section_codegen, "assumptions": section_assumptions, "provenance": section_provenance,
 }
+#: Sections cached on disk as a whole (:mod:`heli_sym.report.cache`); ``codegen`` caches all but its
+#: benchmarks itself (wall-clock measurements are taken afresh); summary and provenance are cheap.
+_CACHED = ("derivations", "conditions", "simulations", "tables", "montecarlo", "discretization", "assumptions")
 SECTIONS: tuple[tuple[str, str, Callable[[Context], dict[str, Any]]], ...] = tuple(
     (sid, title, _FUNCTIONS[sid]) for sid, title in OUTLINE)
 
@@ -116,7 +119,13 @@ def _run_section(ctx: Context, sid: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     base = {"id": sid, "number": NUMBER[sid], "title": TITLES[sid], "anchor": f"sec-{sid}"}
     try:
-        res = _section_fn(sid)(ctx)
+        fn = _section_fn(sid)
+        if sid in _CACHED and fn is _FUNCTIONS[sid]:  # a replaced function (a test's) is never cached
+            res, hit = ctx.persist(sid, lambda: fn(ctx))
+        else:
+            res, hit = fn(ctx), False
+        if hit:
+            ctx.timings[f"section.{sid}.cached"] = True
         errors = list(res.get("errors", []))
         out = {**base, "status": "partial" if errors else "ok", "errors": errors,
                "html": res.get("html", ""), "data": res.get("data", {})}
@@ -182,7 +191,8 @@ def _start_build(out: Path, shown: str) -> Path:
 
 
 def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = False, command_line: str = "",
-                 sections: list[str] | tuple[str, ...] | None = None, quiet: bool = False) -> dict[str, Any]:
+                 sections: list[str] | tuple[str, ...] | None = None, quiet: bool = False,
+                 cache: bool = True) -> dict[str, Any]:
     """Build the verification report.
 
     Parameters
@@ -202,6 +212,9 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
     quiet : bool, default False
         No progress lines on stderr (otherwise one per section and sub-stage, the first at the start;
         a tqdm bar on a terminal).
+    cache : bool, default True
+        Reuse (and store) the sections cached on disk by a content hash of their inputs
+        (:mod:`heli_sym.report.cache`); False computes every section afresh and stores nothing.
 
     Returns
     -------
@@ -231,7 +244,7 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
     build_dir = _start_build(out, str(out_dir))
     t_start = time.perf_counter()
     try:
-        ctx = Context(seed, quick, build_dir, False)
+        ctx = Context(seed, quick, build_dir, False, use_cache=cache)
         ctx.provenance = provenance(ctx.seed, ctx.quick, command_line)
         order = [s for s in ids if s in wanted and s not in ("summary", "provenance")]
         order += [s for s in ("provenance", "summary") if s in wanted]
@@ -242,7 +255,8 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
             for sid in order:
                 bar.start(sid)
                 ctx.sections[sid] = _run_section(ctx, sid)
-                bar.finish(sid, f"{ctx.sections[sid]['status']} ({ctx.timings[f'section.{sid}.wall_s']:.1f} s)")
+                how = ", cached" if ctx.timings.get(f"section.{sid}.cached") else ""
+                bar.finish(sid, f"{ctx.sections[sid]['status']} ({ctx.timings[f'section.{sid}.wall_s']:.1f} s{how})")
         finally:
             bar.close()
         built = [ctx.sections[s] for s in ids if s in ctx.sections]

@@ -53,9 +53,12 @@ class Context:
         The temporary folder the report is built in.
     progress : bool
         Whether the runs show progress bars.
+    use_cache : bool, default True
+        Whether :meth:`persist` reads and writes the on-disk section cache.
     """
 
-    def __init__(self, seed: int, quick: bool, build_dir: Path, progress: bool) -> None:
+    def __init__(self, seed: int, quick: bool, build_dir: Path, progress: bool, use_cache: bool = True) -> None:
+        self.use_cache = bool(use_cache)
         self.seed = int(seed)
         self.quick = bool(quick)
         self.build_dir = build_dir
@@ -109,6 +112,25 @@ class Context:
         if kind == "error":
             raise value
         return value
+
+    def persist(self, name: str, fn: Callable[[], dict[str, Any]]) -> tuple[dict[str, Any], bool]:
+        """A section result ``fn()`` cached on disk by the content hash of its inputs (:mod:`heli_sym.report.cache`).
+
+        Parameters
+        ----------
+        name : str
+            The section id (or the name of the cached part of a section).
+        fn : callable
+            Computes ``{"html", "data", "errors"}``; the files it writes into the build folder are cached too.
+
+        Returns
+        -------
+        tuple
+            (result, whether it came from the cache).
+        """
+        from heli_sym.report.cache import cached_section
+
+        return cached_section(name, self.seed, self.quick, self.build_dir, fn, self.use_cache)
 
     def derivation(self) -> Any:
         """The derivation (:func:`heli_sym.verify.claims.derive`)."""

@@ -340,7 +340,7 @@ def test_a_failing_section_is_shown_and_the_others_remain(tmp_path: Path, monkey
 
 def test_a_missing_module_is_a_section_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "heli_sym.codegen.export", None)
-    summary = report.build_report(out_dir=tmp_path / "r", quick=True, sections=["codegen"])
+    summary = report.build_report(out_dir=tmp_path / "r", quick=True, sections=["codegen"], cache=False)
     data = json.loads(Path(summary["json"]).read_text(encoding="utf-8"))
     errors = data["sections"]["codegen"]["errors"]
     assert summary["n_section_errors"] == 1

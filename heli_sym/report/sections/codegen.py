@@ -88,6 +88,9 @@ def _single_precision(ctx: Context, data: dict[str, Any], errors: list[str]) -> 
 def section_codegen(ctx: Context) -> dict[str, Any]:
     """Code generation: compiled C vs CasADi VM, the C99 export, float32 closed loop and MCU build, benchmarks.
 
+    All but the benchmarks is cached on disk (:meth:`Context.persist`); the benchmarks are
+    wall-clock measurements of this machine, taken afresh on every report.
+
     Parameters
     ----------
     ctx : Context
@@ -98,6 +101,15 @@ def section_codegen(ctx: Context) -> dict[str, Any]:
     dict
         ``{"html", "data", "errors"}``.
     """
+    core, _ = ctx.persist("codegen", lambda: _codegen_core(ctx))
+    data = dict(core["data"])
+    errors = list(core["errors"])
+    parts = [core["html"], *_benchmarks(ctx, data, errors)]
+    return {"html": "\n".join(parts), "data": data, "errors": errors}
+
+
+def _codegen_core(ctx: Context) -> dict[str, Any]:
+    """Everything of the section but the benchmarks (deterministic: cached)."""
     errors: list[str] = []
     parts = []
     data: dict[str, Any] = {}
@@ -133,7 +145,12 @@ def section_codegen(ctx: Context) -> dict[str, Any]:
         data["export"] = {"error": error_message(exc)}
         parts.append(f'<p class="err">{esc(error_message(exc))}</p>')
     parts += _single_precision(ctx, data, errors)
-    parts.append('<h3 id="benchmarks">Benchmarks</h3>')
+    return {"html": "\n".join(parts), "data": data, "errors": errors}
+
+
+def _benchmarks(ctx: Context, data: dict[str, Any], errors: list[str]) -> list[str]:
+    """The benchmark block (skipped under ``quick``): its HTML parts; fills ``data`` and ``errors``."""
+    parts = ['<h3 id="benchmarks">Benchmarks</h3>']
     if ctx.quick:
         data["benchmarks"] = {"skipped": "quick mode"}
         parts.append("<p>Skipped in quick mode (run <code>heli-sym report</code> or <code>heli-sym bench</code>).</p>")
@@ -157,4 +174,4 @@ def section_codegen(ctx: Context) -> dict[str, Any]:
             errors.append(f"benchmarks: {error_message(exc)}")
             data["benchmarks"] = {"error": error_message(exc)}
             parts.append(f'<p class="err">{esc(error_message(exc))}</p>')
-    return {"html": "\n".join(parts), "data": data, "errors": errors}
+    return parts
