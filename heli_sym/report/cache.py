@@ -89,6 +89,17 @@ def _tool_version(exe: str | None) -> str | None:
     return f"{exe}: " + ((proc.stdout or proc.stderr).strip().splitlines() or [""])[0]
 
 
+def _cpu() -> str:
+    """The CPU model and count (the benchmarks measure this machine)."""
+    model = platform.processor()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            model = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), model)
+    except OSError:
+        pass
+    return f"{model} x {os.cpu_count()}"
+
+
 def _version(dist: str) -> str | None:
     try:
         return metadata.version(dist)
@@ -102,12 +113,14 @@ def inputs_fingerprint() -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"tree": sha256 of the package, "python", "machine", "libraries": {name: version},
+        ``{"tree": sha256 of the package, "python", "machine", "host", "cpu" (this machine: the
+        benchmarks are cached too), "libraries": {name: version},
         "tools": {"cc", "make", "arm-none-eabi-gcc"}, "env": {name: value}}``.
     """
     if not _FINGERPRINT:
         _FINGERPRINT.append({
             "tree": package_hash(), "python": sys.version, "machine": platform.machine(),
+            "host": platform.node(), "cpu": _cpu(),
             "libraries": {d: _version(d) for d in LIBRARIES},
             "tools": {"cc": _tool_version(jit.find_compiler()), "make": _tool_version(shutil.which("make")),
                       "arm-none-eabi-gcc": _tool_version(shutil.which("arm-none-eabi-gcc"))},

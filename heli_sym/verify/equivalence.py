@@ -288,6 +288,60 @@ class _FloatStep:
         return self.u.astype(float), self.mem.astype(float)
 
 
+class _CPlant:
+    """ctypes caller of a compiled CasADi Function of dense vector inputs (the RK4 plant), one output.
+
+    About 20 times cheaper per call than ``casadi.external`` from Python, whose argument
+    conversion dominates a call as small as one RK4 step; same library, same arithmetic.
+    """
+
+    def __init__(self, so: Path, fn: Any) -> None:
+        import ctypes
+
+        lib = ctypes.CDLL(str(so))
+        name = fn.name()
+        ci = ctypes.c_longlong if lib[f"{name}_casadi_int_size"]() == 8 else ctypes.c_int
+        sizes = [ci() for _ in range(4)]
+        getattr(lib, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
+        n_arg, n_res, n_iw, n_w = (v.value for v in sizes)
+        self.ins = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.out = np.zeros(fn.nnz_out(0))
+        dp = ctypes.POINTER(ctypes.c_double)
+        self.arg = (dp * max(n_arg, fn.n_in()))(*(a.ctypes.data_as(dp) for a in self.ins))
+        self.res = (dp * max(n_res, 1))(self.out.ctypes.data_as(dp))
+        self.iw, self.w = (ci * max(n_iw, 1))(), (ctypes.c_double * max(n_w, 1))()
+        self.fn = getattr(lib, name)
+        self.fn.restype = ctypes.c_int
+        self._lib = lib
+
+    def __call__(self, *args: Any) -> np.ndarray:
+        for buf, a in zip(self.ins, args):
+            buf[:] = a
+        if self.fn(self.arg, self.res, self.iw, self.w, 0) != 0:
+            raise RuntimeError("compiled plant returned an error")
+        return self.out.copy()
+
+
+def _double_loop(f: Any, rk4: Any, x0: np.ndarray, P_r: np.ndarray, psi_r: np.ndarray,
+                 gvec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The double controller (CasADi VM) in closed loop with ``rk4``: one ``mapaccum`` call, no Python per step.
+
+    Returns the position errors after each step and the inputs, shapes (n, 3) and (n, 4).
+    """
+    import casadi as ca
+
+    n = P_r.shape[0]
+    x, mem = ca.MX.sym("x", f.step.size1_in(0)), ca.MX.sym("mem", f.step.size1_in(3))
+    rP, rpsi, g = (ca.MX.sym(nm, f.step.size1_in(i)) for nm, i in (("rP", 1), ("rpsi", 2), ("g", 4)))
+    u, mem_next = f.step(x, rP, rpsi, mem, g)[:2]
+    x_next = rk4(x, u, ca.DM.zeros(3), ca.DM.zeros(3), H)
+    one = ca.Function("float_ref_step", [x, mem, rP, rpsi, g], [x_next, mem_next, u])
+    loop = one.mapaccum("float_ref_loop", n, 2)
+    xs, _, us = loop(x0, np.array(f.init(x0)).ravel(), P_r.reshape(n, -1).T, psi_r.T, np.repeat(gvec[:, None], n, 1))
+    xs, us = np.array(xs).T, np.array(us).T
+    return xs[:, :3] - P_r[:, 0, :], us
+
+
 def float_closed_loop(duration: float, controller: str = "csmc", scenario: str = "maneuver",
                       gains: str = "default", timeout: float = 300) -> dict[str, Any]:
     """The single-precision controller against the double plant, beside the double controller.
@@ -327,7 +381,7 @@ def float_closed_loop(duration: float, controller: str = "csmc", scenario: str =
     from heli_sym.codegen import common
     from heli_sym.codegen.controller import c_name, exported_functions
     from heli_sym.codegen.export import export, export_folder
-    from heli_sym.jit import find_compiler
+    from heli_sym.jit import compile_to_library, find_compiler
     from heli_sym.sim.scenario import load_scenario
 
     cc = find_compiler()
@@ -338,7 +392,11 @@ def float_closed_loop(duration: float, controller: str = "csmc", scenario: str =
     sc = load_scenario(scenario)
     n = int(round(duration / H))
     gvec = np.asarray(f.controller.gain_vector(f.gains), float)
-    refs = [tuple(np.asarray(v, float).ravel() for v in sc.reference.evaluate(k * H)) for k in range(n)]
+    P_r, psi_r = sc.reference.evaluate(np.arange(n) * H)  # the same values as one call per step
+    refs = [(P_r[k].ravel(), psi_r[k]) for k in range(n)]
+    # the plant compiled once (cached by its hash): it is a third of a step's time on the VM
+    rk4, so = compile_to_library(f.rk4, cc)
+    plant = _CPlant(so, f.rk4) if so is not None else (lambda *a: np.array(rk4(*a)).ravel())
     zero3 = np.zeros(3)
     with tempfile.TemporaryDirectory(prefix="heli-sym-float-") as tmp:
         export(controller, tmp, gains, real="float")
@@ -350,19 +408,16 @@ def float_closed_loop(duration: float, controller: str = "csmc", scenario: str =
             last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             return {"available": True, "status": "fail", "detail": f"float build failed: {last}"}
         step = _FloatStep(ctypes.CDLL(str(folder / f"lib{cn}_float.so")), cn, f.controller.n_memory)
-        errs, inputs = {}, {}
-        for which in ("double", "float"):
-            x = np.asarray(sc.x0, float)
-            mem = np.array(f.init(x)).ravel() if which == "double" else step.init(x)
-            e, us = np.zeros((n, 3)), np.zeros((n, 4))
-            for k, (rP, rpsi) in enumerate(refs):
-                if which == "double":
-                    u, mem = (np.array(v).ravel() for v in f.step(x, rP, rpsi, mem, gvec)[:2])
-                else:
-                    u, mem = step(x, rP, rpsi, mem, gvec)
-                x = np.array(f.rk4(x, u, zero3, zero3, H)).ravel()
-                e[k], us[k] = x[:3] - rP[:3], u
-            errs[which], inputs[which] = e, us
+        errs, inputs = {"double": None}, {"double": None}
+        errs["double"], inputs["double"] = _double_loop(f, rk4, np.asarray(sc.x0, float), P_r, psi_r, gvec)
+        x = np.asarray(sc.x0, float)
+        mem = step.init(x)
+        e, us = np.zeros((n, 3)), np.zeros((n, 4))
+        for k, (rP, rpsi) in enumerate(refs):
+            u, mem = step(x, rP, rpsi, mem, gvec)
+            x = plant(x, u, zero3, zero3, H)
+            e[k], us[k] = x[:3] - rP[:3], u
+        errs["float"], inputs["float"] = e, us
     rms = {w: float(np.sqrt(np.mean(np.sum(e ** 2, axis=1)))) for w, e in errs.items()}
     diff = float(np.sqrt(np.mean(np.sum((errs["float"] - errs["double"]) ** 2, axis=1))))
     rel = diff / rms["double"] if rms["double"] > 0 else float("inf")

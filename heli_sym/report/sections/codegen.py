@@ -149,29 +149,48 @@ def _codegen_core(ctx: Context) -> dict[str, Any]:
 
 
 def _benchmarks(ctx: Context, data: dict[str, Any], errors: list[str]) -> list[str]:
-    """The benchmark block (skipped under ``quick``): its HTML parts; fills ``data`` and ``errors``."""
+    """The benchmark block (skipped under ``quick``): its HTML parts; fills ``data`` and ``errors``.
+
+    The measurement is cached like the sections (the key covers this machine, see
+    :func:`heli_sym.report.cache.inputs_fingerprint`) and states when it was taken;
+    ``heli-sym report --no-cache`` or ``heli-sym bench`` measures again.
+    """
     parts = ['<h3 id="benchmarks">Benchmarks</h3>']
     if ctx.quick:
         data["benchmarks"] = {"skipped": "quick mode"}
         parts.append("<p>Skipped in quick mode (run <code>heli-sym report</code> or <code>heli-sym bench</code>).</p>")
-    else:
-        try:
-            from heli_sym.analysis.bench import format_report, run_benchmarks
+        return parts
+    res, hit = ctx.persist("benchmarks", _measure)
+    data["benchmarks"] = res["data"]
+    errors += res["errors"]
+    ctx.timings.update(res["timings"])
+    if hit:
+        ctx.timings["bench.cached"] = True
+    return parts + [res["html"]]
 
-            t0 = time.perf_counter()
-            res = run_benchmarks(quick=True)
-            ctx.timings["bench.wall_s"] = time.perf_counter() - t0
-            ctx.timings["bench.result"] = jsonable(res)
-            data["benchmarks"] = {"ran": True, "quick": True, "result": "in provenance.timings (wall-clock)"}
-            try:
-                text = format_report(res)
-            except Exception:  # noqa: BLE001 - fall back to the generic rendering
-                text = ""
-            parts.append("<p>Measured on this machine (<code>heli_sym.analysis.bench.run_benchmarks(quick=True)</code>); "
-                         "wall-clock numbers vary between runs and are kept in the provenance block.</p>")
-            parts.append(f"<pre>{esc(text)}</pre>" if text else render_generic(res))
-        except Exception as exc:  # noqa: BLE001
-            errors.append(f"benchmarks: {error_message(exc)}")
-            data["benchmarks"] = {"error": error_message(exc)}
-            parts.append(f'<p class="err">{esc(error_message(exc))}</p>')
-    return parts
+
+def _measure() -> dict[str, Any]:
+    """``run_benchmarks(quick=True)``: its HTML, data, errors and wall-clock timings."""
+    from datetime import datetime, timezone
+
+    try:
+        from heli_sym.analysis.bench import format_report, run_benchmarks
+
+        t0 = time.perf_counter()
+        res = run_benchmarks(quick=True)
+        when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+        timings = {"bench.wall_s": time.perf_counter() - t0, "bench.result": jsonable(res), "bench.measured_utc": when}
+        try:
+            text = format_report(res)
+        except Exception:  # noqa: BLE001 - fall back to the generic rendering
+            text = ""
+        html = (f"<p>Measured on this machine on {esc(when)} "
+                "(<code>heli_sym.analysis.bench.run_benchmarks(quick=True)</code>; kept with the cached sections "
+                "until an input changes: <code>heli-sym report --no-cache</code> or <code>heli-sym bench</code> "
+                "measures again); wall-clock numbers vary between runs and are kept in the provenance block.</p>"
+                + (f"<pre>{esc(text)}</pre>" if text else render_generic(res)))
+        return {"html": html, "data": {"ran": True, "quick": True, "result": "in provenance.timings (wall-clock)"},
+                "errors": [], "timings": timings}
+    except Exception as exc:  # noqa: BLE001
+        return {"html": f'<p class="err">{esc(error_message(exc))}</p>', "data": {"error": error_message(exc)},
+                "errors": [f"benchmarks: {error_message(exc)}"], "timings": {}}
