@@ -33,11 +33,13 @@ from typing import Any, Callable
 
 from heli_sym import jit
 
-__all__ = ["CACHE_VERSION", "LIBRARIES", "cache_folder", "package_hash", "inputs_fingerprint", "section_key",
+__all__ = ["CACHE_VERSION", "KEEP", "LIBRARIES", "cache_folder", "package_hash", "inputs_fingerprint", "section_key",
            "cached_section"]
 
 #: Bumped when the stored record changes.
 CACHE_VERSION = 1
+#: Entries kept per section (the newest; older sources, other seeds are removed beyond this).
+KEEP = 6
 #: The distributions whose version is part of the key (what the sections import).
 LIBRARIES = ("casadi", "numpy", "scipy", "sympy", "matplotlib", "pillow", "jinja2", "markupsafe", "markdown-it-py",
              "mdit-py-plugins", "latex2mathml", "dask", "distributed", "pandas", "pyarrow", "fastparquet")
@@ -211,5 +213,22 @@ def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: 
             pickle.dump({"result": result, "files": files}, buf, protocol=4)
         except Exception:  # noqa: BLE001 - a result that cannot be pickled is simply not cached
             return result, False
-        jit.store_entry(path, buf.getvalue())
+        if jit.store_entry(path, buf.getvalue()):
+            _prune(name)
     return result, False
+
+
+def _prune(name: str) -> None:
+    """Keep the :data:`KEEP` newest entries of a section (other seeds, quick or not, earlier sources)."""
+    entries = []
+    for p in cache_folder().glob(f"{name}_*.pkl"):
+        try:
+            entries.append((p.stat().st_mtime_ns, p))
+        except OSError:
+            pass
+    for _, p in sorted(entries, reverse=True)[KEEP:]:
+        for f in (p, jit.checksum_path(p)):
+            try:
+                f.unlink()
+            except OSError:
+                pass

@@ -110,3 +110,35 @@ def test_files_written_by_a_section_come_back_on_a_hit(folder: Path, tmp_path: P
     err = lambda: {"html": "", "data": {}, "errors": ["boom"]}  # noqa: E731
     assert cache.cached_section("bad", 0, True, a, err) == (err(), False)
     assert not list(folder.glob("bad_*"))
+
+
+def test_benchmarks_are_cached_with_their_timings(folder: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from heli_sym.report.context import Context
+    from heli_sym.report.sections import codegen
+
+    measured = []
+
+    def fake() -> dict:
+        measured.append(1)
+        return {"html": "<p>Measured on this machine on 2026-01-01 00:00 UTC</p>", "data": {"ran": True},
+                "errors": [], "timings": {"bench.wall_s": 1.0, "bench.result": {"x": 1}}}
+
+    monkeypatch.setattr(codegen, "_measure", fake)
+    pages = []
+    for run in ("a", "b"):
+        ctx = Context(0, False, tmp_path / run, False)
+        data: dict = {}
+        pages.append((codegen._benchmarks(ctx, data, []), data, ctx.timings))
+    assert measured == [1]
+    assert pages[1][0] == pages[0][0] and pages[1][1] == pages[0][1]
+    assert pages[1][2]["bench.result"] == {"x": 1} and pages[1][2]["bench.cached"] is True
+    assert "bench.cached" not in pages[0][2]
+
+
+def test_old_entries_beyond_keep_are_removed(folder: Path, tmp_path: Path) -> None:
+    ok = lambda: {"html": "", "data": {}, "errors": []}  # noqa: E731
+    for seed in range(cache.KEEP + 2):
+        cache.cached_section("fake", seed, True, tmp_path, ok)
+    assert len(list(folder.glob("fake_*.pkl"))) == cache.KEEP
+    assert len(list(folder.glob("fake_*.pkl.sha256"))) == cache.KEEP
+    assert cache.cached_section("fake", cache.KEEP + 1, True, tmp_path, ok)[1]  # the newest stays
