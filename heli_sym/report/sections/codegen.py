@@ -101,10 +101,12 @@ def section_codegen(ctx: Context) -> dict[str, Any]:
     dict
         ``{"html", "data", "errors"}``.
     """
-    core, _ = ctx.persist("codegen", lambda: _codegen_core(ctx))
+    core, hit = ctx.persist("codegen", lambda: _codegen_core(ctx))
     data = dict(core["data"])
     errors = list(core["errors"])
     parts = [core["html"], *_benchmarks(ctx, data, errors)]
+    if hit and (ctx.quick or ctx.timings.get("bench.cached")):
+        ctx.timings["section.codegen.cached"] = True
     return {"html": "\n".join(parts), "data": data, "errors": errors}
 
 
