@@ -27,6 +27,18 @@ available: <module> missing".  A section whose parts partly fail lists each
 failing part in ``errors`` and counts once.  Slow parts are shortened or skipped with
 ``quick`` (3 seeds instead of 8, short runs, no Monte-Carlo campaign or benchmarks).
 
+Cache
+-----
+Every section but the summary and provenance is cached on disk
+(:mod:`heli_sym.report.cache`) by the SHA-256 of everything it depends on: every
+file of the heli_sym package, the seed, ``quick``, the Python, library and tool
+(C compiler, make, arm-none-eabi-gcc) versions and this machine.  An unchanged
+report is rebuilt from the cache in seconds; any change to an input misses; an
+entry that fails its checksum is rebuilt with one line.  ``cache=False``
+(``heli-sym report --no-cache``) computes everything afresh and stores nothing.
+A hit gives the same section data, HTML and figure files as a miss; only the
+provenance timings differ (``section.<id>.cached``).
+
 Verdicts
 --------
 Every verdict is ``{id, kind, status, title, detail, evidence}``
@@ -103,8 +115,8 @@ _FUNCTIONS: dict[str, Callable[[Context], dict[str, Any]]] = {
     "discretization": section_discretization,
     "codegen": section_codegen, "assumptions": section_assumptions, "provenance": section_provenance,
 }
-#: Sections cached on disk as a whole (:mod:`heli_sym.report.cache`); ``codegen`` caches all but its
-#: benchmarks itself (wall-clock measurements are taken afresh); summary and provenance are cheap.
+#: Sections cached on disk as a whole (:mod:`heli_sym.report.cache`); ``codegen`` caches itself, in two
+#: entries (its checks, and the benchmarks with their measurement date); summary and provenance are cheap.
 _CACHED = ("derivations", "conditions", "simulations", "tables", "montecarlo", "discretization", "assumptions")
 SECTIONS: tuple[tuple[str, str, Callable[[Context], dict[str, Any]]], ...] = tuple(
     (sid, title, _FUNCTIONS[sid]) for sid, title in OUTLINE)
