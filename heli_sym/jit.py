@@ -263,7 +263,7 @@ def write_cached(path: Path, data: bytes) -> bool:
     return True
 
 
-def read_cached(path: Path) -> bytes | None:
+def read_cached(path: Path, what: str = "cached") -> bytes | None:
     """The bytes of the cache entry ``path`` when its checksum matches, else None.
 
     A missing entry is None silently; one that fails its checksum (or has none, or
@@ -273,6 +273,8 @@ def read_cached(path: Path) -> bytes | None:
     ----------
     path : pathlib.Path
         The entry, in :func:`cache_dir`.
+    what : str, default "cached"
+        How the line names the entry (for example "cached report section 'derivations'").
 
     Returns
     -------
@@ -283,14 +285,14 @@ def read_cached(path: Path) -> bytes | None:
     except FileNotFoundError:
         return None
     except OSError as exc:
-        note(f"cached {path} cannot be read ({exc.strerror or exc}): rebuilding it")
+        note(f"{what} {path} cannot be read ({exc.strerror or exc}): rebuilding it")
         return None
     try:
         recorded = checksum_path(path).read_text().strip()
     except OSError:
         recorded = ""
     if hashlib.sha256(data).hexdigest() != recorded:
-        note(f"cached {path} {'fails its checksum' if recorded else 'has no checksum'}: rebuilding it")
+        note(f"{what} {path} {'fails its checksum' if recorded else 'has no checksum'}: rebuilding it")
         return None
     return data
 
