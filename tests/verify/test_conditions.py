@@ -214,6 +214,17 @@ def test_marginal_polynomial_is_not_hurwitz_and_agrees():
     assert c.data["first_column"][-1] == 0.0
 
 
+def test_marginal_roots_just_left_of_the_axis_in_floating_point_are_still_marginal():
+    # (s + 2)(s^2 + 9): numpy puts the roots +-3j at Re ~ -9e-16, on the stable side; the relative
+    # marginal tolerance must call it not Hurwitz (else Routh and the eigenvalues would disagree)
+    x = SF.position_error_system("x")
+    c = SF.hurwitz_check(x, (18.0, 9.0, 2.0))
+    A = np.array(c.data["eigenvalues"])
+    assert A[:, 0].max() < 0
+    assert (c.status, c.data["eig_hurwitz"], c.data["routh_hurwitz"]) == ("fail", False, False)
+    assert not c.detail.startswith("BUG")
+
+
 def test_single_axis_and_yaw_can_fail():
     surf = SurfaceGains(Lambda3=(9.0, -1.0, 9.0), Lambda2=(27.0,) * 3, lambda4=-0.5)
     checks = _by_id(SF.surface_checks(surf))
@@ -232,6 +243,70 @@ def test_routh_eigenvalue_disagreement_is_a_fail():
     c = SF.hurwitz_check(wrong, (27.0, 27.0, 9.0))
     assert c.status == "fail" and c.detail.startswith("BUG")
     assert c.data["routh_hurwitz"] is False and c.data["eig_hurwitz"] is True
+
+
+def test_hurwitz_check_text_titles_and_data_word_for_word():
+    x = SF.position_error_system("x")
+    ok = SF.hurwitz_check(x, (1.0, 2.0, 2.0))
+    assert (ok.id, ok.title, ok.status) == ("hurwitz.position.x", "position.x sliding dynamics are Hurwitz", "pass")
+    assert ok.detail == "s^3 + 2 s^2 + 2 s + 1: Routh column 1, 2, 1.5, 1 all > 0; roots -1, -0.5+0.866j, -0.5-0.866j"
+    bad = SF.hurwitz_check(x, (1.0, 0.5, 0.25), check_id="my.id", title="T")
+    assert (bad.id, bad.title, bad.status) == ("my.id", "T", "fail")
+    assert bad.detail == ("s^3 + 0.25 s^2 + 0.5 s + 1 not Hurwitz: violates -lambda_1x + lambda_2x*lambda_3x > 0 "
+                          "(Routh column 1, 0.25, -3.5, 1); roots -0.9094, 0.3297+0.9955j, 0.3297-0.9955j")
+    # eigenvalues sorted by real part, then the positive imaginary part first (like the roots)
+    eig = np.array(bad.data["eigenvalues"])
+    assert eig[:, 1].tolist() == pytest.approx([0.0, 0.99546, -0.99546], abs=1e-5)
+    assert bad.data["conditions_cleared"] == ["lambda_3x > 0", "-lambda_1x + lambda_2x*lambda_3x > 0",
+                                              "lambda_1x > 0"]
+    yaw = SF.hurwitz_check(SF.yaw_error_system(), (-2.0,))
+    assert (yaw.title, yaw.detail) == ("yaw sliding dynamics are Hurwitz",
+                                       "s - 2 not Hurwitz: violates lambda_4 > 0 (Routh column 1, -2); roots 2")
+    with pytest.raises(ValueError, match=r"^position.x: expected 3 values, got 1$"):
+        SF.hurwitz_check(x, (1.0,))
+
+
+def test_hurwitz_check_disagreement_text_both_ways():
+    good = SF.position_error_system("x")
+    l1, l2, l3 = good.gains
+    hi = dataclasses.replace(good, polynomial=sp.expand(s**3 + l3 * s**2 + l2 * s + 100 * l1))
+    assert SF.hurwitz_check(hi, (27.0, 27.0, 9.0)).detail == (
+        "BUG: Routh says not Hurwitz but the eigenvalues of A say Hurwitz (max Re = -3) for s^3 + 9 s^2 + 27 s + 2700")
+    lo = dataclasses.replace(good, polynomial=sp.expand(s**3 + l3 * s**2 + l2 * s + l1 / 100))
+    c = SF.hurwitz_check(lo, (1.0, 0.5, 0.25))
+    assert (c.status, c.data["routh_hurwitz"], c.data["eig_hurwitz"]) == ("fail", True, False)
+    assert c.detail == ("BUG: Routh says Hurwitz but the eigenvalues of A say not Hurwitz (max Re = 0.33) "
+                        "for s^3 + 0.25 s^2 + 0.5 s + 0.01")
+
+
+def test_lambda_positive_check_text_and_data():
+    c = SF.lambda_positive_check(SurfaceGains(Lambda1=(1.0, -2.0, 3.0), Lambda2=(0.0, 1.0, 1.0),
+                                              Lambda3=(1.0, 1.0, 1.0)))
+    assert (c.id, c.title, c.status) == ("surface.Lambda.positive_definite",
+                                         "Lambda_1..3 positive definite diagonal", "fail")
+    assert c.detail == "Lambda1 has eigenvalue(s) -2 <= 0; Lambda2 has eigenvalue(s) 0 <= 0"
+    two = SF.lambda_positive_check(SurfaceGains(Lambda3=(-1.0, 2.0, -3.0)))
+    assert two.detail == "Lambda3 has eigenvalue(s) -3, -1 <= 0"
+    assert c.data == {"eigenvalues": {"Lambda1": [-2.0, 1.0, 3.0], "Lambda2": [0.0, 1.0, 1.0],
+                                      "Lambda3": [1.0, 1.0, 1.0]}}
+    ok = SF.lambda_positive_check(SurfaceGains(Lambda1=(1.0, 0.5, 3.0), Lambda2=(9.0,) * 3, Lambda3=(2.0,) * 3))
+    assert (ok.status, ok.title, ok.detail) == ("pass", c.title, "all diagonal entries > 0 (smallest 0.5)")
+
+
+def test_cleared_conditions_with_repeated_negated_and_unknown_denominator_factors():
+    # entries whose denominators repeat an earlier numerator (cleared whatever the power), hold its
+    # negative (the sign flips with an odd power only), a negative constant, or an unknown factor (kept)
+    x, y, z, w, q = sp.symbols("x y z w q")
+    conds = [sp.true, sp.Gt(x, 0), sp.Gt(x - y, 0), sp.Gt(w / (2 * (y - x) ** 3), 0),
+             sp.Gt(q / (-3 * x**2 * z), 0), sp.Gt(q * w / (x * (x - y) ** 2 * z**2), 0)]
+    assert SF._cleared(conds) == ["x > 0", "x - y > 0", "-w > 0", "-q*z > 0", "q*w*z**2 > 0"]
+    assert SF._cleared([sp.false, sp.Gt(y / (y - x) ** 2, 0)]) == ["False", "x**2*y - 2*x*y**2 + y**3 > 0"]
+    # a known numerator whose negative is the denominator's factor (odd power: the sign flips), beside an
+    # unknown factor that stays; two unknown factors both stay
+    assert SF._cleared([sp.Gt(y - x, 0), sp.Gt(q / (2 * (y - x) ** 3 * z), 0)]) == ["-x + y > 0", "q*z > 0"]
+    assert SF._cleared([sp.Gt(y - x, 0), sp.Gt(z - w, 0), sp.Gt(q / ((y - x) * (w - z) * (z + 1)), 0)]) == [
+        "-x + y > 0", "-w + z > 0", "-q*z - q > 0"]
+    assert SF._cleared([sp.Gt(q / (z * (y + z)), 0)]) == ["q*y*z + q*z**2 > 0"]
 
 
 def test_surface_checks_type_error_and_ids():
