@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import json
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,7 +49,8 @@ from heli_sym.params import HelicopterParams
 
 __all__ = ["N_EXT", "STATE_NAMES", "EXT_NAMES", "INPUT_NAMES", "DIST_NAMES", "ExtendedSystem", "extended_system",
            "sample_points", "eval_many", "simplify_trig", "symbolic_zero", "RelativeDegree", "relative_degree",
-           "nominal_relative_degree", "DerivedTerms", "TERM_FUNCTIONS", "derive_terms", "terms_cache_path", "export_terms", "import_terms", "sympy_forms"]
+           "nominal_relative_degree", "DerivedTerms", "TERM_FUNCTIONS", "derive_terms", "terms_cache_path", "export_terms", "import_terms", "sympy_forms",
+           "forms_cache_path"]
 
 N_EXT = 14  # extended state dimension n_e
 STATE_NAMES = ["x", "y", "z", "V_x", "V_y", "V_z", "phi", "theta", "psi", "p", "q", "r"]
@@ -495,9 +497,69 @@ def _derive(params: HelicopterParams) -> DerivedTerms:
 # --------------------------------------------------------------------------
 # sympy closed forms (small pieces only)
 # --------------------------------------------------------------------------
+_FORMS_FORMAT = "heli-sym sympy forms 1"
+
+
+def forms_cache_path() -> Path:
+    """The disk-cache entry of :func:`sympy_forms`.
+
+    Named by :func:`heli_sym.jit.content_hash` of the source of the modules that build
+    the forms (this one and :mod:`heli_sym.model.plant`) and the sympy version (the
+    forms keep ``m`` and ``g`` as symbols, so the parameters do not enter).
+
+    Returns
+    -------
+    pathlib.Path
+        In :func:`heli_sym.jit.cache_dir`.
+    """
+    here = Path(__file__).parent
+    key = jit.content_hash(_FORMS_FORMAT, *((here / f).read_bytes() for f in _BUILDERS), sp.__version__)
+    return jit.cache_dir() / f"sympy_forms_{key[:20]}.pickle"
+
+
 @functools.lru_cache(maxsize=4)
 def sympy_forms(params: HelicopterParams) -> dict[str, Any]:
     """Closed forms of the derivation in sympy, with m kept as a symbol.
+
+    About 5 s of sympy; cached on disk (:func:`forms_cache_path`, a pickle checksummed
+    like a compiled library, in the same folder whose libraries are loaded as code): a
+    corrupt entry is derived again with one line on stderr, an unwritable cache is
+    skipped.  The extended system ``ext`` (it holds Python functions) is rebuilt on load.
+
+    Parameters
+    ----------
+    params : HelicopterParams
+        Unused by the forms themselves (``m``, ``g`` are symbols); part of the signature
+        the callers share.
+
+    Returns
+    -------
+    dict
+        The forms by name (see the source for the keys).
+    """
+    symparams = _SymParams(sp.Symbol("m", positive=True), sp.Symbol("g", positive=True))
+    try:
+        path: Path | None = forms_cache_path()
+    except OSError:  # the package's source cannot be read: no cache
+        path = None
+    data = jit.read_cached(path) if path is not None else None
+    if data is not None:
+        try:
+            forms = pickle.loads(data)
+            if forms.pop("format") != _FORMS_FORMAT:
+                raise ValueError("format")
+            return {**forms, "ext": extended_system(symparams, SYMPY)}  # type: ignore[arg-type]
+        except Exception:  # noqa: BLE001 - anything unreadable is derived again
+            jit.note(f"cached {path} is not a sympy derivation of this version: rebuilding it")
+    forms = _sympy_forms(symparams)
+    if path is not None:
+        jit.write_cached(path, pickle.dumps({**{k: v for k, v in forms.items() if k != "ext"},
+                                             "format": _FORMS_FORMAT}, protocol=4))
+    return forms
+
+
+def _sympy_forms(symparams: Any) -> dict[str, Any]:
+    """The closed forms themselves (no cache).
 
     Keeps sympy to what it does quickly: the chain up to xi_4 and psi_dot,
     body-frame forms, the decoupling determinant.  The heavy P^(4) is
@@ -505,9 +567,7 @@ def sympy_forms(params: HelicopterParams) -> dict[str, Any]:
     but never simplified as a whole; only residuals against printed forms are
     reduced (see :func:`_reduce_trig`).
     """
-    m_sym = sp.Symbol("m", positive=True)
-    g_sym = sp.Symbol("g", positive=True)
-    symparams = _SymParams(m_sym, g_sym)
+    m_sym, g_sym = symparams.m, symparams.g
     ext = extended_system(symparams, SYMPY)  # type: ignore[arg-type]
     X = ext.X
     Theta, Omega = X[6:9, 0], X[9:12, 0]

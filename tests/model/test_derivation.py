@@ -457,3 +457,52 @@ def test_controllers_use_the_same_derived_functions_as_derive():
     assert d.f_p is t.f_p and d.K is t.K and d.f_psi is t.f_psi and d.d2 is t.d2
     assert get_controller("csmc", p).der is t
     assert not hasattr(t, "claims")  # no half-filled check results to mistake for passing ones
+
+
+def test_claim_titles_and_details_word_for_word(claims):
+    """What ``heli-sym derive`` and the report print for each claim, pinned: the verdict's wording is
+    the product (which entries differ, by how much, which alternative reading matches)."""
+    expected = {
+        'claim.eq2.R': ('eq. (2): R(Theta) is a rotation (R^T R = I, det R = 1)',
+            'matches the derivation at 200 random points (max rel. diff <= 1e-14), symbolic residual 0'),
+        'claim.eq2.Pi': ('eq. (2): printed Pi(Theta) equals the Pi derived from R_dot = R S(Omega)',
+            'differs from the derivation at entries (3,3) (max rel. diff 2.97); symbolic residual non-zero at (3,3)'),
+        'claim.eq1.thrust_text': ('T_m as defined in the text after eq. (1) turns eq. (1) into eq. (3)',
+            'differs from the derivation at entries (1,1), (2,1), (3,1) (max rel. diff 7.27)'),
+        'claim.eq3.thrust': ('T_m as defined in section 2.2 turns eq. (1) into eq. (3)',
+            'matches the derivation at 200 random points (max rel. diff <= 1e-14) (numeric check only: no symbolic form)'),
+        'claim.eq8.xi': ('xi_3 = P_ddot, xi_4 = P^(3) (definitions before eq. 8)',
+            "xi_3 = g e3 - R e3 T_m/m equals P_ddot of the nominal model (3) (<= 1e-14); xi_3_dot = xi_4 holds exactly with disturbances (yes); but with f_d != 0 the true P_ddot differs from xi_3 by d_1, so 'xi_3 = P_ddot, xi_4 = P^(3)' holds only for the nominal model: in (8) xi_3, xi_4 are the nominal expressions"),
+        'claim.eq5.structure': ('eq. (5): u~ first appears in P^(4), and tau~_psi does not appear there',
+            'matches the derivation at 200 random points (max rel. diff <= 1e-12) (numeric check only: no symbolic form)'),
+        'claim.eq6.f_p': ('eq. (6): f_p = -(1/m) R S^2 e3 T_m - (2/m) R S e3 T_m_dot',
+            'matches the derivation at 200 random points (max rel. diff <= 1e-12), symbolic residual 0'),
+        'claim.eq6.K': ('eq. (5)-(6): the input part of P^(4) is -(1/m) R K(T_m)',
+            'matches the derivation at 200 random points (max rel. diff <= 1e-14), symbolic residual 0'),
+        'claim.eq7.f_psi': ('eq. (7): printed f_psi (with phi_dot, theta_dot from Pi Omega)',
+            'matches the derivation at 200 random points (max rel. diff <= 1e-14), symbolic residual 0; the printed expression has an unbalanced parenthesis; read as two bracketed terms'),
+        'claim.eq7.inputs': ('eq. (7): psi_ddot input coefficients [0, S_phi/C_theta, C_phi/C_theta, 0]',
+            'matches the derivation at 200 random points (max rel. diff <= 1e-14), symbolic residual 0'),
+        'claim.eq9.d1': ('eq. (9): d1 = (1/m) R f_d',
+            'differs from the derivation at entries (1,1), (2,1), (3,1) (max rel. diff 1.93); it matches if f_d were a body-frame force (V_dot += R f_d / m), not the acceleration of eq. (1); heli-sym uses the derived channel'),
+        'claim.eq9.d2': ('eq. (9): d2 = (1/m) R T_m [J_2^-1 tau_d2, -J_1^-1 tau_d1, 0]',
+            'differs from the derivation at entries (1,1), (2,1), (3,1) (max rel. diff 9.72); with tau_d read as a torque (J^-1 tau_d) it matches up to its overall sign; heli-sym uses the derived channel'),
+        'claim.eq9.d3': ('eq. (9): d3 = (S_phi/C_theta) J_2^-1 tau_d2 + (C_phi/C_theta) J_3^-1 tau_d3',
+            'differs from the derivation at entries (1,1) (max rel. diff 0.682); it matches if tau_d were a torque (Omega_dot += J^-1 tau_d), not the term of eq. (1); heli-sym uses the derived channel'),
+        'claim.sec2.relative_degree_nominal': ('model (3): n = 12, total relative degree r = 8, 4-D zero dynamics',
+            'per-output relative degrees (x, y, z, psi) = (2, 2, 2, 2), total 8, n - r = 4; decoupling matrix rank 2 of 4 at 200 points -- the count r = 8 holds, but the vector relative degree is not defined (T_m alone enters P_ddot), which is why the dynamic extension is needed'),
+        'claim.sec2.relative_degree_extended': ('extended model: n_e = 14, r_e = 14, no zero dynamics',
+            'per-output relative degrees (4, 4, 4, 2), total 14 = n_e, decoupling matrix nonsingular at all 200 points (rank 4); det = T_m**2*cos(phi)/(m**3*cos(theta)), singular where T_m = 0, cos(phi) = 0, cos(theta) = 0'),
+    }
+    assert {cid: (c.title, c.detail) for cid, c in claims.items()} == expected
+    keys = {"differing_entries", "equation", "max_rel_err", "n_points", "symbolic", "symbolic_differing_entries"}
+    for cid, c in claims.items():
+        if cid == "claim.eq8.xi":
+            assert set(c.data) == {"disturbed", "nominal"} and set(c.data["nominal"]) == keys - {
+                "equation", "symbolic", "symbolic_differing_entries"}
+        elif cid.startswith("claim.sec2"):
+            assert {"degrees", "total", "zero_dynamics_dim", "well_defined", "decoupling_rank"} <= set(c.data)
+        else:
+            assert set(c.data) == keys and c.data["n_points"] == N_POINTS
+    assert claims["claim.eq2.Pi"].data["max_rel_err"] == pytest.approx(2.97, rel=5e-3)
+    assert claims["claim.eq7.inputs"].data["equation"] == "L_G L_f psi"

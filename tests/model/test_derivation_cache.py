@@ -95,3 +95,51 @@ def test_shipped_terms_are_installed_only_under_this_process_key(derived, tmp_pa
     assert derivation.import_terms(P, shipped) is True
     monkeypatch.setattr(derivation, "_derive", lambda params: pytest.fail("derived although shipped"))
     assert fresh_terms(P).source == "cache"
+
+
+# --------------------------------------------------------------------------- the sympy closed forms
+fresh_forms = derivation.sympy_forms.__wrapped__
+
+
+def test_sympy_forms_hit_equals_miss_and_rebuilds_a_corrupt_entry(private_cache, monkeypatch, capsys):
+    import sympy as sp
+
+    first = fresh_forms(P)  # derived into the empty private cache
+    path = derivation.forms_cache_path()
+    assert jit.entry_state(path) == "ok"
+    again = fresh_forms(P)
+    assert set(again) == set(first)
+    for k in first:
+        if k != "ext":
+            assert sp.srepr(again[k]) == sp.srepr(first[k]), k
+    # the rebuilt extended system is a working one: the same Lie derivative of psi
+    assert sp.simplify(again["ext"].lie(sp.Matrix([again["ext"].X[8]]))[0] - first["Lpsi"][1][0]) == 0
+    good = path.read_bytes()
+    for damage in ("bytes", "not_forms"):
+        if damage == "bytes":
+            path.write_bytes(good[:100])
+        else:  # trusted bytes that do not unpickle to forms
+            assert jit.write_cached(path, b"not a pickle")
+        monkeypatch.setattr(jit, "_NOTED", set())
+        capsys.readouterr()
+        rebuilt = fresh_forms(P)
+        err = [ln for ln in capsys.readouterr().err.splitlines() if "rebuilding" in ln]
+        assert len(err) == 1 and str(path) in err[0], damage
+        assert sp.srepr(rebuilt["decoupling_det"]) == sp.srepr(first["decoupling_det"])
+        assert jit.entry_state(path) == "ok"  # whole again (pickle bytes vary with hash seeds; the forms do not)
+        assert sp.srepr(fresh_forms(P)["K"]) == sp.srepr(first["K"])
+
+
+def test_sympy_forms_key_follows_the_sympy_version_and_the_builders(monkeypatch, tmp_path):
+    import sympy as sp
+
+    path = derivation.forms_cache_path()
+    monkeypatch.setattr(sp, "__version__", sp.__version__ + ".post1")
+    assert derivation.forms_cache_path() != path
+    monkeypatch.undo()
+    for name in ("derivation.py", "plant.py"):
+        shutil.copy(derivation.__file__.replace("derivation.py", name), tmp_path / name)
+    monkeypatch.setattr(derivation, "__file__", str(tmp_path / "derivation.py"))
+    assert derivation.forms_cache_path() == path
+    (tmp_path / "plant.py").write_text((tmp_path / "plant.py").read_text() + "\n# changed\n")
+    assert derivation.forms_cache_path() != path
