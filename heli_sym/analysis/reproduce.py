@@ -35,7 +35,7 @@ Flights
     process.  A study whose flights are all cached starts no cluster.  A flight
     stores its squared tracking errors and inputs summed in
     :data:`~heli_sym.analysis.reproduce_space.BIN_S` bins, so every evaluation
-    window is computed from the same flight.  Results are cached as JSON under
+    window is computed from the same flight.  Results are cached as checksummed JSON under
     ``heli_sym.jit.cache_dir() / "reproduce"`` by the SHA-256 of the flight and
     of heli-sym's model, control and simulation sources, so a rerun is cheap and
     a code change re-flies.
@@ -83,7 +83,6 @@ from heli_sym import __version__, jit
 from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_space
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
 from heli_sym.errors import ConfigError, SimulationError
-from heli_sym.fileio import atomic_write_text
 
 __all__ = ["DIVERGED_PENALTY", "WITHIN", "CACHE_VERSION", "COLUMNS", "reproduce", "fly", "cells_distance",
            "flight_cache_dir", "format_study"]
@@ -237,9 +236,17 @@ class _Flights:
             return self.memo[key]
         if not self.use_cache:
             return None
+        path = self.dir / f"{key}.json"
+        data = jit.read_cached(path, "cached flight")  # checksummed: a damaged record is flown again
+        if data is None:
+            return None
         try:
-            rec = json.loads((self.dir / f"{key}.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+            rec = json.loads(data.decode("utf-8"))
+        except ValueError:
+            rec = None
+        if not isinstance(rec, dict) or rec.get("status") not in ("ok", "diverged") or (
+                rec["status"] == "ok" and not (isinstance(rec.get("sums"), list) and isinstance(rec.get("counts"), list))):
+            jit.note(f"cached flight {path} is not a flight record: flying it again")
             return None
         self.memo[key] = rec
         self.cached += 1
@@ -249,10 +256,8 @@ class _Flights:
         self.memo[key] = rec
         self.flown += 1
         if self.use_cache:
-            try:
-                atomic_write_text(self.dir / f"{key}.json", json.dumps(rec) + "\n")
-            except OSError:  # a read-only cache only costs speed
-                pass
+            # the record, then its checksum; a read-only cache only costs speed
+            jit.write_cached(self.dir / f"{key}.json", (json.dumps(rec) + "\n").encode("utf-8"))
 
     def run(self, specs: dict[str, dict[str, Any]], label: str) -> None:
         """Fly every spec not in the memo or the disk cache."""

@@ -120,6 +120,29 @@ def test_rerun_reads_the_cache_and_gives_the_same_result(study, monkeypatch):
     assert [h["distance"] for h in again["hypotheses"]] == [h["distance"] for h in study["result"]["hypotheses"]]
 
 
+def test_damaged_flight_records_are_flown_again_with_one_line(study, monkeypatch, tmp_path, capsys):
+    """A cached flight is trusted only with its checksum and the shape of a flight record."""
+    import shutil
+
+    from heli_sym import jit
+
+    cache = tmp_path / "cache"
+    shutil.copytree(study["dir"] / "cache", cache)
+    monkeypatch.setattr(rp, "flight_cache_dir", lambda: cache)
+    monkeypatch.setattr(jit, "_NOTED", set())
+    entries = sorted(p for p in cache.glob("*.json"))
+    assert len(entries) == 4 * 3 * len(SEEDS) and all(jit.entry_state(p) == "ok" for p in entries)
+    entries[0].write_text(entries[0].read_text().replace("1", "7"))  # parses, but is not what was flown
+    assert jit.write_cached(entries[1], b'{"status": "ok"}')  # trusted bytes, not a flight record
+    capsys.readouterr()
+    again = rp.reproduce(str(study["space"]), workers=1, backend="c", paper=study["paper"], progress=False)
+    err = capsys.readouterr().err
+    assert again["flights"]["flown"] == 2 and again["flights"]["cached"] == len(entries) - 2
+    assert f"{entries[0]} fails its checksum" in err and f"{entries[1]} is not a flight record" in err
+    assert [h["distance"] for h in again["hypotheses"]] == [h["distance"] for h in study["result"]["hypotheses"]]
+    assert all(jit.entry_state(p) == "ok" for p in entries)
+
+
 @pytest.mark.needs_cc
 def test_fully_cached_study_starts_no_cluster(study, monkeypatch):
     """The default (a LocalCluster) is only started when a flight is missing."""
