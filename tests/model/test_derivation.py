@@ -505,4 +505,11 @@ def test_claim_titles_and_details_word_for_word(claims):
         else:
             assert set(c.data) == keys and c.data["n_points"] == N_POINTS
     assert claims["claim.eq2.Pi"].data["max_rel_err"] == pytest.approx(2.97, rel=5e-3)
-    assert claims["claim.eq7.inputs"].data["equation"] == "L_G L_f psi"
+    assert {cid: c.data["equation"] for cid, c in claims.items() if "equation" in c.data} == {
+        "claim.eq2.R": "R^T R = I, det R = 1", "claim.eq2.Pi": "Theta_dot = Pi(Theta) Omega",
+        "claim.eq1.thrust_text": "V_dot of (3) = V_dot of (1)", "claim.eq3.thrust": "V_dot of (3) = V_dot of (1)",
+        "claim.eq5.structure": "L_G L_f^k P = 0 for k < 3; column tau~_psi of L_G L_f^3 P = 0",
+        "claim.eq6.f_p": "drift of P^(4)", "claim.eq6.K": "L_G L_f^3 P, columns (tau~_phi, tau~_theta, T~_m)",
+        "claim.eq7.f_psi": "drift of psi_ddot", "claim.eq7.inputs": "L_G L_f psi",
+        "claim.eq9.d1": "disturbance entering d1", "claim.eq9.d2": "disturbance entering d2",
+        "claim.eq9.d3": "disturbance entering d3"}
