@@ -9,7 +9,11 @@ at the RK4 stage times).
 The step is advanced ``chunk`` times by ``mapaccum``; chunks run until the
 duration is reached, and after each chunk the run is checked for a singular
 configuration (T_m ~ 0, cos(theta) or cos(phi) ~ 0) or divergence, which stop
-it with a clear message naming the time and the quantity.  The chunk
+it with a clear message naming the time and the quantity.  The compiled step
+flags every failing sample (its ``ok``, which also covers the reference and its
+derivatives), so a run that does not fail pays for no check outside the chunks;
+a failing chunk is scanned, and the reference of the whole flight is checked
+first (a NaN reference is reported as the scenario's fault).  The chunk
 function runs in CasADi's virtual machine or compiled to C
 (:mod:`heli_sym.jit`), with identical results up to round-off.
 """
@@ -131,9 +135,6 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     n_steps = int(round(sc.duration / H))
     if n_steps < 1:
         raise ConfigError(f"duration {sc.duration} s is shorter than one step of {H} s")
-    fault = sc.reference_fault(H)  # a NaN reference is the scenario's fault, not the gains'
-    if fault:
-        raise ConfigError(fault)
     chunk = min(CHUNK, n_steps)
     t0 = time.perf_counter()
     fn = chunk_function(ctrl, sc, dist.terms, chunk, backend)
@@ -171,6 +172,12 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
             buf.set_res(2, memoryview(n_bad))
             evaluate()
             if n_bad[0] != 0:  # scan the chunk for the first failing sample (the last chunk may run past the end)
+                # a NaN reference is the scenario's fault, not the gains': blamed first wherever in the flight it
+                # is (as a check before flying would), and only looked for when a sample failed, since the
+                # step's "ok" covers the reference and every derivative the law reads
+                fault = sc.reference_fault(H)
+                if fault:
+                    raise ConfigError(fault)
                 keep = slice(rows.start, min(rows.stop, n_steps))
                 check_chunk(S_next[keep], log[keep], (S_next[keep, -1] - 1) * H)
             S_in[:] = S_next[rows.stop - 1]

@@ -304,15 +304,22 @@ class PiecewiseReference:
         if tt.ndim > 1:
             raise ConfigError(f"reference.evaluate: t must be a scalar or 1-D array, got shape {tt.shape}")
         ts = np.atleast_1d(tt)
-        out = np.empty((ts.size, MAX_ORDER + 1, len(AXES)))
+        # (axis, order, sample) so every piece writes contiguous rows; returned as (sample, order, axis) views
+        out = np.empty((len(AXES), MAX_ORDER + 1, ts.size))
+        ordered = ts.size < 2 or bool(np.all(ts[1:] >= ts[:-1]))  # False with a NaN time too
         for j, axis in enumerate(AXES):
-            idx = np.searchsorted(self._untils[axis], ts, side="left")  # t <= t_k -> piece k
-            for k, f in enumerate(self._np[axis]):
-                m = idx == k
-                if m.any():
-                    out[m, :, j] = np.stack([np.broadcast_to(np.asarray(v, dtype=float), (m.sum(),))
-                                             for v in f(ts[m])], axis=1)
-        P, psi = out[:, :, :3], out[:, : PSI_ORDER + 1, 3]
+            if ordered:  # increasing times (a simulation's k h): piece k is one slice, found by bisection
+                cut = np.concatenate([[0], np.searchsorted(ts, self._untils[axis], side="right"), [ts.size]])
+                parts = [slice(int(a), int(b)) for a, b in zip(cut[:-1], cut[1:])]
+            else:
+                idx = np.searchsorted(self._untils[axis], ts, side="left")  # t <= t_k -> piece k
+                parts = [idx == k for k in range(len(self._np[axis]))]
+            for f, rows in zip(self._np[axis], parts):
+                sub = ts[rows]
+                if sub.size:
+                    for order, v in enumerate(f(sub)):
+                        out[j, order, rows] = v
+        P, psi = out[:3].transpose(2, 1, 0), out[3, : PSI_ORDER + 1].T
         return (P[0], psi[0]) if tt.ndim == 0 else (P, psi)
 
     def first_nonfinite(self, t: np.ndarray) -> dict[str, Any] | None:

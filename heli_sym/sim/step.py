@@ -19,7 +19,8 @@ disturbance code and ignores its Delta and wind inputs.
 
 The step also returns ``ok``: 1 when the sample passes every check of
 :func:`heli_sym.sim.loop.check_chunk` (guards of :data:`GUARD_MIN`, bounds of
-:data:`BOUNDS`, every entry finite), else 0.  The step is advanced ``chunk``
+:data:`BOUNDS`, every entry finite) and the reference with every derivative the
+law reads (orders 0..4 of P_r, 0..2 of psi_r) is finite, else 0.  The step is advanced ``chunk``
 times by ``mapaccum`` and the chunk function (:func:`chunk_of`) returns the number
 of failing samples with the states and logs, so the loop looks at one number per
 chunk and scans the chunk only when it is not 0.  The chunk function runs in
@@ -36,6 +37,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -48,6 +50,7 @@ from heli_sym.control.base import N_DHAT, Controller
 from heli_sym.conventions import H
 from heli_sym.model.plant import NX, plant_rhs, thrust
 from heli_sym.sim.disturbance_inputs import N_DELTA, N_WIND, TERMS, lumped_from_inputs
+from heli_sym.sim.hoist import split_constant
 from heli_sym.sim.scenario import Scenario
 
 __all__ = ["CHUNK", "LOG_FIELDS", "LOG_SLICES", "N_LOG", "BOUNDS", "GUARD_MIN", "FINITE_MAX", "plant_step",
@@ -152,7 +155,7 @@ def closed_loop_step(controller: Controller, scenario: Scenario, terms: tuple[st
     guard = ca.vertcat(s.T_m, ca.cos(x[7]), ca.cos(x[6]))
     log = ca.vertcat(u, s.sigma, s.T_m, d_true, s.d_hat, rP[0:3], rpsi[0], guard)
     out = ca.vertcat(x_next, s.memory_next, k + 1, log)
-    ok = _sample_ok(out[0:NX], guard, out)
+    ok = _sample_ok(out[0:NX], guard, ca.vertcat(out, rP, rpsi))  # the reference check of the whole flight too
     out = ca.cse(ca.vertcat(out, ok))
     n_S = NX + nm + 1
     suffix = "" if tuple(terms) == TERMS else "_" + ("_".join(terms) or "undisturbed")
@@ -224,13 +227,23 @@ def chunk_source(step: ca.Function, chunk: int) -> tuple[str, str]:
         The Function's name and the complete C source.
     """
     name = _chunk_name(step, chunk)
+    pre, core = split_constant(step, (1, 2))  # gains and Delta are the same for every step of a chunk
     env = jinja2.Environment(loader=jinja2.PackageLoader("heli_sym.sim", "templates"),
                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True, trim_blocks=True)
     loop = env.get_template("chunk_loop.c.j2").render(
-        name=name, step=step.name(), n=int(chunk), n_s=step.size1_in(0), n_gains=step.size1_in(1),
-        n_delta=step.size1_in(2), n_wind=step.size1_in(3), n_log=step.size1_out(1), name_in=step.name_in(),
-        name_out=["S_all", "log", "n_bad"])
-    return name, jit.generate_source(step) + loop
+        name=name, step=step.name(), pre=pre.name(), core=core.name(), n_q=pre.size1_out(0), n=int(chunk),
+        n_s=step.size1_in(0), n_gains=step.size1_in(1), n_delta=step.size1_in(2), n_wind=step.size1_in(3),
+        n_log=step.size1_out(1), name_in=step.name_in(), name_out=["S_all", "log", "n_bad"])
+    gen = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False, "verbose": False})
+    gen.add(pre)
+    gen.add(core)
+    # CasADi's helpers (casadi_sign, casadi_fabs, ...) are global functions, which a shared library calls
+    # through its PLT, one indirect call each; static, the compiler inlines them (same arithmetic)
+    src = _HELPER.sub(r"static \1 \2(", gen.dump())
+    return name, src + loop
+
+
+_HELPER = re.compile(r"^(casadi_real|casadi_int|void|int) (casadi_[A-Za-z0-9_]+)\(", re.MULTILINE)
 
 
 CHUNK_MEMO: dict[tuple[Any, ...], ca.Function] = {}
