@@ -150,7 +150,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     S_hist = np.empty((n_chunks * chunk + 1, n_S))  # row k: S_k (row 0 the initial state)
     S_hist[0] = S
     S_next = S_hist[1:]  # row k: S_{k+1}, written in place by the compiled chunks
-    log = np.empty((n_chunks * chunk, N_LOG))
+    log_blocks = np.empty((n_chunks, N_LOG, chunk))  # block c: the chunk's log, channel-major
     S_in = S.copy()
     n_bad = np.zeros(1)  # failing samples of the chunk, counted by the compiled step (its "ok" output)
     buf, evaluate = fn.buffer()
@@ -168,7 +168,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
             rows = slice(c * chunk, (c + 1) * chunk)
             buf.set_arg(3, memoryview(wind[rows]))
             buf.set_res(0, memoryview(S_next[rows]))
-            buf.set_res(1, memoryview(log[rows]))
+            buf.set_res(1, memoryview(log_blocks[c]))
             buf.set_res(2, memoryview(n_bad))
             evaluate()
             if n_bad[0] != 0:  # scan the chunk for the first failing sample (the last chunk may run past the end)
@@ -179,7 +179,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
                 if fault:
                     raise ConfigError(fault)
                 keep = slice(rows.start, min(rows.stop, n_steps))
-                check_chunk(S_next[keep], log[keep], (S_next[keep, -1] - 1) * H)
+                check_chunk(S_next[keep], log_blocks[c].T[: keep.stop - keep.start], (S_next[keep, -1] - 1) * H)
             S_in[:] = S_next[rows.stop - 1]
             if bar is not None:
                 bar.update(1)
@@ -187,14 +187,16 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
         if bar is not None:
             bar.close()
     states = S_hist[:n_steps]  # state at the start of each step
-    log = log[:n_steps]
+    # every channel one contiguous row of the whole run (a copy of chunk-long runs): the result's fields are
+    # (n, k) views whose transposes the metrics read without copies
+    log = log_blocks.transpose(1, 0, 2).reshape(N_LOG, n_chunks * chunk)[:, :n_steps].T
     x_final = S_hist[n_steps, 0:NX].copy()
     t = states[:, -1] * H
     res = SimulationResult(
         scenario=sc.name, controller=ctrl.name, t=t, x=states[:, 0:NX], u=log[:, LOG_SLICES["u"]],
-        sigma=log[:, LOG_SLICES["sigma"]], T_m=log[:, LOG_SLICES["T_m"]].ravel(),
+        sigma=log[:, LOG_SLICES["sigma"]], T_m=log[:, LOG_SLICES["T_m"].start],
         d_true=log[:, LOG_SLICES["d_true"]], d_hat=log[:, LOG_SLICES["d_hat"]],
-        P_r=log[:, LOG_SLICES["P_r"]], psi_r=log[:, LOG_SLICES["psi_r"]].ravel(),
+        P_r=log[:, LOG_SLICES["P_r"]], psi_r=log[:, LOG_SLICES["psi_r"].start],
         memory=states[:, NX:-1], x_final=x_final,
     )
     metrics = compute_metrics(t, res.x, res.u, res.P_r, res.psi_r, H, res.d_true, res.d_hat,

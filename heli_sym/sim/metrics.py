@@ -72,9 +72,9 @@ def chattering_indices(u: np.ndarray, h: float, cutoff_hz: float = CHATTER_CUTOF
     n = u.shape[0]
     if n < 4:
         return np.zeros(u.shape[1])
-    detrended = np.array(u.T, order="C")  # (m, n), rows contiguous for the FFT (a copy: u.T of a C array is free)
-    first, step = detrended[:, 0].copy(), (detrended[:, -1] - detrended[:, 0]) / (n - 1)
-    detrended -= first[:, None]
+    uT = u.T  # (m, n): rows contiguous when u came from compute_metrics
+    first, step = uT[:, 0].copy(), (uT[:, -1] - uT[:, 0]) / (n - 1)
+    detrended = np.subtract(uT, first[:, None], order="C")  # a new (m, n) array, rows contiguous for the FFT
     detrended -= np.multiply.outer(step, np.arange(n))  # the straight line through the end points
     spec = np.fft.rfft(detrended, axis=-1)
     freqs = np.fft.rfftfreq(n, h)
@@ -118,12 +118,12 @@ def ftdo_convergence(t: np.ndarray, d_true: np.ndarray, d_hat: np.ndarray,
     names = ["d1_x", "d1_y", "d1_z", "d2_x", "d2_y", "d2_z", "d3"]
     floor = np.zeros(len(names)) if floor is None else np.asarray(floor, float)
     m = len(names)
-    dt_T = np.array(np.asarray(d_true, float)[:, :m].T, order="C")  # (m, n): rows contiguous
-    err = np.array(np.asarray(d_hat, float)[:, :m].T, order="C")
+    dt_T = np.ascontiguousarray(np.asarray(d_true, float)[:, :m].T)  # (m, n): no copy when the rows are contiguous
+    err = np.subtract(np.ascontiguousarray(np.asarray(d_hat, float)[:, :m].T), dt_T)  # a new array
     n = dt_T.shape[1]
-    err -= dt_T
-    np.abs(dt_T, out=dt_T)
-    tol = np.maximum(np.maximum(rel * dt_T.max(axis=1), abs_tol), floor)
+    # max |d| without a |d| array: max(max d, -min d) is the same number (NaN propagates through both)
+    big = np.maximum(dt_T.max(axis=1), -dt_T.min(axis=1)) if n else np.zeros(m)
+    tol = np.maximum(np.maximum(rel * big, abs_tol), floor)
     np.abs(err, out=err)
     bad = err > tol[:, None]  # NaN never counts as bad, as before
     any_bad = bad.any(axis=1)
@@ -149,7 +149,7 @@ def compute_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, P_r: np.ndarray
     eT = np.empty((4, n))  # [P - P_r, psi - psi_r]
     np.subtract(x[:, 0:3].T, np.asarray(P_r).T, out=eT[0:3])
     np.subtract(x[:, 8], np.asarray(psi_r).ravel(), out=eT[3])
-    uT = np.array(np.asarray(u, float).T, order="C")  # (4, n)
+    uT = np.ascontiguousarray(np.asarray(u, float).T)  # (4, n): no copy for a simulation's channel-major log
     names = (*AXES, "psi")
     tv = np.sum(np.abs(np.diff(uT, axis=1)), axis=1) / (h * max(n - 1, 1))
     out: dict[str, Any] = {

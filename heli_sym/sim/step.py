@@ -180,7 +180,9 @@ def chunk_of(step: ca.Function, chunk: int) -> ca.Function:
     """``step`` advanced ``chunk`` times: ``(S, gains, delta, wind) -> (S_all, log, n_bad)`` (CasADi VM form).
 
     ``gains`` and ``delta`` are one column used by every step, ``wind`` has one column
-    per step; ``S_all`` and ``log`` have one column per step (``mapaccum``); ``n_bad`` is
+    per step; ``S_all`` has one column per step (``mapaccum``), ``log`` one row per step
+    and one column per channel (channel-major in memory: a channel of the chunk is one
+    contiguous run, which the run's statistics read without transposing); ``n_bad`` is
     the number of samples whose ``ok`` is 0.  :func:`chunk_source` is the same Function
     as C source.
 
@@ -198,7 +200,7 @@ def chunk_of(step: ca.Function, chunk: int) -> ca.Function:
     acc = step.mapaccum(f"{step.name()}_acc{chunk}", chunk)
     args = [ca.MX.sym(step.name_in(i), step.size1_in(i), chunk if i == 3 else 1) for i in range(step.n_in())]
     S_all, log, ok = acc(args[0], ca.repmat(args[1], 1, chunk), ca.repmat(args[2], 1, chunk), args[3])
-    return ca.Function(_chunk_name(step, chunk), args, [S_all, log, chunk - ca.sum2(ok)],
+    return ca.Function(_chunk_name(step, chunk), args, [S_all, log.T, chunk - ca.sum2(ok)],
                        step.name_in(), ["S_all", "log", "n_bad"])
 
 
