@@ -116,6 +116,23 @@ def _loop_chunk_source(chunk: int = 1000) -> tuple[str, str]:
     return chunk_source(_loop_step(), chunk)
 
 
+def _metrics_cpu_ms(res: Any, repeat: int) -> float:
+    """Smallest CPU milliseconds of computing a run's metrics again from its arrays (part of simulate())."""
+    from heli_sym.control.registry import controller_for
+    from heli_sym.conventions import H
+    from heli_sym.params import load_gains
+    from heli_sym.sim.metrics import compute_metrics
+
+    gs = load_gains("default")
+    floor = controller_for(res.controller, gs).estimate_floor(gs, H)
+    best = float("inf")
+    for _ in range(max(1, repeat)):
+        c0 = time.process_time()
+        compute_metrics(res.t, res.x, res.u, res.P_r, res.psi_r, H, res.d_true, res.d_hat, floor)
+        best = min(best, time.process_time() - c0)
+    return best * 1e3
+
+
 def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
     from heli_sym.conventions import H
     from heli_sym.sim.loop import simulate
@@ -129,17 +146,21 @@ def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
         simulate("maneuver", "csmc", backend=b, duration=1.0, progress=False)  # warm-up: build / compile / load
         # best of a few full runs: the first full-length run also pays first-touch page faults of its
         # ~40 MB of result arrays, which is the allocator, not the closed loop
-        runs, cpu = [], []
+        runs, cpu, wall = [], [], []
         for _ in range(repeats):
-            c0 = time.process_time()
+            c0, t0 = time.process_time(), time.perf_counter()
             runs.append(simulate("maneuver", "csmc", backend=b, progress=False))
+            wall.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
-        out[f"{b}_s"] = min(r.metrics["wall_s"] for r in runs)
-        # CPU seconds of the whole simulate() call (set-up and reference check included): on a machine
-        # shared with other jobs the wall time measures the scheduler, the CPU time the closed loop
+        # wall and CPU seconds of the whole simulate() call, timed around it (loading, set-up, checks, the
+        # result and its metrics included): on a machine shared with other jobs the wall time measures the
+        # scheduler, the CPU time the closed loop
+        out[f"{b}_s"] = min(wall)
         out[f"{b}_cpu_s"] = min(cpu)
-        out[f"{b}_runs_s"] = [r.metrics["wall_s"] for r in runs]
+        out[f"{b}_runs_s"] = wall
         out[f"{b}_x_final"] = runs[-1].x_final
+        if b == "c":
+            out["c_metrics_cpu_ms"] = _metrics_cpu_ms(runs[-1], 3 if quick else 10)
     if have_cc:
         out["c_vs_casadi_max_abs"] = float(np.max(np.abs(out["c_x_final"] - out["casadi_x_final"])))
         # the compiled chunk alone, inputs pre-tiled (what simulate() could reach)
@@ -447,7 +468,8 @@ def bench_document(res: dict[str, Any]) -> dict[str, Any]:
     closed = {
         "scenario": cl.get("scenario"), "controller": cl.get("controller"), "disturbance": cl.get("disturbance"),
         "duration_s": cl.get("duration_s"),
-        "c": {"s": cl.get("c_s"), "runs_s": cl.get("c_runs_s"), "cpu_s": cl.get("c_cpu_s")},
+        "c": {"s": cl.get("c_s"), "runs_s": cl.get("c_runs_s"), "cpu_s": cl.get("c_cpu_s"),
+              "metrics_cpu_ms": cl.get("c_metrics_cpu_ms")},
         "vm": {"s": cl.get("casadi_s"), "runs_s": cl.get("casadi_runs_s"), "cpu_s": cl.get("casadi_cpu_s")},
         "numpy": {"s": cl.get("numpy_s"), "measured_s": cl.get("numpy_measured_s"), "cpu_s": cl.get("numpy_cpu_s"),
                   "measured_duration_s": cl.get("numpy_measured_duration_s"), "scaled_to_duration": True},
@@ -505,7 +527,7 @@ def format_report(res: dict[str, Any]) -> str:
     lines = [f"heli-sym bench{' (quick)' if res['quick'] else ''}: python {env['python']}, casadi {env['casadi']}, "
              f"numpy {env['numpy']}, {env['machine']}, compiler {env['compiler']} ({env['cflags']})", ""]
     lines.append(f"closed loop: {cl['duration_s']:g} s {cl['scenario']}, {cl['controller']}, {cl['disturbance']} "
-                 "disturbance, h = 1 ms (simulate() wall_s after warm-up, best of the runs)")
+                 "disturbance, h = 1 ms (the whole simulate() call after warm-up, best of the runs)")
     c_s = cl.get("c_s")
     rows = [("C backend", c_s), ("CasADi VM", cl.get("casadi_s"))]
     if "numpy_s" in cl:
@@ -532,6 +554,9 @@ def format_report(res: dict[str, Any]) -> str:
     if "c_kernel_step_us" in cl:
         lines.append(f"  (C kernel: {_fmt(cl['c_kernel_step_us'], ' us')} per closed-loop step incl. plant, "
                      "reference and disturbance)")
+    if "c_metrics_cpu_ms" in cl:
+        lines.append(f"  (metrics of a 60 s run: {_fmt(cl['c_metrics_cpu_ms'], ' ms')} CPU; the run's checks are in the "
+                     "compiled step, scanned only when a sample fails)")
     if "numpy_agreement" in cl:
         a = cl["numpy_agreement"]
         lines.append(f"  numpy loop vs CasADi simulation on {a['duration_s']:g} s: max rel. diff x {a['x']:.1e}, "

@@ -125,6 +125,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
 
         return simulate_mpc(scenario, gains=gains, disturbance=disturbance, seed=seed, duration=duration,
                             backend=backend, offset_free=str(controller).lower() == "mpc-of")
+    t0 = time.perf_counter()  # wall_s: the whole call (loading, set-up, the flight, the result and its metrics)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if duration is not None:
         sc = sc.with_duration(duration)
@@ -136,7 +137,6 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     if n_steps < 1:
         raise ConfigError(f"duration {sc.duration} s is shorter than one step of {H} s")
     chunk = min(CHUNK, n_steps)
-    t0 = time.perf_counter()
     fn = chunk_function(ctrl, sc, dist.terms, chunk, backend)
     x0 = np.asarray(sc.x0, float)
     S = np.concatenate([x0, ctrl.memory0(x0), [0.0]])
@@ -189,7 +189,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     states = S_hist[:n_steps]  # state at the start of each step
     # every channel one contiguous row of the whole run (a copy of chunk-long runs): the result's fields are
     # (n, k) views whose transposes the metrics read without copies
-    log = log_blocks.transpose(1, 0, 2).reshape(N_LOG, n_chunks * chunk)[:, :n_steps].T
+    log = log_blocks.transpose(1, 0, 2).copy().reshape(N_LOG, n_chunks * chunk)[:, :n_steps].T  # a copy, always
     x_final = S_hist[n_steps, 0:NX].copy()
     t = states[:, -1] * H
     res = SimulationResult(
