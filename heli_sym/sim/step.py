@@ -215,6 +215,9 @@ def chunk_source(step: ca.Function, chunk: int) -> tuple[str, str]:
     sample with its state pointer on the previous output column and its result pointer
     on the next one, and exports CasADi's external API, so ``casadi.external`` loads it
     like any generated Function (same signature, names and numbers as the VM form).
+    The step's operations on gains and Delta alone run once per chunk
+    (:func:`heli_sym.sim.hoist.split_constant`: bitwise the same numbers), and CasADi's
+    helper functions are made ``static`` so the compiler inlines them.
 
     Parameters
     ----------
