@@ -9,7 +9,11 @@ at the RK4 stage times).
 The step is advanced ``chunk`` times by ``mapaccum``; chunks run until the
 duration is reached, and after each chunk the run is checked for a singular
 configuration (T_m ~ 0, cos(theta) or cos(phi) ~ 0) or divergence, which stop
-it with a clear message naming the time and the quantity.  The chunk
+it with a clear message naming the time and the quantity.  The compiled step
+flags every failing sample (its ``ok``, which also covers the reference and its
+derivatives), so a run that does not fail pays for no check outside the chunks;
+a failing chunk is scanned, and the reference of the whole flight is checked
+first (a NaN reference is reported as the scenario's fault).  The chunk
 function runs in CasADi's virtual machine or compiled to C
 (:mod:`heli_sym.jit`), with identical results up to round-off.
 """
@@ -121,6 +125,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
 
         return simulate_mpc(scenario, gains=gains, disturbance=disturbance, seed=seed, duration=duration,
                             backend=backend, offset_free=str(controller).lower() == "mpc-of")
+    t0 = time.perf_counter()  # wall_s: the whole call (loading, set-up, the flight, the result and its metrics)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if duration is not None:
         sc = sc.with_duration(duration)
@@ -131,11 +136,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     n_steps = int(round(sc.duration / H))
     if n_steps < 1:
         raise ConfigError(f"duration {sc.duration} s is shorter than one step of {H} s")
-    fault = sc.reference_fault(H)  # a NaN reference is the scenario's fault, not the gains'
-    if fault:
-        raise ConfigError(fault)
     chunk = min(CHUNK, n_steps)
-    t0 = time.perf_counter()
     fn = chunk_function(ctrl, sc, dist.terms, chunk, backend)
     x0 = np.asarray(sc.x0, float)
     S = np.concatenate([x0, ctrl.memory0(x0), [0.0]])
@@ -149,7 +150,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     S_hist = np.empty((n_chunks * chunk + 1, n_S))  # row k: S_k (row 0 the initial state)
     S_hist[0] = S
     S_next = S_hist[1:]  # row k: S_{k+1}, written in place by the compiled chunks
-    log = np.empty((n_chunks * chunk, N_LOG))
+    log_blocks = np.empty((n_chunks, N_LOG, chunk))  # block c: the chunk's log, channel-major
     S_in = S.copy()
     n_bad = np.zeros(1)  # failing samples of the chunk, counted by the compiled step (its "ok" output)
     buf, evaluate = fn.buffer()
@@ -167,12 +168,18 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
             rows = slice(c * chunk, (c + 1) * chunk)
             buf.set_arg(3, memoryview(wind[rows]))
             buf.set_res(0, memoryview(S_next[rows]))
-            buf.set_res(1, memoryview(log[rows]))
+            buf.set_res(1, memoryview(log_blocks[c]))
             buf.set_res(2, memoryview(n_bad))
             evaluate()
             if n_bad[0] != 0:  # scan the chunk for the first failing sample (the last chunk may run past the end)
+                # a NaN reference is the scenario's fault, not the gains': blamed first wherever in the flight it
+                # is (as a check before flying would), and only looked for when a sample failed, since the
+                # step's "ok" covers the reference and every derivative the law reads
+                fault = sc.reference_fault(H)
+                if fault:
+                    raise ConfigError(fault)
                 keep = slice(rows.start, min(rows.stop, n_steps))
-                check_chunk(S_next[keep], log[keep], (S_next[keep, -1] - 1) * H)
+                check_chunk(S_next[keep], log_blocks[c].T[: keep.stop - keep.start], (S_next[keep, -1] - 1) * H)
             S_in[:] = S_next[rows.stop - 1]
             if bar is not None:
                 bar.update(1)
@@ -180,14 +187,16 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
         if bar is not None:
             bar.close()
     states = S_hist[:n_steps]  # state at the start of each step
-    log = log[:n_steps]
+    # every channel one contiguous row of the whole run (a copy of chunk-long runs): the result's fields are
+    # (n, k) views whose transposes the metrics read without copies
+    log = log_blocks.transpose(1, 0, 2).copy().reshape(N_LOG, n_chunks * chunk)[:, :n_steps].T  # a copy, always
     x_final = S_hist[n_steps, 0:NX].copy()
     t = states[:, -1] * H
     res = SimulationResult(
         scenario=sc.name, controller=ctrl.name, t=t, x=states[:, 0:NX], u=log[:, LOG_SLICES["u"]],
-        sigma=log[:, LOG_SLICES["sigma"]], T_m=log[:, LOG_SLICES["T_m"]].ravel(),
+        sigma=log[:, LOG_SLICES["sigma"]], T_m=log[:, LOG_SLICES["T_m"].start],
         d_true=log[:, LOG_SLICES["d_true"]], d_hat=log[:, LOG_SLICES["d_hat"]],
-        P_r=log[:, LOG_SLICES["P_r"]], psi_r=log[:, LOG_SLICES["psi_r"]].ravel(),
+        P_r=log[:, LOG_SLICES["P_r"]], psi_r=log[:, LOG_SLICES["psi_r"].start],
         memory=states[:, NX:-1], x_final=x_final,
     )
     metrics = compute_metrics(t, res.x, res.u, res.P_r, res.psi_r, H, res.d_true, res.d_hat,
