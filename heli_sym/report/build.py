@@ -81,7 +81,7 @@ from heli_sym.report.outline import NUMBER, OUTLINE, TITLES
 from heli_sym.progress import Progress
 from heli_sym.report.provenance import provenance, reproducible_part, split_timings
 from heli_sym.report.sections.assumptions import section_assumptions
-from heli_sym.report.sections.codegen import section_codegen
+from heli_sym.report.sections.codegen import prefetch_codegen, section_codegen
 from heli_sym.report.sections.conditions import section_conditions
 from heli_sym.report.sections.derivations import section_derivations
 from heli_sym.report.sections.discretization import section_discretization
@@ -263,6 +263,8 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
         # the report is always long and its inputs are checked above: progress from the first second
         bar = Progress("heli-sym report", len(order), quiet=quiet, delay=0, intro=f"{len(order)} sections to build")
         ctx.reporter = bar.note
+        if "codegen" in order and _section_fn("codegen") is _FUNCTIONS["codegen"] and prefetch_codegen(ctx):
+            bar.note("codegen: the C export checks and the MCU build started in the background")
         try:
             for sid in order:
                 bar.start(sid)

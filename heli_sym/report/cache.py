@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 from heli_sym import jit
 
-__all__ = ["CACHE_VERSION", "KEEP", "LIBRARIES", "cache_folder", "package_hash", "inputs_fingerprint", "section_key",
+__all__ = ["CACHE_VERSION", "KEEP", "LIBRARIES", "cache_folder", "package_hash", "inputs_fingerprint", "section_key", "entry_path",
            "cached_section"]
 
 #: Bumped when the stored record changes.
@@ -160,6 +160,26 @@ def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
             for p in folder.rglob("*") if p.is_file()} if folder.exists() else {}
 
 
+def entry_path(name: str, seed: int, quick: bool) -> Path:
+    """The cache entry of a section (or a part of one) of the report.
+
+    Parameters
+    ----------
+    name : str
+        The section id (or the name of the cached part).
+    seed : int
+        The report's seed.
+    quick : bool
+        Whether the report is a quick one.
+
+    Returns
+    -------
+    Path
+        In :func:`cache_folder`; :func:`heli_sym.jit.entry_state` says whether it is whole.
+    """
+    return cache_folder() / f"{name}_{section_key(name, seed, quick)[:32]}.pkl"
+
+
 def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: Callable[[], dict[str, Any]],
                    use_cache: bool = True) -> tuple[dict[str, Any], bool]:
     """``compute()`` (a section result), from the cache when an entry of the same key is there.
@@ -189,7 +209,7 @@ def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: 
     """
     if not use_cache:
         return compute(), False
-    path = cache_folder() / f"{name}_{section_key(name, seed, quick)[:32]}.pkl"
+    path = entry_path(name, seed, quick)
     blob = jit.read_cached(path, f"cached report section {name!r}")
     if blob is not None:
         try:

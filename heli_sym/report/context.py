@@ -9,6 +9,7 @@ message.
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -67,6 +68,7 @@ class Context:
         self.sections: dict[str, dict[str, Any]] = {}
         self.timings: dict[str, Any] = {}
         self._memo: dict[Any, Any] = {}
+        self._started: dict[Any, tuple[threading.Thread, dict[str, Any]]] = {}
         self.provenance: dict[str, Any] = {}
         self.reporter: Callable[[str], None] | None = None
 
@@ -85,6 +87,54 @@ class Context:
         """The folder the figures are written to (inside the build folder)."""
         return self.build_dir / FIG_DIR
 
+    def is_cached(self, name: str) -> bool:
+        """Whether :meth:`persist` ``(name, ...)`` will be a hit (its entry is there and whole).
+
+        Parameters
+        ----------
+        name : str
+            The section id (or the name of the cached part of a section).
+
+        Returns
+        -------
+        bool
+        """
+        from heli_sym import jit
+        from heli_sym.report.cache import entry_path
+
+        return self.use_cache and jit.entry_state(entry_path(name, self.seed, self.quick)) == "ok"
+
+    def prefetch(self, key: Any, fn: Callable[[], Any]) -> None:
+        """Start ``fn()`` in a background thread; :meth:`memo` of the same ``key`` waits for it.
+
+        For work that waits on other processes (the C compiler, ``make``), so it overlaps
+        the sections run before the one that needs it.  ``fn`` must not report progress
+        or touch the build folder.  The thread is a daemon: an interrupted build does not
+        wait for it.
+
+        Parameters
+        ----------
+        key : hashable
+            The :meth:`memo` key of the value.
+        fn : callable
+            Computes it.
+        """
+        if key in self._memo or key in self._started:
+            return
+        box: dict[str, Any] = {}
+
+        def work() -> None:
+            t0 = time.perf_counter()
+            try:
+                box["value"] = fn()
+            except Exception as exc:  # noqa: BLE001 - re-raised by memo in the main thread
+                box["error"] = exc
+            box["wall_s"] = time.perf_counter() - t0
+
+        thread = threading.Thread(target=work, name=f"heli-sym prefetch {key}", daemon=True)
+        self._started[key] = (thread, box)
+        thread.start()
+
     def memo(self, key: Any, fn: Callable[[], Any]) -> Any:
         """``fn()`` computed once per ``key``; its wall time goes to ``timings``, an error is re-raised each time.
 
@@ -100,14 +150,22 @@ class Context:
         object
         """
         if key not in self._memo:
-            self.report(" ".join(key) if isinstance(key, tuple) else str(key))
+            label = " ".join(key) if isinstance(key, tuple) else str(key)
+            name = f"compute.{key if isinstance(key, str) else '.'.join(map(str, key))}"
             t0 = time.perf_counter()
-            try:
-                self._memo[key] = ("ok", fn())
-            except Exception as exc:  # noqa: BLE001 - remembered, re-raised to every user
-                self._memo[key] = ("error", exc)
-            self.timings[f"compute.{key if isinstance(key, str) else '.'.join(map(str, key))}"] = \
-                time.perf_counter() - t0
+            if key in self._started:  # started in the background by prefetch: wait for it
+                thread, box = self._started.pop(key)
+                self.report(f"{label} (started in the background)")
+                thread.join()
+                self._memo[key] = ("error", box["error"]) if "error" in box else ("ok", box["value"])
+                self.timings[f"{name}.background_wall_s"] = box["wall_s"]
+            else:
+                self.report(label)
+                try:
+                    self._memo[key] = ("ok", fn())
+                except Exception as exc:  # noqa: BLE001 - remembered, re-raised to every user
+                    self._memo[key] = ("error", exc)
+            self.timings[name] = time.perf_counter() - t0
         kind, value = self._memo[key]
         if kind == "error":
             raise value

@@ -13,7 +13,31 @@ from heli_sym.report.markup import esc, num, render_generic, status_badge, table
 from heli_sym.verify.equivalence import (EQUIV_SAMPLES, closed_loop_equivalence, codegen_export, compiler_missing,
                                         float_closed_loop, mcu_build)
 
-__all__ = ["section_codegen"]
+__all__ = ["section_codegen", "prefetch_codegen"]
+
+
+def prefetch_codegen(ctx: Context) -> bool:
+    """Start the export's ``make check`` and ``make mcu`` in the background unless the section is cached.
+
+    Both wait on the C compiler (other processes), so on a machine with two cores they
+    overlap the simulations run before this section; the section then takes their results
+    (:meth:`Context.memo` of the same keys).
+
+    Parameters
+    ----------
+    ctx : Context
+
+    Returns
+    -------
+    bool
+        Whether anything was started (False: the section's checks come from the cache).
+    """
+    if ctx.is_cached("codegen"):
+        return False
+    include_mpc = not ctx.quick
+    ctx.prefetch("codegen-export", lambda: codegen_export(include_mpc=include_mpc))
+    ctx.prefetch("mcu-build", mcu_build)
+    return True
 
 
 def _equivalence(ctx: Context) -> dict[str, Any]:
@@ -133,7 +157,7 @@ def _codegen_core(ctx: Context) -> dict[str, Any]:
         parts.append(f"<p>Not checked: {esc(eq.get('reason'))}.</p>")
     parts.append('<h3 id="export">Standalone C99 export</h3>')
     try:
-        exp = codegen_export(include_mpc=not ctx.quick)
+        exp = ctx.memo("codegen-export", lambda: codegen_export(include_mpc=not ctx.quick))
         data["export"] = exp
         parts.append("<p><code>heli_sym.codegen.export.export</code> of every controller into a scratch folder, built "
                      "with <code>-std=c99 -Wall -Wextra -Werror -pedantic</code> and its C test run (reference "
