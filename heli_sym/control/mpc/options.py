@@ -18,7 +18,7 @@ __all__ = ['MODES', 'RTI_SOLVERS', 'MPCOptions']
 MODES = ("rti", "converged")
 
 #: How an RTI step is solved: one linearisation and one QP (qrqp or hpipm), or ``sqpmethod`` with one iteration.
-RTI_SOLVERS = ("qrqp", "hpipm", "sqpmethod")
+RTI_SOLVERS = ("qrqp", "qrqp-condensed", "hpipm", "sqpmethod")
 
 
 @dataclass(frozen=True)

@@ -164,7 +164,7 @@ class NMPC:
         else:
             tag = hash_options(options, params)
             self.solver_vm = rti_step_function(self.nlp, self.F, self.hess_diag, lbx, ubx, self.N,
-                                               f"mpc_rti{self.kind}_N{self.N}_{tag}", self.kind)
+                                               f"mpc_rti{self.kind.replace('-', '')}_N{self.N}_{tag}", self.kind)
         self.solver = jit.compile_function(self.solver_vm) if backend == "c" else self.solver_vm
         self.w = np.zeros(self.nw)
         self.lam_x = np.zeros(self.nw)
