@@ -504,7 +504,7 @@ def _format_mpc(mp: dict[str, Any] | None) -> list[str]:
         cells = [f"{lab} {_fmt(e[b]['median_ms'], ' ms')}" for b, lab in (("c", "C"), ("vm", "VM")) if e.get(b)]
         comp = e.get("compile")
         du = max((v for v in e["max_abs_du_vs_sqpmethod"].values() if v is not None), default=None)
-        lines.append(f"  RTI step {kind:<10} {'   '.join(cells)}"
+        lines.append(f"  RTI step {kind:<14} {'   '.join(cells)}"
                      + (f"   C/VM {e['c_over_vm']:.2f}" if e.get("c_over_vm") else "")
                      + (f"   compile {comp['cpu_s']:.1f} s CPU" if comp else "")
                      + (f"   max |u - u_sqpmethod| {du:.1e}" if du is not None else ""))

@@ -12,6 +12,7 @@ from heli_sym.errors import ConfigError
 from heli_sym.analysis.mpc_bench import codegen_agreement, hover_problems
 from heli_sym.control.mpc.checks import mpc_checks
 from heli_sym.control.mpc.options import MPCOptions
+from heli_sym.control.mpc import rti
 from heli_sym.control.mpc.rti import rti_step_function
 from heli_sym.control.mpc.solver import NMPC
 from heli_sym.params import HelicopterParams
@@ -179,5 +180,76 @@ def test_bad_rti_solver_choices_are_refused():
     with pytest.raises(ConfigError, match="hpipm.*VM only.*qrqp"):
         _nmpc("hpipm", "c")
     old = _nmpc("sqpmethod")
-    with pytest.raises(ValueError, match="choose one of qrqp, hpipm"):
+    with pytest.raises(ValueError, match="choose one of qrqp, qrqp-condensed, hpipm"):
         rti_step_function(old.nlp, old.F, old.hess_diag, old.lbx, old.ubx, old.N, "x", qp="osqp")
+    with pytest.raises(ConfigError, match="rti_solver: choose one of qrqp, qrqp-condensed, hpipm, sqpmethod"):
+        MPCOptions(rti_solver="condensed")
+
+
+def _saturating_problems(mpc, n, seed):
+    """Hover problems far enough from the reference that input bounds are active (and some not)."""
+    out = []
+    for i, (w0, p) in enumerate(hover_problems(mpc, n, seed)):
+        p = p.copy()
+        # the offset from the reference position scaled: near it (no bound active), as drawn, 10x (several active)
+        p[0:12] = p[12:24] + (p[0:12] - p[12:24]) * (0.01, 1.0, 10.0)[i % 3]
+        w0 = w0.copy()
+        w0[0:3] = p[0:3]
+        out.append((w0, p))
+    return out
+
+
+@pytest.mark.parametrize("pdas_iterations", [rti.PDAS_ITERATIONS, 0])  # 0: every QP goes to the qrqp fallback
+def test_condensed_rti_step_is_the_sparse_step(monkeypatch, pdas_iterations):
+    monkeypatch.setattr(rti, "PDAS_ITERATIONS", pdas_iterations)
+    sparse, cond = _nmpc("qrqp"), _nmpc("qrqp-condensed")
+    assert cond.solver_vm.name().startswith("mpc_rtiqrqpcondensed_N5_")
+    rng = np.random.default_rng(7)
+    n_active = []
+    for w0, p in _saturating_problems(sparse, 6, seed=2):
+        # random warm starts: perturbed primal guess and duals (state bounds are infinite: no state lam_x)
+        w0 = w0 + rng.normal(size=sparse.nw) * 1e-2
+        lx, lg = rng.normal(size=sparse.nw) * 1e-2, rng.normal(size=sparse.ng) * 1e-2
+        for k in range(sparse.N + 1):
+            lx[k * 16:k * 16 + 12] = 0.0
+        # the QP's solution is unique: the sparse reference solved from zero duals (with these random duals
+        # qrqp on the sparse KKT system can stop early on an infeasible iterate; the condensed step does not)
+        a, b = sparse.call(w0, p, 0 * lx, 0 * lg), cond.call(w0, p, lx, lg)
+        assert np.all(a["x"] >= sparse.lbx - 1e-12) and np.all(a["x"] <= sparse.ubx + 1e-12)
+        n_active.append(int(np.sum(np.abs(a["lam_x"]) > 1e-8)))
+        np.testing.assert_allclose(cond.input_of(b["x"]), sparse.input_of(a["x"]), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b["x"], a["x"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b["lam_x"], a["lam_x"], rtol=0, atol=1e-8)
+        np.testing.assert_allclose(b["lam_g"], a["lam_g"], rtol=0, atol=1e-8)
+    assert min(n_active) == 0 and max(n_active) >= 3  # the active-set logic was exercised, not only the unconstrained solve
+
+
+# maneuver: 0.25 s, because at its sample 5 (with N = 5) qrqp on the sparse KKT system returns an iterate 0.05 rad
+# outside the input box (silently: error_on_fail is off); the condensed step's solution there satisfies the bounds
+@pytest.mark.parametrize("scenario, duration", [("hover", 1.0), ("maneuver", 0.25)])
+def test_condensed_rti_step_flies_the_sparse_closed_loop(scenario, duration):
+    runs = {k: simulate_mpc(scenario, duration=duration, options=dataclasses.replace(SHORT, rti_solver=k))
+            for k in ("qrqp", "qrqp-condensed")}
+    np.testing.assert_allclose(runs["qrqp-condensed"].u, runs["qrqp"].u, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(runs["qrqp-condensed"].x, runs["qrqp"].x, rtol=0, atol=1e-9)
+    assert runs["qrqp-condensed"].metrics["mpc"]["failures"] == 0
+    assert np.max(np.abs(runs["qrqp"].u)) > 1e-3  # the controller did something
+
+
+def test_condensed_rti_step_keeps_the_input_box_on_the_maneuver():
+    res = simulate_mpc("maneuver", duration=1.0, options=dataclasses.replace(SHORT, rti_solver="qrqp-condensed"))
+    assert np.any(np.abs(res.u) == np.array(SHORT.u_upper))  # a bound is active ...
+    assert np.all(res.u <= np.array(SHORT.u_upper) + 1e-12) and np.all(res.u >= np.array(SHORT.u_lower) - 1e-12)
+
+
+@pytest.mark.needs_cc
+def test_condensed_rti_step_runs_compiled(tmp_path, monkeypatch):
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
+    cc, sparse = _nmpc("qrqp-condensed", "c"), _nmpc("qrqp")
+    assert jit.backend_of(cc.solver) == "c"  # the generated condensed step really runs
+    for w0, p in _saturating_problems(sparse, 4, seed=3):
+        z = np.zeros
+        a, b = sparse.call(w0, p, z(sparse.nw), z(sparse.ng)), cc.call(w0, p, z(cc.nw), z(cc.ng))
+        np.testing.assert_allclose(cc.input_of(b["x"]), sparse.input_of(a["x"]), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(b["lam_g"], a["lam_g"], rtol=0, atol=1e-8)
+    assert [p.name for p in tmp_path.glob("*.so")][0].startswith("mpc_rtiqrqpcondensed_N5_")

@@ -96,7 +96,7 @@ def _linearised_constraints(F: ca.Function, W: Any, P: Any, N: int) -> tuple[Any
 
 
 #: Primal-dual active-set iterations of the condensed QP before qrqp takes over (:func:`_box_qp`).
-PDAS_ITERATIONS = 4
+PDAS_ITERATIONS = 10
 
 
 def _box_qp(Hc: Any, gc: Any, lb: Any, ub: Any, lam0: Any, name: str) -> tuple[Any, Any]:
@@ -113,7 +113,9 @@ def _box_qp(Hc: Any, gc: Any, lb: Any, ub: Any, lam0: Any, name: str) -> tuple[A
     The iterations are chained through ``Switch`` Functions, so a converged iterate
     skips the rest (on the usual warm-started sample: one factorisation).  If
     :data:`PDAS_ITERATIONS` iterations do not settle the active set, qrqp solves the
-    same QP from ``lam0``: the result is exact either way.
+    same QP from zero multipliers (from random warm-start multipliers qrqp was seen to
+    stop on an infeasible iterate, and so was the sparse step's; from zero it did not):
+    the result is exact either way.
     """
     n = Hc.shape[0]
     H, g, l, u = ca.MX.sym("H", n, n), ca.MX.sym("g", n), ca.MX.sym("lb", n), ca.MX.sym("ub", n)
@@ -143,7 +145,7 @@ def _box_qp(Hc: Any, gc: Any, lb: Any, ub: Any, lam0: Any, name: str) -> tuple[A
     fallback = ca.Function(f"{name}_qrqp", [hq, gq, lq, uq, l0, xs, ls], [sol["x"], sol["lam_x"]])
     passed = ca.Function(f"{name}_pdas_sol", [hq, gq, lq, uq, l0, xs, ls], [xs, ls])
     finish = ca.Function.conditional(f"{name}_finish", [fallback], passed)
-    return finish(st[4], Hc, gc, lb, ub, lam0, st[2], st[3])
+    return finish(st[4], Hc, gc, lb, ub, ca.MX(n, 1), st[2], st[3])
 
 
 def _condensed_step(F: ca.Function, W: Any, P: Any, LX: Any, gf: Any, hess_diag: np.ndarray, lbx: np.ndarray,
