@@ -59,10 +59,11 @@ class MPCOptions:
         solver to return its initial guess, used to test failure handling).
     rti_warmup : int, default 5
         SQP iterations at the first sample of an RTI run.
-    rti_solver : {"qrqp", "hpipm", "sqpmethod"}, default "qrqp"
-        How one RTI step is solved (``"rti"`` mode): ``"qrqp"`` and ``"hpipm"``
-        linearise once and solve one QP with that solver
-        (:mod:`heli_sym.control.mpc.rti`; hpipm on the OCP stage structure, CasADi
+    rti_solver : {"qrqp", "qrqp-condensed", "hpipm", "sqpmethod"}, default "qrqp-condensed"
+        How one RTI step is solved (``"rti"`` mode): ``"qrqp"``, ``"qrqp-condensed"`` and ``"hpipm"``
+        linearise once and solve one QP (:mod:`heli_sym.control.mpc.rti`; qrqp on the sparse
+        KKT system; the condensed input-only QP by a primal-dual active set with qrqp as
+        fallback, the default, fastest in C; hpipm on the OCP stage structure, CasADi
         VM only); ``"sqpmethod"`` is CasADi's SQP method with one iteration and
         qrqp (the same step, with a second constraint Jacobian per call; what the
         C export generates).  ``"converged"`` mode always uses ``sqpmethod``.
@@ -88,7 +89,7 @@ class MPCOptions:
     mode: str = "rti"
     max_iter: int = 20
     rti_warmup: int = 5
-    rti_solver: str = "qrqp"
+    rti_solver: str = "qrqp-condensed"
     tol_pr: float = 1e-6
     tol_du: float = 1e-4
     offset_free: bool = False

@@ -26,6 +26,13 @@ preallocated buffers serves both.
 
 QP solvers (``RTI_QP``):
 
+* ``"qrqp-condensed"`` (the default): the states eliminated with the linearised
+  dynamics (:func:`_condensed_step`), a dense QP in the ``N nu = 120`` input steps
+  with box bounds only, solved by a primal-dual active set with one dense LDL'
+  per iteration and qrqp as the exact fallback (:func:`_box_qp`); the state
+  trajectory by forward simulation of the linear model, the dynamics multipliers
+  by the adjoint recursion.  The same QP solution as ``"qrqp"`` (tests: 1e-9 on
+  random warm starts with and without active bounds, identical closed loops).
 * ``"qrqp"``: CasADi's active-set solver on the sparse KKT system; generates
   self-contained C.
 * ``"hpipm"``: HPIPM's Riccati-based interior point on the OCP stage structure
@@ -36,8 +43,14 @@ QP solvers (``RTI_QP``):
   the HPIPM and BLASFEO headers and links their libraries, which the project's
   compile step does not do, so it is a CasADi VM choice only.
 
-Measured (``heli-sym bench``, N = 30, the same warm-started maneuver samples
-interleaved, 2-core machine under load): qrqp step C 1.38 ms, VM 2.24 ms;
+Measured (``rti_solver_comparison``, N = 30, 50 warm-started maneuver samples
+interleaved, 2-core machine shared with other jobs, load average 5-6): condensed
+step C 0.99 ms, VM 1.77 ms (C/VM 0.56), against qrqp C 1.49 ms, VM 2.32 ms and
+sqpmethod C 2.49 ms in the same run; generated C 0.66 MB, 18.7 s of compiler CPU at
+-O2 (the main MX function of ~1000 small products; qrqp's 4.6 s).  On one
+maneuver sample (N = 5) the sparse qrqp step returned an iterate 0.05 rad outside
+the input box without an error, where the condensed one is feasible and exact.
+Earlier (``heli-sym bench``, same conditions): qrqp step C 1.38 ms, VM 2.24 ms;
 sqpmethod C 2.72 ms, VM 10.8 ms; hpipm VM 6.2 ms.  Generated C: the qrqp step
 0.65 MB, 4.8 s of compiler CPU at -O2; sqpmethod 4.9 MB, 43 s.  With warm starts
 qrqp needs one active-set iteration on most samples, so the step is one sparse

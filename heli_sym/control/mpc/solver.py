@@ -17,9 +17,9 @@ Formulation
   (small-angle hover thrust: ``theta_r = -a_x^b / g``, ``phi_r = a_y^b / g`` in the
   yaw-rotated frame); ``psi_r``; rates ``(0, 0, psi_r')``.  Inputs are
   referenced to the hover trim u = 0.
-* RTI step (``options.rti_solver``, default ``"qrqp"``): one CasADi Function that
-  linearises once and solves one QP (:mod:`heli_sym.control.mpc.rti`: qrqp, or
-  hpipm on the stage structure); ``"sqpmethod"`` keeps the solver below with one
+* RTI step (``options.rti_solver``, default ``"qrqp-condensed"``): one CasADi Function that
+  linearises once and solves one QP (:mod:`heli_sym.control.mpc.rti`: the condensed
+  input-only QP, qrqp on the sparse KKT system, or hpipm on the stage structure); ``"sqpmethod"`` keeps the solver below with one
   iteration (the same step, bit-identical with qrqp, but two constraint Jacobians
   per call).
 * Solver (``"converged"`` mode, ``rti_solver="sqpmethod"`` and the C export): CasADi
