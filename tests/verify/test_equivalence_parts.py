@@ -199,6 +199,7 @@ def test_equivalence_relative_difference_and_tolerance(rig):
     # exactly at the tolerance passes, just below it fails
     c = eq.closed_loop_equivalence({"csmc": _run(10)}, seed=1, duration=0.1, samples=4, tol=off / 2)
     assert c["tol"] == off / 2 and c["controllers"]["csmc"]["status"] == "pass"
+    assert c["controllers"]["csmc"]["detail"].endswith(f"max rel. diff <= 1e-10 <= {off / 2:g}")
     c = eq.closed_loop_equivalence({"csmc": _run(10)}, seed=1, duration=0.1, samples=4, tol=off / 2.001)
     c = c["controllers"]["csmc"]
     assert c["status"] == "fail"
@@ -477,6 +478,7 @@ def test_float_closed_loop_figures(float_rig):
     assert cmd == ["/opt/cc", *common.C_WARN.split(), *common.C_WARN_FLOAT.split(), "-O2", "-fPIC", "-shared",
                    "csmc.c", "-o", "libcsmc_float.so", "-lm"]
     assert Path(kw["cwd"]).name == "csmc_float" and kw["timeout"] == 300
+    assert kw["capture_output"] is True and kw["text"] is True
     # double: x error 1 m every step; float: 1.25 m -> RMS 1 and 1.25, difference 0.25 = 25 % of the double error
     assert out["rms_error"] == {"double": 1.0, "float": 1.25} and out["rms_difference"] == 0.25
     assert out["relative_difference"] == 0.25 and out["max_input_difference"] == 0.25
@@ -574,6 +576,7 @@ def test_mcu_build_passes_and_reports(mcu_rig):
     assert mcu_rig.exported == [("csmc", "float")]
     cmd, kw = mcu_rig.runs[0]
     assert cmd == ["/usr/bin/make", "-s", "mcu"] and Path(kw["cwd"]).name == "csmc_float" and kw["timeout"] == 300
+    assert kw["capture_output"] is True and kw["text"] is True
     assert out == {"available": True, "status": "pass",
                    "detail": "Cortex-M4F: flash 17936 B (limit 65536 B), library stack frames 572 B (limit 4096 B), "
                              "step estimate 9219 cycles = 54.9 us at 168 MHz",
