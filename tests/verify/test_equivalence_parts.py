@@ -618,3 +618,14 @@ def test_mcu_build_missing_tools(mcu_rig):
     mcu_rig.which = {"arm-none-eabi-gcc": "/usr/bin/arm-none-eabi-gcc"}
     assert eq.mcu_build()["reason"].startswith("make not found; get it with: apt-get install gcc-arm-none-eabi")
     assert mcu_rig.runs == [] and mcu_rig.exported == []
+
+
+def test_codegen_export_of_a_single_file_runs_make_in_its_folder(export_rig, monkeypatch):
+    def export(n, tmp):
+        (Path(tmp) / f"{n}_only").mkdir()
+        (Path(tmp) / f"{n}_only" / "Makefile").write_text("check:\n")
+        return [Path(tmp) / f"{n}_only" / "Makefile"]
+    monkeypatch.setattr(cge, "export", export)
+    out = eq.codegen_export(include_mpc=False)
+    assert list(out["csmc"]["files"]) == ["Makefile"] and out["csmc"]["c_test"]["status"] == "pass"
+    assert Path(export_rig.make.checks[0][1]["cwd"]).name == "csmc_only"
