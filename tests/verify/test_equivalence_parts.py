@@ -415,17 +415,23 @@ class _Lib:
 def test_float_step_converts_and_reports_errors():
     lib = _Lib(0.25)
     fs = eq._FloatStep(lib, "csmc", 3)
-    assert len(lib.csmc_step_eval_full.argtypes) == 10 and len(lib.csmc_init_eval.argtypes) == 3
+    import ctypes
+    st, it = lib.csmc_step_eval_full.argtypes, lib.csmc_init_eval.argtypes
+    assert len(st) == 10 and len(it) == 3 and st[9] is ctypes.c_void_p and it[2] is ctypes.c_void_p
+    for t in st[:9] + it[:2]:  # float32, C-contiguous arrays (ctypes checks each argument against this)
+        assert t._dtype_ == np.float32 and t._flags_ == np.ctypeslib.ndpointer(flags="C_CONTIGUOUS")._flags_
     assert len(fs.work) == 1 << 16 and fs.mem.dtype == np.float32 and fs.mem.size == 3
     m0 = fs.init(np.arange(12) + 0.5)
     assert m0.dtype == np.float64 and m0.tolist() == [0.5, 1.5, 2.5]
     u, mem = fs(np.zeros(12), np.arange(15.0), np.zeros(3), m0, np.array([7.0, 1.0]))
     assert u.dtype == np.float64 and u.tolist() == [0.25, 1.0, 2.0, 7.0] and mem.tolist() == [1.5, 2.5, 3.5]
     assert set(lib.seen[0]) == {np.dtype(np.float32)}
-    with pytest.raises(RuntimeError, match="float step returned an error"):
+    with pytest.raises(RuntimeError) as e:
         eq._FloatStep(_Lib(0.0, rc_step=1), "csmc", 3)(*[np.zeros(k) for k in (12, 15, 3, 3, 2)])
-    with pytest.raises(RuntimeError, match="float init returned an error"):
+    assert str(e.value) == "float step returned an error"
+    with pytest.raises(RuntimeError) as e:
         eq._FloatStep(_Lib(0.0, rc_init=-1), "csmc", 3).init(np.zeros(12))
+    assert str(e.value) == "float init returned an error"
 
 
 @pytest.fixture
@@ -444,7 +450,7 @@ def float_rig(monkeypatch):
         return np.concatenate([rP[:3] + [1.0, 0.0, 0.0], [g[0]]]), mem + 1
 
     def rk4(x, u, w1, w2, h):
-        assert h == H and not np.any(w1) and not np.any(w2)
+        assert h == H and np.array_equal(w1, np.zeros(3)) and np.array_equal(w2, np.zeros(3))  # no disturbance
         return np.concatenate([u[:3], x[3:]])
 
     f = SimpleNamespace(controller=SimpleNamespace(name="csmc", n_memory=3, gain_vector=lambda g: np.array([0.5, 1.0])),
