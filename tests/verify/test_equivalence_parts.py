@@ -408,6 +408,7 @@ class _Lib:
 
         def init(x, mem, work):
             mem[:] = x[:mem.size]
+            self.mem0 = mem.copy()
             return self.rc_init
         self.csmc_step_eval_full, self.csmc_init_eval = step, init
 
@@ -437,24 +438,26 @@ def test_float_step_converts_and_reports_errors():
 @pytest.fixture
 def float_rig(monkeypatch):
     """float_closed_loop with stand-ins: the plant puts the position at u[:3]; the double controller commands
-    u[:3] = P_r + (1, 0, 0) (an x error of 1 m), the float one P_r + (bias, 0, 0); P_r is float32-exact."""
-    rec = SimpleNamespace(build=[], exported=[], times=[], lib=_Lib(1.25), rc=0, stderr="", steps=0)
+    u[:3] = P_r + (2, 0, 0) (an x error of 2 m), the float one P_r + (bias, 0, 0); P_r is float32-exact.
+    The double init is x0[:3] + 10, the float library's x0[:3]: each run must start from its own."""
+    rec = SimpleNamespace(build=[], exported=[], times=[], lib=_Lib(2.5), rc=0, stderr="", steps=0, double_mem=[])
 
     class _Ref:
         def evaluate(self, t):
             rec.times.append(t)
             return np.r_[[2.0, -1.5, 0.5], np.full(12, 0.25)], np.array([0.5, 0.0, 0.0])
 
-    def step(x, rP, rpsi, mem, g):
+    def step(x, rP, rpsi, mem, g):  # the exported step's four outputs: u, mem_next, sigma, d_hat
         rec.steps += 1
-        return np.concatenate([rP[:3] + [1.0, 0.0, 0.0], [g[0]]]), mem + 1
+        rec.double_mem.append(float(mem[0]))
+        return np.concatenate([rP[:3] + [2.0, 0.0, 0.0], [g[0]]]), mem + 1, np.zeros(4), np.zeros(7)
 
     def rk4(x, u, w1, w2, h):
         assert h == H and np.array_equal(w1, np.zeros(3)) and np.array_equal(w2, np.zeros(3))  # no disturbance
         return np.concatenate([u[:3], x[3:]])
 
     f = SimpleNamespace(controller=SimpleNamespace(name="csmc", n_memory=3, gain_vector=lambda g: np.array([0.5, 1.0])),
-                        gains="the-gains", init=lambda x: np.asarray(x)[:3], step=step, rk4=rk4)
+                        gains="the-gains", init=lambda x: np.asarray(x)[:3] + 10.0, step=step, rk4=rk4)
 
     def export(controller, tmp, gains=None, real="double"):
         rec.exported.append((controller, gains, real))
@@ -485,14 +488,15 @@ def test_float_closed_loop_figures(float_rig):
                    "csmc.c", "-o", "libcsmc_float.so", "-lm"]
     assert Path(kw["cwd"]).name == "csmc_float" and kw["timeout"] == 300
     assert kw["capture_output"] is True and kw["text"] is True
-    # double: x error 1 m every step; float: 1.25 m -> RMS 1 and 1.25, difference 0.25 = 25 % of the double error
-    assert out["rms_error"] == {"double": 1.0, "float": 1.25} and out["rms_difference"] == 0.25
-    assert out["relative_difference"] == 0.25 and out["max_input_difference"] == 0.25
+    # double: x error 2 m every step; float: 2.5 m -> RMS 2 and 2.5, difference 0.5 = 25 % of the double error
+    assert out["rms_error"] == {"double": 2.0, "float": 2.5} and out["rms_difference"] == 0.5
+    assert out["relative_difference"] == 0.25 and out["max_input_difference"] == 0.5
+    assert float_rig.double_mem[:3] == [10.0, 11.0, 12.0] and float_rig.lib.mem0[0] == 0.0
     assert out["status"] == "fail" and out["tol"] == 0.01
     assert {k: out[k] for k in ("available", "controller", "scenario", "duration", "disturbance")} == {
         "available": True, "controller": "csmc", "scenario": "maneuver", "duration": 0.05, "disturbance": "none"}
-    assert out["detail"] == ("0.05 s maneuver, no disturbance: RMS position error double 1 m, float 1.25 m; "
-                             "RMS difference 0.25 m = 25 % of the double error (> 1 %)")
+    assert out["detail"] == ("0.05 s maneuver, no disturbance: RMS position error double 2 m, float 2.5 m; "
+                             "RMS difference 0.5 m = 25 % of the double error (> 1 %)")
 
 
 def test_float_closed_loop_tolerance_boundary(float_rig, monkeypatch):
@@ -503,10 +507,10 @@ def test_float_closed_loop_tolerance_boundary(float_rig, monkeypatch):
 
 
 def test_float_closed_loop_passes_within_one_percent(float_rig):
-    float_rig.lib.bias = 1.0 + 2 ** -8  # 0.39 % of the double error
+    float_rig.lib.bias = 2.0 + 2 ** -7  # 0.39 % of the double error
     out = eq.float_closed_loop(0.01)
     assert out["status"] == "pass" and out["relative_difference"] == 2 ** -8
-    assert out["detail"].endswith("RMS difference 0.00391 m = 0.391 % of the double error (<= 1 %)")
+    assert out["detail"].endswith("RMS difference 0.00781 m = 0.391 % of the double error (<= 1 %)")
 
 
 def test_float_closed_loop_zero_double_error_fails(float_rig, monkeypatch):
