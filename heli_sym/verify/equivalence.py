@@ -176,21 +176,31 @@ def _c_test_cache(key: str) -> Path:
 
 
 def _cached_c_test(key: str) -> dict[str, Any] | None:
-    """The recorded ``make check`` result of an export with exactly these files and this compiler, if any."""
-    try:
-        return json.loads(_c_test_cache(key).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    """The recorded ``make check`` result of an export with exactly these files and this compiler, if any.
+
+    Trusted only with its checksum (:func:`heli_sym.jit.read_cached`) and the shape of a result
+    (``status`` and ``detail`` strings): a damaged record runs the test again.
+    """
+    from heli_sym.jit import note, read_cached
+
+    data = read_cached(_c_test_cache(key), "cached C test result")
+    if data is None:
         return None
+    try:
+        rec = json.loads(data.decode("utf-8"))
+    except ValueError:
+        rec = None
+    if not (isinstance(rec, dict) and isinstance(rec.get("status"), str) and isinstance(rec.get("detail"), str)):
+        note(f"cached C test result {_c_test_cache(key)} is not a test result: running the test again")
+        return None
+    return rec
 
 
 def _store_c_test(key: str, result: dict[str, Any]) -> None:
-    from heli_sym.fileio import atomic_write_text
+    from heli_sym.jit import write_cached
 
-    try:
-        _c_test_cache(key).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(_c_test_cache(key), json.dumps(result, sort_keys=True))
-    except OSError:  # a read-only cache only costs the next run a rebuild
-        pass
+    # the record, then its checksum; a read-only cache only costs the next run a rebuild
+    write_cached(_c_test_cache(key), json.dumps(result, sort_keys=True).encode("utf-8"))
 
 
 def codegen_export(include_mpc: bool = True, timeout: float = 300) -> dict[str, Any]:

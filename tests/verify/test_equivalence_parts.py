@@ -256,6 +256,23 @@ def test_c_test_cache_round_trip(monkeypatch, tmp_path):
     assert eq._cached_c_test("k3") is None
 
 
+def test_a_damaged_c_test_record_is_not_trusted(monkeypatch, tmp_path, capsys):
+    from heli_sym import jit
+
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
+    monkeypatch.setattr(jit, "_NOTED", set())
+    eq._store_c_test("k", {"status": "fail", "detail": "make check exited 2"})
+    assert jit.entry_state(eq._c_test_cache("k")) == "ok"
+    path = eq._c_test_cache("k")
+    path.write_text('{"detail": "ok", "status": "pass"}')  # edited on disk: a failure turned into a pass
+    assert eq._cached_c_test("k") is None
+    assert f"cached C test result {path} fails its checksum: rebuilding it" in capsys.readouterr().err
+    assert jit.write_cached(path, b'{"status": 1}')  # trusted bytes, not a result
+    assert eq._cached_c_test("k") is None
+    assert "is not a test result: running the test again" in capsys.readouterr().err
+    assert jit.write_cached(path, b'["pass"]') and eq._cached_c_test("k") is None
+
+
 def test_store_c_test_in_an_unwritable_cache_is_silent(monkeypatch, tmp_path):
     (tmp_path / "c-tests").write_text("a file where the folder should be")
     monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
@@ -342,7 +359,9 @@ def test_codegen_export_files_hashes_and_c_test(export_rig, tmp_path):
                                      "version": "cc 1.0"}, sort_keys=True).encode()).hexdigest()
     stored = tmp_path / "cache" / "c-tests" / f"{key}.json"
     assert json.loads(stored.read_text()) == out["smc"]["c_test"]
-    stored.write_text(json.dumps({"status": "pass", "detail": "from the cache"}))
+    from heli_sym import jit
+
+    assert jit.write_cached(stored, json.dumps({"status": "pass", "detail": "from the cache"}).encode())
     again = eq.codegen_export(include_mpc=False, timeout=7)
     assert list(again) == ["csmc", "smc"] and again["smc"]["c_test"]["detail"] == "from the cache"
     assert len(export_rig.make.checks) == 3  # nothing rebuilt
@@ -435,29 +454,38 @@ def test_float_step_converts_and_reports_errors():
     assert str(e.value) == "float init returned an error"
 
 
+def _float_stand_ins(bias_double=2.0, init_offset=10.0):
+    """The exported Functions as small CasADi Functions: the plant puts the position at u[:3]; the double
+    controller commands u[:3] = P_r + (bias_double, 0, 0), u[3] = gains[0]; mem += 1."""
+    import casadi as ca
+
+    x, rP, rpsi, mem, g = (ca.SX.sym(n, k) for n, k in (("x", 12), ("ref_P", 15), ("ref_psi", 3), ("mem", 3),
+                                                          ("gains", 2)))
+    u = ca.vertcat(rP[:3] + ca.DM([bias_double, 0.0, 0.0]), g[0])
+    step = ca.Function("csmc_step", [x, rP, rpsi, mem, g], [u, mem + 1, ca.DM.zeros(4), ca.DM.zeros(7)])
+    uu, fd, td, h = ca.SX.sym("u", 4), ca.SX.sym("f_d", 3), ca.SX.sym("tau_d", 3), ca.SX.sym("h")
+    rk4 = ca.Function("csmc_plant_rk4", [x, uu, fd, td, h], [ca.vertcat(uu[:3] + 0 * (fd + td) * h, x[3:])])
+    init = ca.Function("csmc_init", [x], [x[:3] + init_offset])
+    return step, rk4, init
+
+
 @pytest.fixture
 def float_rig(monkeypatch):
-    """float_closed_loop with stand-ins: the plant puts the position at u[:3]; the double controller commands
-    u[:3] = P_r + (2, 0, 0) (an x error of 2 m), the float one P_r + (bias, 0, 0); P_r is float32-exact.
-    The double init is x0[:3] + 10, the float library's x0[:3]: each run must start from its own."""
-    rec = SimpleNamespace(build=[], exported=[], times=[], lib=_Lib(2.5), rc=0, stderr="", steps=0, double_mem=[])
+    """float_closed_loop with stand-ins (CasADi Functions for the double path, a fake ctypes library for the
+    float one); P_r is float32-exact.  The double init is x0[:3] + 10, the float library's x0[:3]."""
+    rec = SimpleNamespace(build=[], exported=[], times=[], lib=_Lib(2.5), rc=0, stderr="", compiled=[])
 
     class _Ref:
         def evaluate(self, t):
-            rec.times.append(t)
-            return np.r_[[2.0, -1.5, 0.5], np.full(12, 0.25)], np.array([0.5, 0.0, 0.0])
+            rec.times.append(np.asarray(t).copy())
+            n = np.size(t)
+            P = np.broadcast_to(np.r_[[2.0, -1.5, 0.5], np.full(12, 0.25)].reshape(5, 3), (n, 5, 3)).copy()
+            return P, np.broadcast_to(np.array([0.5, 0.0, 0.0]), (n, 3)).copy()
 
-    def step(x, rP, rpsi, mem, g):  # the exported step's four outputs: u, mem_next, sigma, d_hat
-        rec.steps += 1
-        rec.double_mem.append(float(mem[0]))
-        return np.concatenate([rP[:3] + [2.0, 0.0, 0.0], [g[0]]]), mem + 1, np.zeros(4), np.zeros(7)
-
-    def rk4(x, u, w1, w2, h):
-        assert h == H and np.array_equal(w1, np.zeros(3)) and np.array_equal(w2, np.zeros(3))  # no disturbance
-        return np.concatenate([u[:3], x[3:]])
-
+    step, rk4, init = _float_stand_ins()
     f = SimpleNamespace(controller=SimpleNamespace(name="csmc", n_memory=3, gain_vector=lambda g: np.array([0.5, 1.0])),
-                        gains="the-gains", init=lambda x: np.asarray(x)[:3] + 10.0, step=step, rk4=rk4)
+                        gains="the-gains", init=init, step=step, rk4=rk4)
+    rec.f = f
 
     def export(controller, tmp, gains=None, real="double"):
         rec.exported.append((controller, gains, real))
@@ -467,8 +495,13 @@ def float_rig(monkeypatch):
         rec.build.append((cmd, kw))
         return SimpleNamespace(returncode=rec.rc, stdout="", stderr=rec.stderr)
 
+    def compile_to_library(fn, cc):  # no library: the plant runs on the VM (its ctypes path is tested elsewhere)
+        rec.compiled.append((fn.name(), cc))
+        return fn, None
+
     monkeypatch.setattr(jit, "find_compiler", lambda: "/opt/cc")
-    monkeypatch.setattr(cgc, "exported_functions", lambda c, g: f if (c, g) == ("csmc", "default") else None)
+    monkeypatch.setattr(jit, "compile_to_library", compile_to_library)
+    monkeypatch.setattr(cgc, "exported_functions", lambda c, g: rec.f if (c, g) == ("csmc", "default") else None)
     monkeypatch.setattr(cge, "export", export)
     monkeypatch.setattr(scenario, "load_scenario",
                         lambda name: SimpleNamespace(reference=_Ref(), x0=np.arange(12.0) * 0.1, name=name))
@@ -481,7 +514,9 @@ def float_rig(monkeypatch):
 def test_float_closed_loop_figures(float_rig):
     out = eq.float_closed_loop(0.05)
     n = 50
-    assert float_rig.steps == n and float_rig.times == [k * H for k in range(n)]
+    assert len(float_rig.times) == 1 and float_rig.times[0].tolist() == [k * H for k in range(n)]
+    assert float_rig.compiled == [("csmc_plant_rk4", "/opt/cc")]
+    assert len(float_rig.lib.seen) == n  # one float step per sample
     assert float_rig.exported == [("csmc", "default", "float")]
     cmd, kw = float_rig.build[0]
     assert cmd == ["/opt/cc", *common.C_WARN.split(), *common.C_WARN_FLOAT.split(), "-O2", "-fPIC", "-shared",
@@ -491,7 +526,7 @@ def test_float_closed_loop_figures(float_rig):
     # double: x error 2 m every step; float: 2.5 m -> RMS 2 and 2.5, difference 0.5 = 25 % of the double error
     assert out["rms_error"] == {"double": 2.0, "float": 2.5} and out["rms_difference"] == 0.5
     assert out["relative_difference"] == 0.25 and out["max_input_difference"] == 0.5
-    assert float_rig.double_mem[:3] == [10.0, 11.0, 12.0] and float_rig.lib.mem0[0] == 0.0
+    assert float_rig.lib.mem0.tolist() == np.float32([0.0, 0.1, 0.2]).tolist()  # the float run: its own init
     assert out["status"] == "fail" and out["tol"] == 0.01
     assert {k: out[k] for k in ("available", "controller", "scenario", "duration", "disturbance")} == {
         "available": True, "controller": "csmc", "scenario": "maneuver", "duration": 0.05, "disturbance": "none"}
@@ -503,7 +538,7 @@ def test_float_closed_loop_tolerance_boundary(float_rig, monkeypatch):
     monkeypatch.setattr(eq, "FLOAT_LOOP_TOL", 0.25)  # exactly the relative difference: passes
     out = eq.float_closed_loop(0.01, scenario="hover")
     assert out["status"] == "pass" and out["tol"] == 0.25 and out["detail"].endswith("(<= 25 %)")
-    assert out["scenario"] == "hover" and float_rig.steps == 10
+    assert out["scenario"] == "hover" and len(float_rig.lib.seen) == 10
 
 
 def test_float_closed_loop_passes_within_one_percent(float_rig):
@@ -514,11 +549,8 @@ def test_float_closed_loop_passes_within_one_percent(float_rig):
 
 
 def test_float_closed_loop_zero_double_error_fails(float_rig, monkeypatch):
-    monkeypatch.setattr(cgc, "exported_functions", lambda c, g: SimpleNamespace(
-        controller=SimpleNamespace(name="csmc", n_memory=3, gain_vector=lambda g: np.array([0.5, 1.0])),
-        gains=None, init=lambda x: np.asarray(x)[:3],
-        step=lambda x, rP, rpsi, mem, g: (np.concatenate([rP[:3], [g[0]]]), mem),
-        rk4=lambda x, u, a, b, h: np.concatenate([u[:3], x[3:]])))
+    step, rk4, init = _float_stand_ins(bias_double=0.0)  # the double controller tracks exactly
+    float_rig.f = SimpleNamespace(**{**vars(float_rig.f), "step": step, "rk4": rk4, "init": init})
     out = eq.float_closed_loop(0.01)
     assert out["rms_error"]["double"] == 0.0 and out["relative_difference"] == float("inf")
     assert out["status"] == "fail"
