@@ -37,7 +37,7 @@ from heli_sym.codegen.common import (C_WARN, CodegenError, c_array, c_double, c_
 from heli_sym.control.mpc.checks import require_checks
 from heli_sym.control.mpc.observer import PredictionErrorObserver
 from heli_sym.control.mpc.options import MPCOptions
-from heli_sym.control.mpc.solver import get_nmpc, reference_states
+from heli_sym.control.mpc.solver import get_nmpc, reference_states, solver_kind
 from heli_sym.errors import ConfigError
 from heli_sym.model.plant import NU, NX
 from heli_sym.params import load_gains
@@ -52,6 +52,21 @@ __all__ = ["MPCFunctions", "MPC_TEST_TOL", "mpc_functions", "mpc_options", "rend
 MPC_TEST_TOL = 1e-9
 #: Rows (V, Omega) of the prediction error the offset-free observer uses.
 _DOB_ROWS = (3, 4, 5, 9, 10, 11)
+#: How each exported solver computes the RTI step (README and header).
+_RTI_DOC = {
+    "qrqp-condensed": ("one linearisation and one QP condensed to the N nu input steps (box bounds only), "
+                       "solved by a primal-dual active set with qrqp as the exact fallback "
+                       "(heli_sym.control.mpc.rti, rti_solver = \"qrqp-condensed\")"),
+    "qrqp": ("one linearisation and one sparse QP solved by qrqp (heli_sym.control.mpc.rti, "
+             "rti_solver = \"qrqp\")"),
+    "sqpmethod": "CasADi's sqpmethod with max_iter = 1 and qrqp (rti_solver = \"sqpmethod\")",
+}
+#: Compile time of mpc.o, measured with gcc 12 -O2 for the default N = 30 (README).
+_COMPILE_DOC = {
+    "qrqp-condensed": "about 20 s of compiler CPU",
+    "qrqp": "about 5 s of compiler CPU",
+    "sqpmethod": "about 45-65 s of compiler CPU",
+}
 _MALLOC = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
 _PRINTF = re.compile(r"\b(v?s?n?printf)\s*\(")
 
@@ -96,6 +111,12 @@ class MPCFunctions:
     dob: ca.Function
     plant: ca.Function
     rk4: ca.Function
+    fg: Any = None  # ca.Function mpc_fg(w, p) -> (f, g) of the one-QP RTI step; None for sqpmethod
+
+    @property
+    def nlpsol(self) -> bool:
+        """Whether ``solver`` is the ``nlpsol`` (sqpmethod) Function, not the one-QP RTI step."""
+        return self.fg is None
 
 
 def mpc_functions(gains: Any = None, options: Any = None) -> MPCFunctions:
@@ -123,19 +144,50 @@ def mpc_functions(gains: Any = None, options: Any = None) -> MPCFunctions:
     ConfigError
         Invalid options (a blocking :func:`heli_sym.control.mpc.checks.mpc_checks` failure).
     """
-    # the C wrapper (templates mpc.c) calls the NLP solver's signature: the export generates sqpmethod
-    # (the same RTI step as the default one-QP qrqp step, bit for bit; rti_solver is not in the solver's hash)
-    o = replace(mpc_options(options), rti_solver="sqpmethod")
+    o = mpc_options(options)
     gs = load_gains(gains)
     params = gs.helicopter
     require_checks(o, params)
+    if solver_kind(o) == "hpipm":
+        raise ConfigError("MPCOptions.rti_solver 'hpipm' cannot be exported (its generated C needs the HPIPM and "
+                          "BLASFEO libraries): use rti_solver 'qrqp-condensed', 'qrqp' or 'sqpmethod'")
     nm = get_nmpc(o, params, "casadi")
     x, u, d = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("d", 6)
     xn = nm.F(x, u, d)
     dob = ca.Function("mpc_dob", [x, u, d], [xn, ca.densify(ca.jacobian(xn, d))], ["x", "u", "d"],
                       ["x_next", "G"])
     plant, rk4 = plant_functions(params, "mpc")
-    return MPCFunctions(nm, params, nm.solver_vm, dob, plant, rk4)
+    fg = None if nm.kind == "sqpmethod" else _fg_function(nm)
+    return MPCFunctions(nm, params, nm.solver_vm, dob, plant, rk4, fg)
+
+
+def _fg_function(nm: Any) -> ca.Function:
+    """``mpc_fg(w, p) -> (f, g)``: the NLP's cost and constraints at ``w`` (what ``sqpmethod`` returns besides).
+
+    The one-QP RTI step returns only the iterate and the multipliers; the C
+    wrapper calls this after it so that ``work.f`` and ``work.g`` mean the same in
+    both exports.  The constraints use one mapped copy of the interval ``F`` (an
+    SX expansion of all ``N`` RK4 steps would be as large as the step itself);
+    checked against the NLP's own ``g`` at a fixed point.
+    """
+    N, blk = nm.N, NX + NU
+    nlp = nm.nlp
+    W, P = ca.MX.sym("w", nm.nw), ca.MX.sym("p", nlp["p"].numel())
+    cost = ca.Function("mpc_cost", [nlp["x"], nlp["p"]], [nlp["f"]], ["w", "p"], ["f"])
+    Xs = ca.horzcat(*[W[i * blk:i * blk + NX] for i in range(N)])
+    Us = ca.horzcat(*[W[i * blk + NX:(i + 1) * blk] for i in range(N)])
+    Xn = ca.horzcat(*[W[(i + 1) * blk:(i + 1) * blk + NX] for i in range(N)])
+    d = P[P.numel() - 6:]
+    g = ca.vertcat(W[0:NX] - P[0:NX], ca.vec(Xn - nm.F.map(N)(Xs, Us, ca.repmat(d, 1, N))))
+    fg = ca.Function("mpc_fg", [W, P], [cost(W, P), g], ["w", "p"], ["f", "g"])
+    w0 = 0.1 * wave(nm.nw, 0.7, 0.3)
+    p0 = 0.1 * wave(P.numel(), 1.1, 0.9)
+    f_want, g_want = ca.Function("nlp_fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]])(w0, p0)
+    f_got, g_got = fg(w0, p0)
+    if not (np.allclose(np.array(f_got), np.array(f_want), rtol=1e-12, atol=1e-12)
+            and np.allclose(np.array(g_got), np.array(g_want), rtol=1e-12, atol=1e-12)):
+        raise CodegenError("mpc_fg disagrees with the NLP's cost and constraints")
+    return fg
 
 
 def _mpc_layout(f: MPCFunctions) -> dict[str, int]:
@@ -144,9 +196,13 @@ def _mpc_layout(f: MPCFunctions) -> dict[str, int]:
     sizes = {"N": N, "nw": N * (NX + NU) + NX, "ng": (N + 1) * NX, "np": NX + (N + 1) * NX + 6,
              "nref": (N + 1) * NX}
     sizes["nsol"] = 2 * sizes["nw"] + sizes["ng"]
-    want_in = {"x0": "nw", "p": "np", "lbx": "nw", "ubx": "nw", "lbg": "ng", "ubg": "ng", "lam_x0": "nw",
-               "lam_g0": "ng"}
-    want_out = {"x": "nw", "f": None, "g": "ng", "lam_x": "nw", "lam_g": "ng", "lam_p": "np"}
+    if f.nlpsol:
+        want_in = {"x0": "nw", "p": "np", "lbx": "nw", "ubx": "nw", "lbg": "ng", "ubg": "ng", "lam_x0": "nw",
+                   "lam_g0": "ng"}
+        want_out = {"x": "nw", "f": None, "g": "ng", "lam_x": "nw", "lam_g": "ng", "lam_p": "np"}
+    else:  # the one-QP RTI step: bounds compiled in (heli_sym.control.mpc.rti)
+        want_in = {"x0": "nw", "p": "np", "lam_x0": "nw", "lam_g0": "ng"}
+        want_out = {"x": "nw", "lam_x": "nw", "lam_g": "ng"}
     s = f.solver
     got_in = {s.name_in(i): s.sparsity_in(i) for i in range(s.n_in())}
     got_out = {s.name_out(i): s.sparsity_out(i) for i in range(s.n_out())}
@@ -266,12 +322,17 @@ def render_mpc(gains: Any = None, options: Any = None) -> dict[str, bytes]:
     solver = f.solver.name()
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", solver):
         raise CodegenError(f"solver name {solver!r} is not a C identifier")
-    gen = generate_c("mpc_gen", [f.solver, f.dob], memory_pool=(solver,))
+    if f.nlpsol:
+        gen = generate_c("mpc_gen", [f.solver, f.dob], memory_pool=(solver,))
+        if not re.search(r"^static struct casadi_sqpmethod_data casadi_f\d+_mem\[CASADI_MAX_NUM_THREADS\];$",
+                         gen.source, re.M):
+            raise CodegenError(f"{solver}: the memory pool of the generated solver changed (CasADi {ca.__version__}); "
+                               "review the thread-safety statement")
+    else:
+        # no memory pool allowed: generate_c rejects any memory object or mutable static data, which is what
+        # the README's reentrancy statement rests on (qrqp's data lives in the caller's work arrays)
+        gen = generate_c("mpc_gen", [f.solver, f.fg, f.dob])
     plant_gen = generate_c("mpc_plant_gen", [f.plant, f.rk4])
-    if not re.search(r"^static struct casadi_sqpmethod_data casadi_f\d+_mem\[CASADI_MAX_NUM_THREADS\];$",
-                     gen.source, re.M):
-        raise CodegenError(f"{solver}: the memory pool of the generated solver changed (CasADi {ca.__version__}); "
-                           "review the thread-safety statement")
 
     sz = max_sizes(gen)
     uses_malloc = bool(_MALLOC.search(gen.source) or _MALLOC.search(plant_gen.source))
@@ -283,11 +344,14 @@ def render_mpc(gains: Any = None, options: Any = None) -> dict[str, bytes]:
         alloc_doc = ("No dynamic allocation: the generated code contains no malloc, calloc, realloc or free "
                      "(checked at export)" + ("" if uses_printf else ", and prints nothing") + ".")
     hover, P0, psi0 = hover_example()
-    work_bytes = 8 * (sz["ARG"] + sz["RES"] + sz["IW"] + sz["W"] + 2 * lay["np"] + lay["nsol"] + 2 * lay["nw"]
-                      + 1 + lay["ng"])
+    work_doubles = sz["ARG"] + sz["RES"] + sz["IW"] + sz["W"] + lay["np"] + lay["nsol"] + 1 + lay["ng"]
+    if f.nlpsol:
+        work_doubles += lay["np"] + 2 * lay["nw"]  # lam_p, lbx, ubx
+    work_bytes = 8 * work_doubles
     if o.mode == "rti":
-        mode_doc = (f"Real-time iteration: one full SQP step per call (no line search); the first sample "
-                    f"calls the solver {o.rti_warmup + 1} times (MPC_RTI_WARMUP = {o.rti_warmup} extra).")
+        mode_doc = (f"Real-time iteration: one full SQP step per call (no line search), {_RTI_DOC[f.nmpc.kind]}; "
+                    f"the first sample calls the solver {o.rti_warmup + 1} times (MPC_RTI_WARMUP = "
+                    f"{o.rti_warmup} extra).")
     else:
         mode_doc = (f"SQP to convergence: up to {o.max_iter} iterations per call with line search "
                     f"(tol_pr {o.tol_pr:g}, tol_du {o.tol_du:g}).")
@@ -306,7 +370,8 @@ def render_mpc(gains: Any = None, options: Any = None) -> dict[str, bytes]:
         "q_vel": vec(o.Q_velocity), "q_att": vec(o.Q_attitude), "q_rate": vec(o.Q_rate), "r": vec(o.R),
         "mode_doc": mode_doc, "alloc_doc": alloc_doc, "work_kib": int(math.ceil(work_bytes / 1024)),
         "gen_kib": int(math.ceil(gen_bytes / 1024)), "gen_lines": gen.source.count("\n"),
-        "fnames": [solver, f.dob.name()], "dob_rows": ", ".join(str(r) for r in _DOB_ROWS),
+        "fnames": [solver] + ([] if f.nlpsol else [f.fg.name()]) + [f.dob.name()],
+        "nlpsol": f.nlpsol, "kind": f.nmpc.kind, "compile_doc": _COMPILE_DOC[f.nmpc.kind], "dob_rows": ", ".join(str(r) for r in _DOB_ROWS),
         "tol": c_double(MPC_TEST_TOL), "params_lines": params_lines(f.params),
         "duration": c_double(hover.duration), "h": c_double(H), "steps_per_sample": o.steps_per_sample,
         "x0": c_array(hover.x0, " " * 8), "ref_P9": c_array(P0[0:3].ravel(), " " * 8),

@@ -84,6 +84,8 @@ def test_options_are_checked():
         codegen.render("mpc", options={"horizon_s": -1.0})
     with pytest.raises(ConfigError):
         codegen.render("mpc", options=3)
+    with pytest.raises(ConfigError, match="hpipm.*cannot be exported"):
+        codegen.render("mpc", options={**OPTIONS, "rti_solver": "hpipm"})
 
 
 def test_export_writes_the_documented_interface(exported):
@@ -98,16 +100,23 @@ def test_export_writes_the_documented_interface(exported):
     assert ("int mpc_solve(const double x_meas[MPC_NX], const double ref[MPC_NREF], "
             "const double warm_start[MPC_NSOL],\n    double u[MPC_NU], double solution_out[MPC_NSOL], "
             "mpc_work_t *work);") in header
-    assert "NOT reentrant" in header
+    assert "every function is reentrant" in header and "NOT reentrant" not in header
+    assert "double lbx[" not in header  # the RTI step has its bounds compiled in
     name = re.search(r'#define MPC_SOLVER_NAME "(\w+)"', header).group(1)
-    nm = mpc_solver.get_nmpc(mpc_options.MPCOptions(**OPTIONS, rti_solver="sqpmethod"), load_params(), "casadi")
-    assert name == nm.solver_vm.name() and name.startswith("mpc_rti_N4_")
+    # the default RTI step (rti_solver qrqp-condensed), the very Function simulate_mpc calls
+    nm = mpc_solver.get_nmpc(mpc_options.MPCOptions(**OPTIONS), load_params(), "casadi")
+    assert nm.kind == "qrqp-condensed"
+    assert name == nm.solver_vm.name() and name.startswith("mpc_rtiqrqpcondensed_N4_")
     gen = (folder / "mpc_gen.c").read_text()
-    assert f"int {name}(const casadi_real** arg" in gen and "int mpc_dob(const casadi_real** arg" in gen
+    for fn in (name, "mpc_fg", "mpc_dob"):
+        assert f"int {fn}(const casadi_real** arg" in gen, fn
     assert not re.search(r"\b(malloc|calloc|realloc|free)\s*\(", gen)
+    assert "sqpmethod" not in gen and "CASADI_MAX_NUM_THREADS" not in gen  # no static memory slot
     readme = (folder / "README.md").read_text()
-    for text in ("mpc-of", "No dynamic allocation", "not reentrant", "MPC_DT", "make check", "Horizon 0.2 s"):
+    for text in ("mpc-of", "No dynamic allocation", "Every function is reentrant", "MPC_DT", "make check",
+                 "Horizon 0.2 s", 'rti_solver = "qrqp-condensed"', "`mpc_fg`"):
         assert text in readme, text
+    assert "not reentrant" not in readme
     for p in folder.iterdir():
         text = p.read_text()
         assert str(exported) not in text and "/tmp" not in text
@@ -139,6 +148,32 @@ def test_solver_memory_pool_must_be_declared():
         codegen_common.generate_c("mpc_gen", [nm.solver_vm])
     gen = codegen_common.generate_c("mpc_gen", [nm.solver_vm], memory_pool=(nm.solver_vm.name(),))
     assert gen.sizes[nm.solver_vm.name()]["W"] > 0
+
+
+def test_sqpmethod_and_converged_exports_keep_the_nlp_solver():
+    """``rti_solver = "sqpmethod"`` and ``mode = "converged"`` export the nlpsol Function and its wrapper."""
+    for extra, prefix in (({"rti_solver": "sqpmethod"}, "mpc_rti_N4_"), ({"mode": "converged"}, "mpc_converged_N4_")):
+        files = codegen.render("mpc", options={**OPTIONS, **extra})
+        header, wrapper = files["mpc.h"].decode(), files["mpc.c"].decode()
+        name = re.search(r'#define MPC_SOLVER_NAME "(\w+)"', header).group(1)
+        nm = mpc_solver.get_nmpc(mpc_options.MPCOptions(**OPTIONS, **extra), load_params(), "casadi")
+        assert nm.kind == "sqpmethod" and name == nm.solver_vm.name() and name.startswith(prefix)
+        assert "NOT reentrant" in header and "double lbx[MPC_NW];" in header
+        assert "work->arg[7] = work->guess + 2 * MPC_NW;" in wrapper and "mpc_fg" not in wrapper
+        assert "static struct casadi_sqpmethod_data" in files["mpc_gen.c"].decode()
+        assert "not reentrant" in files["README.md"].decode()
+
+
+@needs_make
+def test_sqpmethod_export_builds_and_passes(tmp_path):
+    """The nlpsol export (``rti_solver = "sqpmethod"``) still builds strict and passes its C test."""
+    codegen.export("mpc", tmp_path, options={**OPTIONS, "rti_solver": "sqpmethod"})
+    folder = tmp_path / "mpc"
+    proc = subprocess.run(["make", "-s", f"CC={CC}", "CFLAGS=-O1", "check"], cwd=folder, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, f"make check failed:\n{proc.stdout}\n{proc.stderr}"
+    assert "warning" not in proc.stderr.lower(), proc.stderr
+    assert re.search(r"test_mpc: all \d+ checks passed", proc.stdout), proc.stdout
 
 
 @needs_make
