@@ -2,15 +2,29 @@
 
 :func:`render_mpc` renders ``<out_dir>/mpc/`` (``mpc-of`` resolves to it: the
 offset-free variant runs the same solver with the disturbance estimate as an
-input): CasADi's code generation of the ``nlpsol`` Function itself (sqpmethod +
-qrqp, the ``NMPC.solver_vm`` that :func:`heli_sym.sim.mpc_loop.simulate_mpc` calls) and
-of the observer terms in ``mpc_gen.c``, a wrapper ``mpc.h`` / ``mpc.c``
+input): CasADi's code generation of the solver Function itself (the
+``NMPC.solver_vm`` that :func:`heli_sym.sim.mpc_loop.simulate_mpc` calls) and of
+the observer terms in ``mpc_gen.c``, a wrapper ``mpc.h`` / ``mpc.c``
 (``mpc_solve``, ``mpc_solve_of``, warm-start shift, reference nodes, observer
 update), the plant, a closed-loop example and a C test with VM reference
-values.  Unlike the controllers the solver is **not reentrant** (CasADi's
-generated ``nlpsol`` keeps a static memory slot, allowed here through
-``generate_c(memory_pool=...)``) and it is large (about 4.9 MB of C for the
-default N = 30).
+values.  The solver is the configured one:
+
+* real-time iteration (the default ``mode = "rti"``): the one-QP RTI step of
+  :mod:`heli_sym.control.mpc.rti` (``rti_solver``, default ``"qrqp-condensed"``;
+  ``"qrqp"`` too), signature ``(x0, p, lam_x0, lam_g0) -> (x, lam_x, lam_g)`` with
+  the bounds compiled in, plus ``mpc_fg(w, p) -> (f, g)`` so that the wrapper
+  reports the cost and the defects of the iterate as the NLP solver does.  It
+  keeps no static memory (``generate_c`` without a memory pool refuses any), so
+  the export is reentrant.  N = 30: 0.75 MB of C, about 38 s of compiler CPU
+  (sqpmethod's 64 s in the same conditions), 1.7-2.5 ms for the warm-started
+  sample of the C test against sqpmethod's 20-31 ms (figures in the export README and the commit
+  that made this the default);
+* ``mode = "converged"`` or ``rti_solver = "sqpmethod"``: the ``nlpsol`` Function
+  (sqpmethod + qrqp) and the NLP signature (bounds as inputs).  That solver is
+  **not reentrant** (CasADi's generated ``nlpsol`` keeps a static memory slot,
+  allowed here through ``generate_c(memory_pool=...)``) and large (4.9 MB of C
+  for N = 30);
+* ``rti_solver = "hpipm"`` is refused (its C needs the HPIPM libraries).
 
 Callers go through :mod:`heli_sym.codegen.export` (:func:`~heli_sym.codegen.export.export`,
 :func:`~heli_sym.codegen.export.check`, :func:`~heli_sym.codegen.export.render` take
@@ -61,10 +75,12 @@ _RTI_DOC = {
              "rti_solver = \"qrqp\")"),
     "sqpmethod": "CasADi's sqpmethod with max_iter = 1 and qrqp (rti_solver = \"sqpmethod\")",
 }
-#: Compile time of mpc.o, measured with gcc 12 -O2 for the default N = 30 (README).
+#: Compile time of mpc.o (README), measured with gcc 12 -O2 for the default N = 30 on the 2-core development
+#: machine shared with other jobs (load 5-6): user CPU of ``make mpc.o``; the RTI step alone at lower load: 18.7 s
+#: condensed, 4.6 s qrqp (heli_sym.control.mpc.rti).
 _COMPILE_DOC = {
-    "qrqp-condensed": "about 20 s of compiler CPU",
-    "qrqp": "about 5 s of compiler CPU",
+    "qrqp-condensed": "about 20-40 s of compiler CPU (38 s measured under load, sqpmethod's 64 s in the same conditions)",
+    "qrqp": "about 5-7 s of compiler CPU",
     "sqpmethod": "about 45-65 s of compiler CPU",
 }
 _MALLOC = re.compile(r"\b(malloc|calloc|realloc|free)\s*\(")
@@ -132,8 +148,10 @@ def mpc_functions(gains: Any = None, options: Any = None) -> MPCFunctions:
     Returns
     -------
     MPCFunctions
-        ``solver``: the very ``nlpsol`` Function (sqpmethod + qrqp) that
-        :func:`heli_sym.sim.mpc_loop.simulate_mpc` calls, ``NMPC.solver_vm``;
+        ``solver``: the very Function that :func:`heli_sym.sim.mpc_loop.simulate_mpc`
+        calls, ``NMPC.solver_vm`` (the one-QP RTI step of ``rti_solver``, or the ``nlpsol``
+        Function, sqpmethod + qrqp, in ``"converged"`` mode or with ``rti_solver="sqpmethod"``);
+        ``fg``: ``mpc_fg(w, p) -> (f, g)`` for the RTI step (``None`` with ``nlpsol``);
         ``dob``: ``mpc_dob(x[12], u[4], d[6]) -> (x_next[12], dx_next/dd[12x6] dense)``,
         one interval of the prediction model and its sensitivity to the
         disturbance (the offset-free observer's terms); the plant and its
@@ -142,7 +160,8 @@ def mpc_functions(gains: Any = None, options: Any = None) -> MPCFunctions:
     Raises
     ------
     ConfigError
-        Invalid options (a blocking :func:`heli_sym.control.mpc.checks.mpc_checks` failure).
+        Invalid options (a blocking :func:`heli_sym.control.mpc.checks.mpc_checks` failure), or
+        ``rti_solver="hpipm"`` (its generated C needs the HPIPM and BLASFEO libraries).
     """
     o = mpc_options(options)
     gs = load_gains(gains)

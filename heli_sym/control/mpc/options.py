@@ -65,8 +65,9 @@ class MPCOptions:
         KKT system; the condensed input-only QP by a primal-dual active set with qrqp as
         fallback, the default, fastest in C; hpipm on the OCP stage structure, CasADi
         VM only); ``"sqpmethod"`` is CasADi's SQP method with one iteration and
-        qrqp (the same step, with a second constraint Jacobian per call; what the
-        C export generates).  ``"converged"`` mode always uses ``sqpmethod``.
+        qrqp (the same step, with a second constraint Jacobian per call).  The C export
+        (``heli-sym codegen --controller mpc``) generates the configured step (hpipm is
+        refused there).  ``"converged"`` mode always uses ``sqpmethod``.
     tol_pr, tol_du : float
         Primal / dual tolerances of ``"converged"`` mode.
     offset_free : bool, default False

@@ -22,7 +22,8 @@ Formulation
   input-only QP, qrqp on the sparse KKT system, or hpipm on the stage structure); ``"sqpmethod"`` keeps the solver below with one
   iteration (the same step, bit-identical with qrqp, but two constraint Jacobians
   per call).
-* Solver (``"converged"`` mode, ``rti_solver="sqpmethod"`` and the C export): CasADi
+* Solver (``"converged"`` mode and ``rti_solver="sqpmethod"``; the C export generates whichever of the two
+  this NMPC uses, hpipm excepted): CasADi
   ``nlpsol("sqpmethod")`` with ``qpsol="qrqp"`` -- the
   combination CasADi documents as C-code-generatable (casadi issues #2200,
   #2307: "Codegen of QRQP+SQP").  The Hessian is the constant Gauss-Newton
