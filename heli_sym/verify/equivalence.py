@@ -205,8 +205,8 @@ def codegen_export(include_mpc: bool = True, timeout: float = 300) -> dict[str, 
     Parameters
     ----------
     include_mpc : bool, default True
-        Whether to export the NMPC controllers too (their generated solver takes about
-        40 s to build).
+        Whether to export the NMPC controllers too (their generated solver, the default
+        condensed RTI step, takes about 20-40 s of compiler CPU; sqpmethod's took 45-65 s).
     timeout : float, default 300
         Seconds one ``make check`` may take.
 
