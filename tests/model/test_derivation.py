@@ -513,3 +513,97 @@ def test_claim_titles_and_details_word_for_word(claims):
         "claim.eq7.f_psi": "drift of psi_ddot", "claim.eq7.inputs": "L_G L_f psi",
         "claim.eq9.d1": "disturbance entering d1", "claim.eq9.d2": "disturbance entering d2",
         "claim.eq9.d3": "disturbance entering d3"}
+
+
+# --------------------------------------------------------------------------
+# the verdict logic of the claims, on chosen inputs
+# --------------------------------------------------------------------------
+def test_make_combines_the_numeric_and_the_symbolic_verdicts():
+    from heli_sym.verify.claims import _make
+
+    ok = {"max_rel_err": 1e-15, "differing_entries": [], "n_points": 7}
+    bad = {"max_rel_err": 0.25, "differing_entries": [(2, 1)], "n_points": 7}
+    c = _make("c.id", "T", ok, [(1, 2)], "eq")  # numerically equal, symbolically not: a failure
+    assert (c.status, c.detail) == ("fail", "differs from the derivation at entries (1,2) (max rel. diff 1e-15); "
+                                            "symbolic residual non-zero at (1,2)")
+    c = _make("c.id", "T", bad, [], "eq", extra="note")  # the opposite: numeric difference, symbolic residual 0
+    assert (c.status, c.detail) == ("fail", "differs from the derivation at entries (2,1) (max rel. diff 0.25); "
+                                            "symbolic residual 0 (!); note")
+    c = _make("c.id", "T", ok, None, "eq")
+    assert (c.status, c.detail) == ("pass", "matches the derivation at 7 random points (max rel. diff <= 1e-14) "
+                                            "(numeric check only: no symbolic form)")
+    assert c.data == {"equation": "eq", **ok, "symbolic_differing_entries": None, "symbolic": False}
+
+
+def test_bucket_and_entry_formats_at_their_boundaries():
+    from heli_sym.verify.claims import _bucket, _fmt_entries
+
+    assert [_bucket(x) for x in (0.0, 1e-14, 1.5e-14, 1e-12, 1e-10, 1.5e-10, 0.5)] == [
+        "<= 1e-14", "<= 1e-14", "<= 1e-12", "<= 1e-12", "<= 1e-10", "1.5e-10", "5.0e-01"]
+    assert _fmt_entries(None) == _fmt_entries([]) == "-"
+    assert _fmt_entries([(1, 2), (3, 1)]) == "(1,2), (3,1)"
+
+
+def _claims_with(monkeypatch=None, **printed_forms):
+    for name, fn in printed_forms.items():
+        monkeypatch.setattr(printed, name, fn)
+    return _fresh(symbolic=False)
+
+
+def test_a_wrong_printed_xi3_fails_its_claim(monkeypatch):
+    orig = printed.xi3_definition
+    c = _claims_with(monkeypatch, xi3_definition=lambda g, m, Th, T: orig(g, m, Th, 1.1 * T))["claim.eq8.xi"]
+    assert c.status == "fail" and c.data["nominal"]["differing_entries"]
+    assert "holds exactly with disturbances (yes)" in c.detail and "but with f_d" not in c.detail
+
+
+def test_a_d3_no_reading_reproduces_is_said_so(monkeypatch):
+    orig = printed.d3_eq9
+    c = _claims_with(monkeypatch, d3_eq9=lambda Th, td, J, be=printed.CASADI: 2.0 * orig(Th, td, J, be))["claim.eq9.d3"]
+    assert c.status == "fail"
+    assert c.detail.endswith("; no tested reading (torque, body force, sign) reproduces it; heli-sym uses the "
+                             "derived channel")
+
+
+def test_relative_degree_verdicts_on_chosen_analyses():
+    import dataclasses
+
+    from heli_sym.model.derivation import derive_terms
+    from heli_sym.verify.claims import build_claims
+
+    d = derive(P, n_points=20, symbolic=False)
+    nom, ext = d.relative_degree["nominal"], d.relative_degree["extended"]
+    pts = derivation.sample_points(20)
+
+    def verdicts(nominal, extended):
+        cs = {c.id: c for c in build_claims(P, derive_terms(P).pieces, pts, {}, {"nominal": nominal,
+                                                                                  "extended": extended})}
+        return cs["claim.sec2.relative_degree_nominal"], cs["claim.sec2.relative_degree_extended"]
+
+    n, e = verdicts(nom, ext)
+    assert (n.status, e.status) == ("warn", "pass")
+    assert n.detail.endswith("which is why the dynamic extension is needed")
+    # the nominal count r = 8 with a 4-D zero dynamics needs both; a defined vector relative degree passes
+    assert verdicts(dataclasses.replace(nom, degrees=[2, 2, 2, 1]), ext)[0].status == "fail"
+    assert verdicts(dataclasses.replace(nom, n=11), ext)[0].status == "fail"
+    well = dataclasses.replace(nom, decoupling_rank_min=4, decoupling_rank_max=4)
+    n, _ = verdicts(well, ext)
+    assert n.status == "pass" and "dynamic extension" not in n.detail
+    n, _ = verdicts(dataclasses.replace(well, degrees=[2, 2, 2, 1]), ext)
+    assert n.status == "fail" and "dynamic extension" not in n.detail
+    # extended: r_e = 14 = n_e and a nonsingular decoupling matrix, all three needed
+    for bad in (dataclasses.replace(ext, degrees=[4, 4, 4, 1]), dataclasses.replace(ext, n=15),
+                dataclasses.replace(ext, decoupling_rank_min=3)):
+        assert verdicts(nom, bad)[1].status == "fail"
+
+
+def test_all_claims_hold_is_false_for_the_paper_and_true_when_every_claim_passes(d):
+    import dataclasses
+
+    from heli_sym.checks import Check
+
+    assert d.all_claims_hold is False  # the paper has failing claims
+    passing = dataclasses.replace(d, claims=[Check("a", "t", "pass", "x", {}), Check("b", "t", "pass", "y", {})])
+    assert passing.all_claims_hold is True
+    warned = dataclasses.replace(d, claims=[Check("a", "t", "pass", "x", {}), Check("b", "t", "warn", "y", {})])
+    assert warned.all_claims_hold is False
