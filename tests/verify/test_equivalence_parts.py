@@ -269,7 +269,7 @@ def test_a_damaged_c_test_record_is_not_trusted(monkeypatch, tmp_path, capsys):
     assert f"cached C test result {path} fails its checksum: rebuilding it" in capsys.readouterr().err
     assert jit.write_cached(path, b'{"status": 1}')  # trusted bytes, not a result
     assert eq._cached_c_test("k") is None
-    assert "is not a test result: running the test again" in capsys.readouterr().err
+    assert capsys.readouterr().err.strip() == f"heli-sym: cached C test result {path} is not a test result: running the test again"
     assert jit.write_cached(path, b'["pass"]') and eq._cached_c_test("k") is None
 
 
@@ -459,13 +459,13 @@ def _float_stand_ins(bias_double=2.0, init_offset=10.0):
     controller commands u[:3] = P_r + (bias_double, 0, 0), u[3] = gains[0]; mem += 1."""
     import casadi as ca
 
-    x, rP, rpsi, mem, g = (ca.SX.sym(n, k) for n, k in (("x", 12), ("ref_P", 15), ("ref_psi", 3), ("mem", 3),
-                                                          ("gains", 2)))
+    x, rP, rpsi, mem, g = (ca.SX.sym(n, k) for n, k in (("x", 12), ("ref_P", 15), ("ref_psi", 3), ("mem", 5),
+                                                          ("gains", 2)))  # mem and ref_psi of different sizes
     u = ca.vertcat(rP[:3] + ca.DM([bias_double, 0.0, 0.0]), g[0])
     step = ca.Function("csmc_step", [x, rP, rpsi, mem, g], [u, mem + 1, ca.DM.zeros(4), ca.DM.zeros(7)])
     uu, fd, td, h = ca.SX.sym("u", 4), ca.SX.sym("f_d", 3), ca.SX.sym("tau_d", 3), ca.SX.sym("h")
     rk4 = ca.Function("csmc_plant_rk4", [x, uu, fd, td, h], [ca.vertcat(uu[:3] + 0 * (fd + td) * h, x[3:])])
-    init = ca.Function("csmc_init", [x], [x[:3] + init_offset])
+    init = ca.Function("csmc_init", [x], [x[:5] + init_offset])
     return step, rk4, init
 
 
@@ -483,7 +483,7 @@ def float_rig(monkeypatch):
             return P, np.broadcast_to(np.array([0.5, 0.0, 0.0]), (n, 3)).copy()
 
     step, rk4, init = _float_stand_ins()
-    f = SimpleNamespace(controller=SimpleNamespace(name="csmc", n_memory=3, gain_vector=lambda g: np.array([0.5, 1.0])),
+    f = SimpleNamespace(controller=SimpleNamespace(name="csmc", n_memory=5, gain_vector=lambda g: np.array([0.5, 1.0])),
                         gains="the-gains", init=init, step=step, rk4=rk4)
     rec.f = f
 
@@ -526,7 +526,7 @@ def test_float_closed_loop_figures(float_rig):
     # double: x error 2 m every step; float: 2.5 m -> RMS 2 and 2.5, difference 0.5 = 25 % of the double error
     assert out["rms_error"] == {"double": 2.0, "float": 2.5} and out["rms_difference"] == 0.5
     assert out["relative_difference"] == 0.25 and out["max_input_difference"] == 0.5
-    assert float_rig.lib.mem0.tolist() == np.float32([0.0, 0.1, 0.2]).tolist()  # the float run: its own init
+    assert float_rig.lib.mem0.tolist() == np.float32([0.0, 0.1, 0.2, 0.3, 0.4]).tolist()  # the float run: its own init
     assert out["status"] == "fail" and out["tol"] == 0.01
     assert {k: out[k] for k in ("available", "controller", "scenario", "duration", "disturbance")} == {
         "available": True, "controller": "csmc", "scenario": "maneuver", "duration": 0.05, "disturbance": "none"}
@@ -546,6 +546,37 @@ def test_float_closed_loop_passes_within_one_percent(float_rig):
     out = eq.float_closed_loop(0.01)
     assert out["status"] == "pass" and out["relative_difference"] == 2 ** -8
     assert out["detail"].endswith("RMS difference 0.00781 m = 0.391 % of the double error (<= 1 %)")
+
+
+def test_float_closed_loop_with_a_double_error_below_one_metre(float_rig):
+    step, rk4, init = _float_stand_ins(bias_double=0.5)
+    float_rig.f = SimpleNamespace(**{**vars(float_rig.f), "step": step, "rk4": rk4, "init": init})
+    float_rig.lib.bias = 0.5 + 2 ** -9  # 0.39 % of the 0.5 m double error
+    out = eq.float_closed_loop(0.01)
+    assert out["rms_error"]["double"] == 0.5 and out["relative_difference"] == 2 ** -8 and out["status"] == "pass"
+
+
+@pytest.mark.needs_cc
+def test_cplant_calls_the_compiled_function_like_casadi(tmp_path, monkeypatch):
+    """The ctypes caller of a compiled Function (the float loop's plant) gives the Function's numbers."""
+    import casadi as ca
+
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
+    x, u, a = ca.SX.sym("x", 4), ca.SX.sym("u", 2), ca.SX.sym("a")
+    fn = ca.Function("cplant_probe", [x, u, a], [ca.vertcat(x[:2] * u + a, ca.sin(x[2:]) * a)])
+    ext, so = jit.compile_to_library(fn, jit.find_compiler())
+    assert so is not None and Path(so).exists()
+    plant = eq._CPlant(so, fn)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        args = [rng.normal(size=4), rng.normal(size=2), rng.normal()]
+        out = plant(*args)
+        assert out.shape == (4,) and np.allclose(out, np.array(fn(*args)).ravel(), rtol=1e-15, atol=1e-15)
+        assert out is not plant(*args)  # a copy: the next call does not change it
+    # a call that returns an error code raises
+    plant.fn = lambda *a: 1
+    with pytest.raises(RuntimeError, match=r"^compiled plant returned an error$"):
+        plant(*args)
 
 
 def test_float_closed_loop_zero_double_error_fails(float_rig, monkeypatch):
