@@ -607,3 +607,25 @@ def test_all_claims_hold_is_false_for_the_paper_and_true_when_every_claim_passes
     assert passing.all_claims_hold is True
     warned = dataclasses.replace(d, claims=[Check("a", "t", "pass", "x", {}), Check("b", "t", "warn", "y", {})])
     assert warned.all_claims_hold is False
+
+
+def test_xi_claim_entries_and_a_disturbance_entering_xi3(claims):
+    import casadi as ca
+
+    from heli_sym.model.derivation import derive_terms
+    from heli_sym.verify.claims import build_claims
+
+    c = claims["claim.eq8.xi"]
+    assert c.data["disturbed"]["differing_entries"] == [(4, 1), (5, 1), (6, 1)]  # d_1 in every P_ddot row
+    assert c.data["nominal"]["differing_entries"] == []
+    # a (hypothetical) disturbance in the z row of xi_3 itself: xi_3_dot = xi_4 no longer holds exactly
+    d = derive(P, n_points=20, symbolic=False)
+    pieces = dict(derive_terms(P).pieces)
+    ext = pieces["ext"]
+    Ls = list(pieces["Ls"])
+    Ls[2] = Ls[2] + ca.vertcat(0, 0, 0.1 * ext.X[5])  # V_z, which f_d drives
+    pieces["Ls"] = Ls
+    bad = {k.id: k for k in build_claims(P, pieces, derivation.sample_points(20), {}, d.relative_degree)}["claim.eq8.xi"]
+    assert bad.status == "fail"
+    assert "xi_3_dot = xi_4 holds exactly with disturbances (no); " in bad.detail
+    assert [i for i, _ in bad.data["disturbed"]["differing_entries"]][0] == 3
