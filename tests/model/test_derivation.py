@@ -629,3 +629,16 @@ def test_xi_claim_entries_and_a_disturbance_entering_xi3(claims):
     assert bad.status == "fail"
     assert "xi_3_dot = xi_4 holds exactly with disturbances (no); " in bad.detail
     assert [i for i, _ in bad.data["disturbed"]["differing_entries"]][0] == 3
+
+
+def test_derive_defaults_bounds_and_messages(claims):
+    ext = claims["claim.sec2.relative_degree_extended"].data
+    assert ext["model"] == "extended" and ext["outputs"] == ["x", "y", "z", "psi"]
+    assert claims["claim.sec2.relative_degree_nominal"].data["model"] == "nominal"
+    d = derive()  # the paper's parameters and 1000 points by default
+    assert d.params == HelicopterParams() and d.relative_degree["extended"].n_points == 1000
+    assert derive(P, n_points=1, symbolic=False).relative_degree["nominal"].n_points == 1  # one point is enough
+    with pytest.raises(ValueError, match=r"^n_points must be >= 1, got 0$"):
+        derive(P, n_points=0)
+    with pytest.raises(TypeError, match=r"^params must be HelicopterParams, got str$"):
+        derive("params")  # type: ignore[arg-type]
