@@ -634,7 +634,7 @@ def test_xi_claim_entries_and_a_disturbance_entering_xi3(claims):
 def test_derive_defaults_bounds_and_messages(claims):
     ext = claims["claim.sec2.relative_degree_extended"].data
     assert ext["model"] == "extended" and ext["outputs"] == ["x", "y", "z", "psi"]
-    assert claims["claim.sec2.relative_degree_nominal"].data["model"] == "nominal"
+    assert claims["claim.sec2.relative_degree_nominal"].data["model"] == "nominal (3)"
     d = derive()  # the paper's parameters and 1000 points by default
     assert d.params == HelicopterParams() and d.relative_degree["extended"].n_points == 1000
     assert derive(P, n_points=1, symbolic=False).relative_degree["nominal"].n_points == 1  # one point is enough
