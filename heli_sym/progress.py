@@ -84,8 +84,12 @@ class Progress:
                 self._write(f"{self.stage} ..." if self.stage else "working ...")
 
     def _write(self, text: str) -> None:
-        self.stream.write(f"{self.label}: [{self.done}/{self.total}, {time.perf_counter() - self.t0:.1f} s] {text}\n")
-        self.stream.flush()
+        try:
+            self.stream.write(f"{self.label}: [{self.done}/{self.total}, {time.perf_counter() - self.t0:.1f} s] "
+                              f"{text}\n")
+            self.stream.flush()
+        except (ValueError, OSError):  # the stream was closed (or its pipe) under us: progress is best-effort
+            self.quiet = True
 
     def _line(self, text: str) -> None:
         with self._lock:
