@@ -448,3 +448,56 @@ def test_as_gains():
             M.as_gains(bad)
         assert str(ei.value) == f"gains must be finite and > 0, got {tuple(bad)}"
     assert M.as_gains([5e-324, 1.0]) == (5e-324, 1.0)
+
+
+# --------------------------------------------------------------------------- added after the mutation run
+
+
+def test_family_records_are_frozen():
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        M.LEVANT_2003.levant = (1.0, 1.0)  # type: ignore[misc]
+    fg = M.known_families(1)[0]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fg.gains = (1.0, 1.0)  # type: ignore[misc]
+
+
+def test_family_check_titles_of_every_branch():
+    F = M.LEVANT_2003.gains(2)
+    cases = [
+        [2.0, 1.5, 1.1],  # exact
+        [F[i] * 4.0 ** (1 / (3 - i)) for i in range(3)],  # mu = 4
+        [F[i] * 0.5 ** (1 / (3 - i)) for i in range(3)],  # mu < 1
+        [4.0, 3.0, 3.0],  # outside
+        [0.0, 3.0, 3.0],  # fail
+    ]
+    assert [M.family_check(lam, 2).status for lam in cases] == ["pass", "pass", "warn", "warn", "fail"]
+    assert {M.family_check(lam, 2).title for lam in cases} == {FAM_TITLE}
+
+
+def test_family_check_default_rel_tol_is_1e_9():
+    # per-entry mu (1, 1, 1 + 2.25e-9): spread about 1.5e-9 around the geometric mean
+    lam = [2.0, 1.5, 1.1 * (1 + 2.25e-9)]
+    assert M.family_check(lam, 2).status == "warn"
+    assert M.family_check(lam, 2, rel_tol=2e-9).status == "pass"
+    lam = [2.0, 1.5, 1.1 * (1 + 1.2e-9)]  # spread about 0.8e-9
+    assert M.family_check(lam, 2).status == "pass"
+
+
+def test_family_check_spread_exactly_rel_tol_is_equivalent():
+    import numpy as np
+
+    lam = [2.0, 1.5, 1.1 + 1e-6]
+    mus = M.family_check(lam, 2).data["families"][0]["mu_per_entry"]
+    mu = float(np.exp(np.mean(np.log(mus))))
+    spread = max(abs(m / mu - 1.0) for m in mus)
+    assert M.family_check(lam, 2, rel_tol=spread).status == "pass"
+    assert M.family_check(lam, 2, rel_tol=float(np.nextafter(spread, 0))).status == "warn"
+
+
+def test_family_check_mu_exactly_one_minus_1e_12_passes():
+    # found by ulp search: these gains give mu == 1 - 1e-12 exactly, and are not an exact match
+    c = M.family_check([1.4999999999992442, 1.0999999999989087], 1)
+    assert c.data["mu"] == 1.0 - 1e-12 and c.data["families"][0]["exact"] is False
+    assert (c.status, c.detail) == ("pass", "equivalent to family levant2003 with mu = 1")
