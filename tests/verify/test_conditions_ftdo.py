@@ -319,3 +319,85 @@ def test_assumption_as_printed_is_one_derivative_short():
         # the corrected bound converges
         assert bn[f"max|d^({n})|"] <= L * (1 + 1e-12)
         assert needed.status == "pass" and needed.data["run"]["converged"]
+
+
+def test_ftdo_and_assumption_checks_word_for_word():
+    """The printed gains' FTDO verdicts as ``verify`` and the report print them (deterministic simulations)."""
+    from heli_sym.verify.ftdo import assumption_checks, ftdo_checks
+
+    got = [(c.id, c.title, c.status, c.detail, sorted(c.data)) for c in ftdo_checks() + assumption_checks()]
+    assert got == [
+        ('ftdo.d1.positive', 'FTDO gains positive', 'pass',
+         'all gains [4.0, 3.0, 3.0, 4.0] and L=10.0 are finite and > 0',
+         ['L', 'bad_L', 'bad_indices', 'lambdas']),
+        ('ftdo.d1.family', 'FTDO gains vs known Levant families', 'warn',
+         'outside known families (per-entry mu disagree: levant2003: mu_i = 3.16, 3.375, 4, 3.636; levant2005: mu_i = 0.4096, 1, 4, 3.636; levant2018: mu_i = 3.16, 3.375, 4, 3.636)',
+         ['L', 'families', 'lambdas_levant_order', 'lambdas_paper_order', 'order']),
+        ('ftdo.d1.convergence', 'FTDO d1 converges in simulation (explicit Euler, h = 0.001 s)', 'pass',
+         'periodic bang-bang |d^(3)| = L: 1.344 s; adversarial: 1.034 s (tol = 0.01, 0.0562, 0.316, 1.78)',
+         ['assumption', 'runs']),
+        ('ftdo.d2.positive', 'FTDO gains positive', 'pass',
+         'all gains [4.0, 4.0] and L=15.0 are finite and > 0',
+         ['L', 'bad_L', 'bad_indices', 'lambdas']),
+        ('ftdo.d2.family', 'FTDO gains vs known Levant families', 'warn',
+         'outside known families (per-entry mu disagree: levant2003: mu_i = 7.111, 3.636; levant2005: mu_i = 7.111, 3.636; levant2018: mu_i = 7.111, 3.636)',
+         ['L', 'families', 'lambdas_levant_order', 'lambdas_paper_order', 'order']),
+        ('ftdo.d2.supertwisting', 'Super-twisting sufficient condition (Levant 1998)', 'pass',
+         'l1 = 4 > 1 and l0^2 = 16 >= 4(l1+1)/(l1-1) = 6.667 (l0 >= 2.582)',
+         ['L', 'k1', 'k2', 'l0', 'l0_squared', 'l1', 'l1_gt_1', 'required_l0_min', 'required_l0_squared', 'satisfied', 'source']),
+        ('ftdo.d2.convergence', 'FTDO d2 converges in simulation (explicit Euler, h = 0.001 s)', 'pass',
+         'periodic bang-bang |d^(1)| = L: 0.014 s; adversarial: 0.013 s (tol = 0.015, 0.474)',
+         ['assumption', 'runs']),
+        ('ftdo.d3.positive', 'FTDO gains positive', 'pass',
+         'all gains [3.0, 3.0] and L=10.0 are finite and > 0',
+         ['L', 'bad_L', 'bad_indices', 'lambdas']),
+        ('ftdo.d3.family', 'FTDO gains vs known Levant families', 'warn',
+         'outside known families (per-entry mu disagree: levant2003: mu_i = 4, 2.727; levant2005: mu_i = 4, 2.727; levant2018: mu_i = 4, 2.727)',
+         ['L', 'families', 'lambdas_levant_order', 'lambdas_paper_order', 'order']),
+        ('ftdo.d3.supertwisting', 'Super-twisting sufficient condition (Levant 1998)', 'pass',
+         'l1 = 3 > 1 and l0^2 = 9 >= 4(l1+1)/(l1-1) = 8 (l0 >= 2.828)',
+         ['L', 'k1', 'k2', 'l0', 'l0_squared', 'l1', 'l1_gt_1', 'required_l0_min', 'required_l0_squared', 'satisfied', 'source']),
+        ('ftdo.d3.convergence', 'FTDO d3 converges in simulation (explicit Euler, h = 0.001 s)', 'pass',
+         'periodic bang-bang |d^(1)| = L: 0.036 s; adversarial: 0.036 s (tol = 0.01, 0.316)',
+         ['assumption', 'runs']),
+        ('ftdo.d1.assumption.as_printed', 'FTDO d1 under Assumption 1 as printed', 'fail',
+         'max|d^(4)| = 10 <= L = 10 satisfies the printed assumption, but max|d^(3)| = 80 > lambda_3 L = 40: not converged within T = 101 s (estimate of d^(2): tail error 1.04e+03 = 586 x its tolerance)',
+         ['assumption', 'run', 'signal_bounds', 'sine_omega']),
+        ('ftdo.d1.assumption.as_needed', 'FTDO d1 under the corrected assumption', 'pass',
+         'max|d^(3)| = 10 <= L = 10 (needed form): converged in 1.672 s',
+         ['assumption', 'run', 'signal_bounds', 'sine_omega']),
+        ('ftdo.d2.assumption.as_printed', 'FTDO d2 under Assumption 1 as printed', 'fail',
+         'max|d^(2)| = 15 <= L = 15 satisfies the printed assumption, but max|d^(1)| = 120 > lambda_1 L = 60: not converged within T = 101 s (estimate of d^(0): tail error 833 = 1.76e+03 x its tolerance)',
+         ['assumption', 'run', 'signal_bounds', 'sine_omega']),
+        ('ftdo.d2.assumption.as_needed', 'FTDO d2 under the corrected assumption', 'pass',
+         'max|d^(1)| = 15 <= L = 15 (needed form): converged in 0.014 s',
+         ['assumption', 'run', 'signal_bounds', 'sine_omega']),
+        ('ftdo.d3.assumption.as_printed', 'FTDO d3 under Assumption 1 as printed', 'fail',
+         'max|d^(2)| = 10 <= L = 10 satisfies the printed assumption, but max|d^(1)| = 60 > lambda_1 L = 30: not converged within T = 75.4 s (estimate of d^(0): tail error 347 = 1.1e+03 x its tolerance)',
+         ['assumption', 'run', 'signal_bounds', 'sine_omega']),
+        ('ftdo.d3.assumption.as_needed', 'FTDO d3 under the corrected assumption', 'pass',
+         'max|d^(1)| = 10 <= L = 10 (needed form): converged in 0.036 s',
+         ['assumption', 'run', 'signal_bounds', 'sine_omega']),
+    ]
+
+
+def test_ftdo_checks_messages_and_unsimulated_gains():
+    from heli_sym.verify.ftdo import assumption_checks, ftdo_checks
+
+    good = {"lambda1": (4.0, 3.0, 3.0, 4.0), "L1": 10.0, "lambda2": (4.0, 4.0), "L2": 15.0,
+            "lambda3": (3.0, 3.0), "L3": 10.0}
+    with pytest.raises(ParameterError, match=r"^lambda2 needs 2 gains, got 3$"):
+        ftdo_checks({**good, "lambda2": (4.0, 4.0, 1.0)})
+    with pytest.raises(ParameterError, match=r"^FTDO gains miss 'L3'$"):
+        ftdo_checks({k: v for k, v in good.items() if k != "L3"})
+    bad = {**good, "L2": 0.0}
+    conv = {c.id: c for c in ftdo_checks(bad)}["ftdo.d2.convergence"]
+    assert (conv.status, conv.detail) == ("fail", "not simulated: gains or L not finite and > 0")
+    assert conv.title == "FTDO d2 converges in simulation (explicit Euler, h = 0.001 s)" and "assumption" in conv.data
+    ass = {c.id: c for c in assumption_checks(bad)}
+    for kind in ("as_printed", "as_needed"):
+        c = ass[f"ftdo.d2.assumption.{kind}"]
+        assert (c.title, c.status, c.detail) == (f"FTDO d2 assumption ({kind})", "fail",
+                                                 "not simulated: gains or L not finite and > 0")
+    assert ass["ftdo.d1.assumption.as_needed"].status == "pass"  # the other observers still run
+    assert {c.id: c for c in ftdo_checks(good, h=2e-3)}["ftdo.d3.convergence"].title.endswith("(explicit Euler, h = 0.002 s)")
