@@ -117,5 +117,19 @@ def test_unsimulated_gains_and_gain_sources(sim):
 
 
 def test_assumption_notes_name_what_is_needed():
-    assert set(F._ASSUMPTION_NOTE) == {"d1", "d2", "d3"}
-    assert F._ASSUMPTION_NOTE["d3"]["needed"] == "|d_3'| <= L3 (d_3 Lipschitz with L3)"
+    assert F._ASSUMPTION_NOTE == {'d1': {'needed': "|d_1'''| <= L1 (d_1'' Lipschitz with L1), from the last line of (26)", 'paper_states': 'd_1^(3) has Lipschitz constant L1 (i.e. |d_1^(4)| <= L1)'}, 'd2': {'needed': "|d_2'| <= L2 (d_2 Lipschitz with L2)", 'paper_states': "d_2' has Lipschitz constant L2 (i.e. |d_2''| <= L2)"}, 'd3': {'needed': "|d_3'| <= L3 (d_3 Lipschitz with L3)", 'paper_states': "d_3' has Lipschitz constant L3 (i.e. |d_3''| <= L3)"}}
+
+
+def test_defaults_and_later_observers_after_unsimulated_ones(sim):
+    F.ftdo_checks(GOOD)
+    F.assumption_checks(GOOD)
+    assert {k["h"] for k in sim.calls} == {1e-3}  # the controller's sample time by default
+    bad = {**GOOD, "L1": float("nan")}  # the first observer cannot be simulated: the others still are
+    sim.calls.clear()
+    ids = [c.id for c in F.ftdo_checks(bad)]
+    assert "ftdo.d2.convergence" in ids and "ftdo.d3.convergence" in ids
+    ass = [c.id for c in F.assumption_checks(bad)]
+    assert ass == [f"ftdo.d{i}.assumption.{k}" for i in (1, 2, 3) for k in ("as_printed", "as_needed")]
+    assert {k["order"] for k in sim.calls} == {1}
+    n = {c.id: c for c in F.assumption_checks(GOOD)}["ftdo.d2.assumption.as_needed"]
+    assert set(n.data) == {"assumption", "sine_omega", "signal_bounds", "run"}
