@@ -17,13 +17,12 @@ matplotlib is imported when a figure is made.
 
 from __future__ import annotations
 
-import io
 import re
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from heli_sym.plots.style import controller_style
+from heli_sym.plots.style import controller_style, figure_file_bytes
 
 __all__ = ["montecarlo_figures", "sweep_figures", "figure_png"]
 
@@ -39,12 +38,7 @@ def figure_png(fig: Any) -> bytes:
     -------
     bytes
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
-    return buf.getvalue()
+    return figure_file_bytes(fig, "png", 100)
 
 
 def _unit(entry: str) -> str:

@@ -31,7 +31,6 @@ Figures are built on the Agg canvas directly (no pyplot, no display).
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -42,7 +41,8 @@ from matplotlib.figure import Figure
 
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import atomic_write_bytes
-from heli_sym.plots.style import REFERENCE_STYLE, TRUTH_STYLE, controller_style, has_sliding_surface, is_switching
+from heli_sym.plots.style import (REFERENCE_STYLE, TRUTH_STYLE, controller_style, figure_file_bytes, has_sliding_surface,
+                                  is_switching)
 
 __all__ = ["MAX_POINTS", "ZOOM_SECONDS", "FIGURE_NUMBERS", "DISTURBANCE_UNITS", "SIGMA_UNITS", "figure_keys",
            "make_figures", "figure_bytes", "save_figures", "envelope"]
@@ -351,11 +351,7 @@ def figure_bytes(fig: Figure, fmt: str) -> bytes:
     """
     if fmt not in FORMATS:
         raise ConfigError(f"unsupported figure format {fmt!r}; choose one of {', '.join(FORMATS)}")
-    meta: dict[str, Any] = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}[fmt]
-    buf = io.BytesIO()
-    with matplotlib.rc_context(_RC):
-        fig.savefig(buf, format=fmt, dpi=110, metadata=meta)
-    return buf.getvalue()
+    return figure_file_bytes(fig, fmt, 110, _RC)
 
 
 def save_figures(figs: dict[str, Figure], out_dir: str | Path, formats: Iterable[str] = ("png", "svg")) -> list[Path]:

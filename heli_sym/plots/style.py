@@ -8,17 +8,21 @@ a thick light-grey line underneath everything.
 Switching controllers (``sign(sigma)`` laws: traditional SMC, ENDO-SMC) chatter at
 the sampling rate and fill a band; they are drawn beneath the continuous ones,
 thinner and half transparent, so the band never hides another curve.
+
+:func:`figure_file_bytes` is the one place a figure becomes file bytes (without the
+dates and software names that would make the same figure differ between runs).
 """
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from typing import Any
 
 from heli_sym.control.registry import CONTROLLERS, MPC_CONTROLLERS, all_names
 
 __all__ = ["OKABE_ITO", "LineStyle", "CONTROLLER_STYLES", "REFERENCE_STYLE", "TRUTH_STYLE", "controller_style",
-           "has_sliding_surface", "is_switching"]
+           "has_sliding_surface", "is_switching", "figure_file_bytes"]
 
 #: The Okabe-Ito colour-blind-safe palette (Okabe & Ito 2008), black first.
 OKABE_ITO: dict[str, str] = {
@@ -127,3 +131,35 @@ def is_switching(name: str) -> bool:
     bool
     """
     return controller_style(name).switching
+
+
+#: The metadata left out of each file format (dates, software): the same figure gives the same bytes.
+_NO_STAMP = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+
+
+def figure_file_bytes(fig: Any, fmt: str, dpi: float, rc: dict[str, Any] | None = None) -> bytes:
+    """Bytes of ``fig`` as a ``fmt`` file, reproducible for the same figure.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    fmt : str
+        "png", "svg" or "pdf".
+    dpi : float
+        Resolution.
+    rc : dict, optional
+        matplotlib rc settings in force while saving.
+
+    Returns
+    -------
+    bytes
+    """
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    with matplotlib.rc_context(rc or {}):
+        fig.savefig(buf, format=fmt, dpi=dpi, metadata=_NO_STAMP[fmt])
+    return buf.getvalue()

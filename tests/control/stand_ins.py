@@ -18,9 +18,15 @@ import numpy as np
 __all__ = ["fake_terms", "FAKE", "num", "rot", "allocate"]
 
 
-def fake_terms():
-    """The stand-in derived terms (f_p, K, f_psi, g_psi, xi3, xi4, psi_dot)."""
+def fake_terms(g_psi=None, psi_dot=None):
+    """The stand-in derived terms (f_p, K, f_psi, g_psi, xi3, xi4, psi_dot).
+
+    ``g_psi(Theta)`` and ``psi_dot(Theta, Omega)`` may be given as expression builders (a test
+    that needs those terms shaped otherwise); by default the forms of eq. (7)'s shape.
+    """
     Th, Om, T, Td = ca.SX.sym("Theta", 3), ca.SX.sym("Omega", 3), ca.SX.sym("T_m"), ca.SX.sym("T_m_dot")
+    g_psi = g_psi or (lambda Th: ca.horzcat(0.1, ca.sin(Th[0]) / ca.cos(Th[1]), ca.cos(Th[0]) / ca.cos(Th[1]), 0.2))
+    psi_dot = psi_dot or (lambda Th, Om: Om[2] / ca.cos(Th[1]) + 0.1 * Om[1])
     F = ca.Function
     return SimpleNamespace(
         f_p=F("f_p", [Th, Om, T, Td], [ca.vertcat(ca.sin(Th[0]) * T * 0.01 + Om[1], Om[0] * Td * 0.02 - Th[2],
@@ -28,10 +34,10 @@ def fake_terms():
         K=F("K", [T], [ca.vertcat(ca.horzcat(T, 0.3, 0.1), ca.horzcat(0.2, -0.5 * T, 0.4),
                                   ca.horzcat(0.1, 0.5, 1.5 + 0.01 * T))]),
         f_psi=F("f_psi", [Th, Om], [Om[0] * Om[2] + 0.5 * ca.sin(Th[1])]),
-        g_psi=F("g_psi", [Th], [ca.horzcat(0.1, ca.sin(Th[0]) / ca.cos(Th[1]), ca.cos(Th[0]) / ca.cos(Th[1]), 0.2)]),
+        g_psi=F("g_psi", [Th], [g_psi(Th)]),
         xi3=F("xi3", [Th, T], [ca.vertcat(-T * ca.sin(Th[1]) / 8, T * ca.sin(Th[0]) / 8, 9.81 - T * ca.cos(Th[0]) / 8)]),
         xi4=F("xi4", [Th, Om, T, Td], [ca.vertcat(Om[1] * T / 8 + Td * 0.01, -Om[0] * T / 8 + Th[2], Td / 8 - Om[2])]),
-        psi_dot=F("psi_dot", [Th, Om], [Om[2] / ca.cos(Th[1]) + 0.1 * Om[1]]),
+        psi_dot=F("psi_dot", [Th, Om], [psi_dot(Th, Om)]),
     )
 
 

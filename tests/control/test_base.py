@@ -10,38 +10,20 @@ are the tests the mutation run of ``base.py`` uses (docs/MUTATION.md), with ``te
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 import pytest
 
 import heli_sym.control.base as base
+from stand_ins import fake_terms, num
 from heli_sym.errors import ParameterError
 from heli_sym.params import GainSet, HelicopterParams, gains_from_dict
 
 
-def _fake_terms():
-    Th, Om, T, Td = ca.SX.sym("Theta", 3), ca.SX.sym("Omega", 3), ca.SX.sym("T_m"), ca.SX.sym("T_m_dot")
-    F = ca.Function
-    return SimpleNamespace(
-        f_p=F("f_p", [Th, Om, T, Td], [ca.vertcat(ca.sin(Th[0]) * T * 0.01 + Om[1], Om[0] * Td * 0.02 - Th[2],
-                                                   0.3 * Om[2] * T * 0.01 + ca.cos(Th[1]))]),
-        K=F("K", [T], [ca.vertcat(ca.horzcat(T, 0.3, 0.1), ca.horzcat(0.2, -0.5 * T, 0.4),
-                                  ca.horzcat(0.1, 0.5, 1.5 + 0.01 * T))]),
-        f_psi=F("f_psi", [Th, Om], [Om[0] * Om[2] + 0.5 * ca.sin(Th[1])]),
-        g_psi=F("g_psi", [Th], [ca.horzcat(0.1, ca.sin(Th[0]) + 0.3, ca.cos(Th[0]) + 1.7, 0.2 - Th[2])]),
-        xi3=F("xi3", [Th, T], [ca.vertcat(-T * ca.sin(Th[1]) / 8, T * ca.sin(Th[0]) / 8, 9.81 - T * ca.cos(Th[0]) / 8)]),
-        xi4=F("xi4", [Th, Om, T, Td], [ca.vertcat(Om[1] * T / 8 + Td * 0.01, -Om[0] * T / 8 + Th[2], Td / 8 - Om[2])]),
-        psi_dot=F("psi_dot", [Th, Om], [Om[2] * 1.3 + 0.1 * Om[1] - Th[0]]),
-    )
-
-
-FAKE = _fake_terms()
-
-
-def num(fn, *a):
-    return np.array(fn(*a), float).squeeze()
+# g_psi and psi_dot shaped apart from the controllers' stand-ins, so each entry of the yaw law shows
+FAKE = fake_terms(g_psi=lambda Th: ca.horzcat(0.1, ca.sin(Th[0]) + 0.3, ca.cos(Th[0]) + 1.7, 0.2 - Th[2]),
+                  psi_dot=lambda Th, Om: Om[2] * 1.3 + 0.1 * Om[1] - Th[0])
 
 
 class Probe(base.Controller):
