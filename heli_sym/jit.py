@@ -190,15 +190,22 @@ def entry_state(so: Path) -> str:
     """
     if not so.exists():
         return "missing"
-    try:
-        recorded = checksum_path(so).read_text().strip()
-    except OSError:
+    recorded = _recorded(so)
+    if recorded is None:
         return "has no checksum"
     try:
         actual = _digest(so)
     except OSError as exc:
         return f"cannot be read ({exc.strerror or exc})"
     return "ok" if actual == recorded else "fails its checksum"
+
+
+def _recorded(path: Path) -> str | None:
+    """The SHA-256 recorded beside a cache entry, or None when its checksum file cannot be read."""
+    try:
+        return checksum_path(path).read_text().strip()
+    except OSError:
+        return None
 
 
 class _CacheUnwritable(Exception):
@@ -287,10 +294,7 @@ def read_cached(path: Path, what: str = "cached") -> bytes | None:
     except OSError as exc:
         note(f"{what} {path} cannot be read ({exc.strerror or exc}): rebuilding it")
         return None
-    try:
-        recorded = checksum_path(path).read_text().strip()
-    except OSError:
-        recorded = ""
+    recorded = _recorded(path) or ""
     if hashlib.sha256(data).hexdigest() != recorded:
         note(f"{what} {path} {'fails its checksum' if recorded else 'has no checksum'}: rebuilding it")
         return None
