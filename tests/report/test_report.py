@@ -74,7 +74,9 @@ def _parse(text: str) -> _Structure:
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp_path_factory.mktemp("report") / "reports"
-    rc = cli.main(["report", "--quick", "--quiet", "--out", str(out)])
+    # every section computed here (the section cache has its own tests): a cache entry left by an earlier
+    # run of the same sources would otherwise stand in for the computation these tests check
+    rc = cli.main(["report", "--quick", "--quiet", "--no-cache", "--out", str(out)])
     html_text = (out / report.HTML_NAME).read_text(encoding="utf-8")
     data = json.loads((out / report.JSON_NAME).read_text(encoding="utf-8"))
     return {"out": out, "rc": rc, "html": html_text, "json": data, "parsed": _parse(html_text)}
