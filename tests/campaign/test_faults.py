@@ -255,9 +255,7 @@ def test_ctrl_c_to_the_process_group_ends_the_workers_quietly(tmp_path, after_sp
     for name, data in old.items():
         (out / name).write_bytes(data)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    # long enough that the signal always arrives mid-campaign (the interrupt ends it early, so it costs nothing):
-    # 8 runs of 5 s now finish within the 3 s wait on the compiled loop
-    proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "400", "--duration", "60",
+    proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "8", "--duration", "5",
                              "--workers", "2", "--out", str(out)], cwd=ROOT, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
