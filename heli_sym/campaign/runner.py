@@ -22,7 +22,7 @@ import sys
 import threading
 import time
 from contextlib import ExitStack, contextmanager
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
@@ -147,10 +147,12 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
     with ExitStack() as stack:
         if scheduler is None:
             with _sigint_deferred():  # a Ctrl-C during the start is raised once the cluster is whole
+                mute = _muted_teardown(stack)
                 cluster = local_cluster(workers)
                 stack.callback(_close_quietly, cluster)
                 client = Client(cluster)
                 stack.callback(_close_quietly, client)
+                stack.callback(mute)  # pushed last: runs before the closes
                 client.wait_for_workers(workers)
         else:
             client = stack.enter_context(open_client(scheduler, CONTACT_TIMEOUT_S, SCHEDULER_TIMEOUT_S))
@@ -221,6 +223,35 @@ def _sigint_deferred() -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
     if hits:
         raise KeyboardInterrupt
+
+
+#: Loggers of the libraries that report the teardown of an interrupted campaign.
+_TEARDOWN_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+def _muted_teardown(stack: ExitStack) -> Callable[[], None]:
+    """Restore dask's log levels when ``stack`` unwinds; returns the muting to push after the closes.
+
+    An interrupted campaign closes the client while the in-process scheduler still
+    tells it of lost results; the scheduler then logs "Closed comm ... lost-data" at
+    CRITICAL with a traceback (seen under load after a Ctrl-C).  The campaign reports
+    the interrupt itself, so from the first close until the cluster is closed these
+    loggers are raised above CRITICAL.  Call this before pushing the closes (its
+    restore runs after them) and push the returned callable after them (it runs first).
+    """
+    loggers = [logging.getLogger(name) for name in _TEARDOWN_LOGGERS]
+    levels = [lg.level for lg in loggers]
+
+    def restore() -> None:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
+
+    def mute() -> None:
+        for lg in loggers:
+            lg.setLevel(logging.CRITICAL + 1)
+
+    stack.callback(restore)
+    return mute
 
 
 def _close_quietly(thing: Any) -> None:

@@ -255,7 +255,7 @@ def test_ctrl_c_to_the_process_group_ends_the_workers_quietly(tmp_path, after_sp
     for name, data in old.items():
         (out / name).write_bytes(data)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "8", "--duration", "5",
+    proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "400", "--duration", "60",
                              "--workers", "2", "--out", str(out)], cwd=ROOT, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
@@ -276,3 +276,21 @@ def test_ctrl_c_to_the_process_group_ends_the_workers_quietly(tmp_path, after_sp
     _, alive = psutil.wait_procs(workers, timeout=10)
     assert not alive, "worker processes outlived the command"
     assert {p.name: p.read_bytes() for p in out.iterdir()} == old  # the previous set intact
+
+
+def test_the_teardown_mutes_dask_loggers_between_the_closes_and_restores_them():
+    import logging
+    from contextlib import ExitStack
+
+    from heli_sym.campaign import runner
+
+    seen = []
+    sched = logging.getLogger("distributed.scheduler")
+    with ExitStack() as stack:
+        before = logging.getLogger("distributed").level
+        mute = runner._muted_teardown(stack)
+        stack.callback(lambda: seen.append(sched.isEnabledFor(logging.CRITICAL)))  # a close
+        stack.callback(mute)
+        assert sched.isEnabledFor(logging.CRITICAL)  # not muted while the campaign runs
+    assert seen == [False]  # muted during the close
+    assert logging.getLogger("distributed").level == before  # restored after it
