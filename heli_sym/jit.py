@@ -23,6 +23,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import casadi as ca
@@ -43,6 +44,7 @@ __all__ = [
     "library_path",
     "compile_function",
     "compile_source",
+    "build_source",
     "source_library_path",
     "is_cached",
     "checksum_path",
@@ -353,20 +355,72 @@ def compile_source(name: str, source: str, compiler: str | None = None,
     return _compile(name, source, compiler, fallback)
 
 
+#: One lock per library being built in this process (guarded by ``_BUILDING_GUARD``): a thread
+#: asking for a library another thread is compiling waits for it instead of compiling it again.
+_BUILDING: dict[Path, threading.Lock] = {}
+_BUILDING_GUARD = threading.Lock()
+
+
+def _ensure_built(name: str, compiler: str, so: Path, src: str) -> None:
+    """Build ``so`` from ``src`` unless the cache holds a whole copy (one build per library per process)."""
+    with _BUILDING_GUARD:
+        lock = _BUILDING.setdefault(so, threading.Lock())
+    with lock:
+        state = entry_state(so)
+        if state != "ok":
+            if state not in ("missing", "has no checksum"):  # no checksum: old or cut-short build
+                note(f"cached library {so} {state}: rebuilding it")
+            _build(name, compiler, so, src)
+
+
+def build_source(name: str, source: str, compiler: str | None = None) -> Path:
+    """Compile C ``source`` into the cache without loading it, unless a whole copy is there.
+
+    For a build started ahead of its use (the report compiles the NMPC solver in a
+    background thread): a later :func:`compile_source` or :func:`compile_function` of
+    the same source loads it, or waits for a build still running in this process.
+
+    Parameters
+    ----------
+    name : str
+        The Function the source exports.
+    source : str
+        Complete C source.
+    compiler : str, optional
+        Compiler executable; default :func:`find_compiler`.
+
+    Returns
+    -------
+    Path
+        The library in :func:`cache_dir`.
+
+    Raises
+    ------
+    HeliSymError
+        No compiler, an unusable cache folder or a failed compilation.
+    """
+    compiler = compiler or find_compiler()
+    if compiler is None:
+        raise HeliSymError("no C compiler found (cc, gcc or clang, or set CC)")
+    so = source_library_path(name, source, compiler)
+    try:
+        _ensure_built(name, compiler, so, source)
+    except (_CacheUnwritable, OSError) as exc:
+        raise HeliSymError(f"compile cache not usable: {exc}; set HELI_SYM_CACHE to a writable folder") from None
+    return so
+
+
 def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | None) -> tuple[ca.Function, Path | None]:
     """Load ``src``'s library from the cache, building it first when needed (see :func:`compile_function`)."""
     compiler = compiler or find_compiler()
     if compiler is None:
         raise HeliSymError("no C compiler found (cc, gcc or clang, or set CC)")
     so = source_library_path(name, src, compiler)
-    # concurrent builders (campaign workers) need no lock: each builds in its own temporary
-    # folder and renames complete files into place, so a loaded library is always whole
+    # concurrent builders in other processes (campaign workers) need no lock: each builds in its
+    # own temporary folder and renames complete files into place, so a loaded library is always
+    # whole; threads of this process wait for one build (_ensure_built)
     try:
-        state = entry_state(so)
-        if state != "ok":
-            if state not in ("missing", "has no checksum"):  # no checksum: old or cut-short build
-                note(f"cached library {so} {state}: rebuilding it")
-            _build(name, compiler, so, src)
+        _ensure_built(name, compiler, so, src)
         try:
             return ca.external(name, str(so)), so
         except RuntimeError:  # checksum fine yet not loadable: rebuild once

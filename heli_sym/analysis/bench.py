@@ -268,7 +268,8 @@ def _mpc(quick: bool, have_cc: bool) -> dict[str, Any]:
     Parameters
     ----------
     quick : bool
-        Measure ``MPC_SAMPLES[0]`` steps instead of ``MPC_SAMPLES[1]``.
+        Measure ``MPC_SAMPLES[0]`` steps instead of ``MPC_SAMPLES[1]``, and only the configured
+        RTI solver in C (the other solvers on the VM: none of them is compiled).
     have_cc : bool
         Whether a C compiler was found (without one only the VM is measured).
 
@@ -279,8 +280,11 @@ def _mpc(quick: bool, have_cc: bool) -> dict[str, Any]:
         ``speedup_median``, ``max_abs_diff``).
     """
     from heli_sym.analysis.mpc_bench import mpc_benchmark
+    from heli_sym.control.mpc.options import MPCOptions
 
-    out = mpc_benchmark(n=MPC_SAMPLES[0] if quick else MPC_SAMPLES[1], compile_cpu=not quick and have_cc)
+    # quick: only the configured solver in C (the others on the VM), so no other solver is compiled
+    out = mpc_benchmark(n=MPC_SAMPLES[0] if quick else MPC_SAMPLES[1], compile_cpu=not quick and have_cc,
+                        c_solvers=(MPCOptions().rti_solver,) if quick else None)
     if not have_cc:
         out["note"] = "no C compiler: VM only"
     return out

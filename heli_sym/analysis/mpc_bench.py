@@ -124,7 +124,7 @@ def compile_cpu_seconds(fn: Any, compiler: str | None = None) -> dict[str, Any]:
 
 
 def rti_solver_comparison(n: int = 50, options: MPCOptions | None = None, params: HelicopterParams | None = None,
-                          compile_cpu: bool = False) -> dict[str, Any]:
+                          compile_cpu: bool = False, c_solvers: tuple[str, ...] | None = None) -> dict[str, Any]:
     """The RTI step of every ``rti_solver`` side by side, interleaved on the same warm-started samples.
 
     The measured states of the first ``n`` samples of the maneuver (paper disturbance,
@@ -145,13 +145,27 @@ def rti_solver_comparison(n: int = 50, options: MPCOptions | None = None, params
     compile_cpu : bool, default False
         Also compile each solver's generated C once from scratch and record the compiler's CPU
         seconds (:func:`compile_cpu_seconds`; seconds for qrqp, tens of seconds for sqpmethod at N = 30).
+    c_solvers : tuple of str, optional
+        The solvers also measured in compiled C (default: every one but hpipm, which has no C
+        code).  The others run on the VM only, so compiling their solvers is not paid: the
+        sqpmethod step alone is 2.4 MB of C, 38 s of compiler at N = 30.  A C step is compared
+        with the sqpmethod step of the same backend when that runs, else with its VM step.
 
     Returns
     -------
     dict
         ``{solver: {"vm": {"median_ms", "p95_ms", "failures", "ran"}, "c": {...} or None, "c_over_vm",
         "max_abs_du_vs_sqpmethod": {"vm", "c"}, "compile": {...} (with ``compile_cpu``)}}``.
+
+    Raises
+    ------
+    ValueError
+        ``c_solvers`` names a solver not in :data:`~heli_sym.control.mpc.options.RTI_SOLVERS`.
     """
+    in_c = tuple(k for k in RTI_SOLVERS if k != "hpipm") if c_solvers is None else tuple(c_solvers)
+    unknown = [k for k in in_c if k not in RTI_SOLVERS]
+    if unknown:
+        raise ValueError(f"unknown RTI solver {unknown[0]!r}; choose from {', '.join(RTI_SOLVERS)}")
     o = options or MPCOptions()
     params = params or HelicopterParams()
     gains = dataclasses.replace(load_gains("default"), helicopter=params)
@@ -161,7 +175,7 @@ def rti_solver_comparison(n: int = 50, options: MPCOptions | None = None, params
     m = o.steps_per_sample
     node_dt = o.dt * np.arange(o.n_intervals + 1)
     solvers = {(kind, be): get_nmpc(dataclasses.replace(o, rti_solver=kind), params, be)
-               for kind in RTI_SOLVERS for be in backends if not (kind == "hpipm" and be == "c")}
+               for kind in RTI_SOLVERS for be in backends if be == "casadi" or (kind in in_c and kind != "hpipm")}
     times: dict[tuple[str, str], list[float]] = {key: [] for key in solvers}
     inputs: dict[tuple[str, str], list[np.ndarray]] = {key: [] for key in solvers}
     fails = dict.fromkeys(solvers, 0)
@@ -185,17 +199,17 @@ def rti_solver_comparison(n: int = 50, options: MPCOptions | None = None, params
                                "failures": fails[key], "ran": jit.backend_of(solvers[key].solver)}
         entry["c_over_vm"] = (entry["c"]["median_ms"] / entry["vm"]["median_ms"]) if entry["c"] else None
         entry["max_abs_du_vs_sqpmethod"] = {
-            ("vm" if be == "casadi" else "c"): (float(np.max(np.abs(np.array(inputs[kind, be])
-                                                                    - np.array(inputs["sqpmethod", be]))))
+            ("vm" if be == "casadi" else "c"): (float(np.max(np.abs(np.array(inputs[kind, be]) - np.array(
+                inputs["sqpmethod", be] if ("sqpmethod", be) in inputs else inputs["sqpmethod", "casadi"]))))
                                                 if (kind, be) in solvers else None) for be in ("casadi", "c")}
-        if compile_cpu and "c" in backends and kind != "hpipm":
+        if compile_cpu and (kind, "c") in solvers:
             entry["compile"] = compile_cpu_seconds(solvers[kind, "casadi"].solver_vm)
         out[kind] = entry
     return out
 
 
 def mpc_benchmark(n: int = 50, options: MPCOptions | None = None, params: HelicopterParams | None = None,
-                  seed: int = 0, compile_cpu: bool = False) -> dict[str, Any]:
+                  seed: int = 0, compile_cpu: bool = False, c_solvers: tuple[str, ...] | None = None) -> dict[str, Any]:
     """Solve time per MPC step, compiled C vs CasADi VM.
 
     Two measurements per backend:
@@ -218,6 +232,8 @@ def mpc_benchmark(n: int = 50, options: MPCOptions | None = None, params: Helico
         Seed of the random cold-start problems.
     compile_cpu : bool, default False
         Passed to :func:`rti_solver_comparison` (compiler CPU seconds of each solver).
+    c_solvers : tuple of str, optional
+        Passed to :func:`rti_solver_comparison` (the solvers also measured in C; default all).
 
     Returns
     -------
@@ -255,5 +271,5 @@ def mpc_benchmark(n: int = 50, options: MPCOptions | None = None, params: Helico
     else:
         out["c"] = None
     if o.mode == "rti":
-        out["rti_solvers"] = rti_solver_comparison(n, o, params, compile_cpu)
+        out["rti_solvers"] = rti_solver_comparison(n, o, params, compile_cpu, c_solvers)
     return out

@@ -87,7 +87,7 @@ from heli_sym.report.sections.derivations import section_derivations
 from heli_sym.report.sections.discretization import section_discretization
 from heli_sym.report.sections.montecarlo import section_montecarlo
 from heli_sym.report.sections.provenance import section_provenance
-from heli_sym.report.sections.simulations import section_simulations
+from heli_sym.report.sections.simulations import prefetch_simulations, section_simulations
 from heli_sym.report.sections.summary import section_summary
 from heli_sym.report.sections.tables import section_tables
 from heli_sym.report.verdicts import STATUSES, compute_verdicts, summarize
@@ -263,8 +263,12 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
         # the report is always long and its inputs are checked above: progress from the first second
         bar = Progress("heli-sym report", len(order), quiet=quiet, delay=0, intro=f"{len(order)} sections to build")
         ctx.reporter = bar.note
+        # the compiler-bound work, queued in the order the sections need it (one background thread)
+        if "simulations" in order and _section_fn("simulations") is _FUNCTIONS["simulations"] \
+                and prefetch_simulations(ctx):
+            bar.note("simulations: the NMPC solver is compiled in the background")
         if "codegen" in order and _section_fn("codegen") is _FUNCTIONS["codegen"] and prefetch_codegen(ctx):
-            bar.note("codegen: the C export checks and the MCU build started in the background")
+            bar.note("codegen: the C export checks and the MCU build queued in the background")
         try:
             for sid in order:
                 bar.start(sid)

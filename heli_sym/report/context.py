@@ -9,6 +9,7 @@ message.
 
 from __future__ import annotations
 
+import queue
 import threading
 import time
 from pathlib import Path
@@ -68,7 +69,9 @@ class Context:
         self.sections: dict[str, dict[str, Any]] = {}
         self.timings: dict[str, Any] = {}
         self._memo: dict[Any, Any] = {}
-        self._started: dict[Any, tuple[threading.Thread, dict[str, Any]]] = {}
+        self._started: dict[Any, dict[str, Any]] = {}
+        self._queue: queue.SimpleQueue[dict[str, Any]] = queue.SimpleQueue()
+        self._worker: threading.Thread | None = None
         self.provenance: dict[str, Any] = {}
         self.reporter: Callable[[str], None] | None = None
 
@@ -105,12 +108,14 @@ class Context:
         return self.use_cache and jit.entry_state(entry_path(name, self.seed, self.quick)) == "ok"
 
     def prefetch(self, key: Any, fn: Callable[[], Any]) -> None:
-        """Start ``fn()`` in a background thread; :meth:`memo` of the same ``key`` waits for it.
+        """Queue ``fn()`` for the build's background thread; :meth:`memo` of the same ``key`` waits for it.
 
         For work that waits on other processes (the C compiler, ``make``), so it overlaps
-        the sections run before the one that needs it.  ``fn`` must not report progress
-        or touch the build folder.  The thread is a daemon: an interrupted build does not
-        wait for it.
+        the sections run before the one that needs it.  The queued jobs run one after
+        the other, in the order queued, in one thread: with the main thread that keeps
+        a 2-core machine busy without a third job slowing both.  ``fn`` must not report
+        progress or touch the build folder.  The thread is a daemon: an interrupted build
+        does not wait for it.
 
         Parameters
         ----------
@@ -121,19 +126,24 @@ class Context:
         """
         if key in self._memo or key in self._started:
             return
-        box: dict[str, Any] = {}
+        job = {"fn": fn, "done": threading.Event()}
+        self._started[key] = job
+        self._queue.put(job)
+        if self._worker is None:
+            self._worker = threading.Thread(target=self._work, name="heli-sym prefetch", daemon=True)
+            self._worker.start()
 
-        def work() -> None:
+    def _work(self) -> None:
+        """The background thread: run the queued jobs in order."""
+        while True:
+            job = self._queue.get()
             t0 = time.perf_counter()
             try:
-                box["value"] = fn()
+                job["value"] = job["fn"]()
             except Exception as exc:  # noqa: BLE001 - re-raised by memo in the main thread
-                box["error"] = exc
-            box["wall_s"] = time.perf_counter() - t0
-
-        thread = threading.Thread(target=work, name=f"heli-sym prefetch {key}", daemon=True)
-        self._started[key] = (thread, box)
-        thread.start()
+                job["error"] = exc
+            job["wall_s"] = time.perf_counter() - t0
+            job["done"].set()
 
     def memo(self, key: Any, fn: Callable[[], Any]) -> Any:
         """``fn()`` computed once per ``key``; its wall time goes to ``timings``, an error is re-raised each time.
@@ -153,10 +163,10 @@ class Context:
             label = " ".join(key) if isinstance(key, tuple) else str(key)
             name = f"compute.{key if isinstance(key, str) else '.'.join(map(str, key))}"
             t0 = time.perf_counter()
-            if key in self._started:  # started in the background by prefetch: wait for it
-                thread, box = self._started.pop(key)
-                self.report(f"{label} (started in the background)")
-                thread.join()
+            if key in self._started:  # queued in the background by prefetch: wait for it
+                box = self._started.pop(key)
+                self.report(f"{label} (waiting for the background job)")
+                box["done"].wait()
                 self._memo[key] = ("error", box["error"]) if "error" in box else ("ok", box["value"])
                 self.timings[f"{name}.background_wall_s"] = box["wall_s"]
             else:

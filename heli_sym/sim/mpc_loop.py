@@ -27,7 +27,7 @@ from heli_sym.sim.result import SimulationResult
 from heli_sym.sim.scenario import Scenario, load_scenario
 from heli_sym.sim.step import plant_step
 
-__all__ = ["plant_chunk", "simulate_mpc", "PLANT_MEMO"]
+__all__ = ["plant_chunk", "mpc_solver_source", "simulate_mpc", "PLANT_MEMO"]
 
 PLANT_MEMO: dict[tuple[Any, ...], ca.Function] = {}
 
@@ -83,6 +83,38 @@ def _ran(*fns: Any) -> str:
     """``"c"`` when every Function is compiled code, ``"casadi"`` when none is, else ``"mixed"``."""
     ran = {jit.backend_of(f) for f in fns}
     return ran.pop() if len(ran) == 1 else "mixed"
+
+
+def mpc_solver_source(gains: Any = None) -> tuple[str, str]:
+    """Name and C source of the compiled NMPC solver :func:`simulate_mpc` loads for ``gains`` (backend ``"c"``).
+
+    One solver serves ``mpc`` and ``mpc-of`` (the offset-free estimate is a parameter).
+    Its compilation takes tens of seconds; a caller can start it ahead of the flights
+    with :func:`heli_sym.jit.build_source` (the report does, in a background thread),
+    and :func:`simulate_mpc` then loads the cached library, or waits for the build when
+    it is still running in this process.  Builds the solver on the CasADi VM (memoised:
+    a VM flight of the same gains reuses it).
+
+    Parameters
+    ----------
+    gains : GainSet, str or path, optional
+        As in :func:`simulate_mpc`.
+
+    Returns
+    -------
+    tuple of str
+        The Function's name and its generated C.
+
+    Raises
+    ------
+    ConfigError
+        Bad gains or options (a blocking :func:`mpc_checks` failure).
+    """
+    gs: GainSet = load_gains(gains)
+    o = MPCOptions.from_gains(gs.mpc)
+    require_checks(o, gs.helicopter)
+    fn = get_nmpc(o, gs.helicopter, "casadi").solver_vm
+    return fn.name(), jit.generate_source(fn)
 
 
 def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturbance: str | dict | None = None,

@@ -33,7 +33,8 @@ import numpy as np
 from heli_sym.conventions import H
 
 __all__ = ["EQUIV_SAMPLES", "EQUIV_TOL", "NO_COMPILER", "FLOAT_LOOP_TOL", "MCU_CC", "MCU_HINT", "FLASH_LIMIT",
-           "STACK_LIMIT", "compiler_missing", "closed_loop_equivalence", "codegen_export", "float_closed_loop",
+           "STACK_LIMIT", "compiler_missing", "closed_loop_equivalence", "codegen_export", "export_for_check",
+           "check_exports", "float_closed_loop",
            "mcu_build"]
 
 #: Code-generation equivalence: sampled loop states per controller and the relative tolerance.
@@ -210,7 +211,9 @@ def codegen_export(include_mpc: bool = True, timeout: float = 300) -> dict[str, 
     (``make check``); it is built with the found compiler and run.  The scratch
     folder is removed afterwards.  The result of ``make check`` is cached by the
     content hash of the exported files and the compiler (``<cache>/c-tests/``), so
-    an unchanged export is not rebuilt.
+    an unchanged export is not rebuilt.  The two halves are
+    :func:`export_for_check` (Python: the files) and :func:`check_exports` (the
+    compiler: ``make check``), for a caller that runs the second in the background.
 
     Parameters
     ----------
@@ -227,43 +230,82 @@ def codegen_export(include_mpc: bool = True, timeout: float = 300) -> dict[str, 
         ``c_test`` is ``warn`` when make or a C compiler is missing, ``fail`` when the test
         fails or times out.
     """
-    from heli_sym.jit import find_compiler
+    with tempfile.TemporaryDirectory(prefix="heli-sym-codegen-") as tmp:
+        return check_exports(export_for_check(tmp, include_mpc), timeout)
+
+
+def export_for_check(folder: str | Path, include_mpc: bool = True) -> dict[str, dict[str, Any]]:
+    """Export every controller into ``folder`` (the first half of :func:`codegen_export`).
+
+    Parameters
+    ----------
+    folder : str or Path
+        An existing scratch folder; each export goes into its own sub-folder.
+    include_mpc : bool, default True
+        As in :func:`codegen_export`.
+
+    Returns
+    -------
+    dict
+        ``{controller: {"files": {name: {"bytes", "sha256"}}, "folder": Path}}``, for
+        :func:`check_exports`.
+    """
     from heli_sym.codegen.export import MPC_NAMES, controller_names, export
 
     names = controller_names("all")
     if not include_mpc:
         names = [n for n in names if n not in MPC_NAMES]
+    out: dict[str, dict[str, Any]] = {}
+    for n in names:
+        paths = sorted((Path(p) for p in export(n, folder)), key=str)
+        out[n] = {"files": {p.name: {"bytes": p.stat().st_size, "sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
+                            for p in paths},
+                  "folder": paths[0].parent if paths else Path(folder) / n}
+    return out
+
+
+def check_exports(exported: dict[str, dict[str, Any]], timeout: float = 300) -> dict[str, Any]:
+    """``make check`` in each folder of :func:`export_for_check` (the second half of :func:`codegen_export`).
+
+    Parameters
+    ----------
+    exported : dict
+        :func:`export_for_check`'s result; its folders must still exist.
+    timeout : float, default 300
+        Seconds one ``make check`` may take.
+
+    Returns
+    -------
+    dict
+        As :func:`codegen_export`.
+    """
+    from heli_sym.jit import find_compiler
+
     make, cc = shutil.which("make"), find_compiler()
     out: dict[str, Any] = {}
-    with tempfile.TemporaryDirectory(prefix="heli-sym-codegen-") as tmp:
-        for n in names:
-            paths = sorted((Path(p) for p in export(n, tmp)), key=str)
-            entry: dict[str, Any] = {"files": {p.name: {"bytes": p.stat().st_size,
-                                                        "sha256": hashlib.sha256(p.read_bytes()).hexdigest()}
-                                               for p in paths}}
-            key = hashlib.sha256(json.dumps({"files": entry["files"], "cc": cc, "make": make,
-                                             "version": _compiler_version(cc)}, sort_keys=True).encode()).hexdigest()
-            cached = _cached_c_test(key)
-            if make is None or cc is None:
-                entry["c_test"] = {"status": "warn", "detail": "not run: needs make and a C compiler"}
-            elif cached is not None:
-                entry["c_test"] = cached
-            else:
-                folder = paths[0].parent if paths else Path(tmp) / n
-                try:
-                    proc = subprocess.run([make, "-s", "check", f"CC={cc}"], cwd=folder, capture_output=True,
-                                          text=True, timeout=timeout)
-                    tail = [ln for ln in proc.stdout.strip().splitlines() if ln.strip()][-3:]
-                    if proc.returncode == 0:
-                        entry["c_test"] = {"status": "pass", "detail": "make check: " + " / ".join(tail)}
-                    else:
-                        err = (proc.stderr.strip().splitlines() or tail or ["(no output)"])[-1]
-                        entry["c_test"] = {"status": "fail",
-                                           "detail": f"make check exited {proc.returncode}: {err}"}
-                    _store_c_test(key, entry["c_test"])
-                except subprocess.TimeoutExpired:
-                    entry["c_test"] = {"status": "fail", "detail": f"make check timed out after {timeout:g} s"}
-            out[n] = entry
+    for n, ex in exported.items():
+        entry: dict[str, Any] = {"files": ex["files"]}
+        key = hashlib.sha256(json.dumps({"files": entry["files"], "cc": cc, "make": make,
+                                         "version": _compiler_version(cc)}, sort_keys=True).encode()).hexdigest()
+        cached = _cached_c_test(key)
+        if make is None or cc is None:
+            entry["c_test"] = {"status": "warn", "detail": "not run: needs make and a C compiler"}
+        elif cached is not None:
+            entry["c_test"] = cached
+        else:
+            try:
+                proc = subprocess.run([make, "-s", "check", f"CC={cc}"], cwd=ex["folder"], capture_output=True,
+                                      text=True, timeout=timeout)
+                tail = [ln for ln in proc.stdout.strip().splitlines() if ln.strip()][-3:]
+                if proc.returncode == 0:
+                    entry["c_test"] = {"status": "pass", "detail": "make check: " + " / ".join(tail)}
+                else:
+                    err = (proc.stderr.strip().splitlines() or tail or ["(no output)"])[-1]
+                    entry["c_test"] = {"status": "fail", "detail": f"make check exited {proc.returncode}: {err}"}
+                _store_c_test(key, entry["c_test"])
+            except subprocess.TimeoutExpired:
+                entry["c_test"] = {"status": "fail", "detail": f"make check timed out after {timeout:g} s"}
+        out[n] = entry
     return out
 
 

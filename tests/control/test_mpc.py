@@ -253,3 +253,42 @@ def test_condensed_rti_step_runs_compiled(tmp_path, monkeypatch):
         np.testing.assert_allclose(cc.input_of(b["x"]), sparse.input_of(a["x"]), rtol=0, atol=1e-9)
         np.testing.assert_allclose(b["lam_g"], a["lam_g"], rtol=0, atol=1e-8)
     assert [p.name for p in tmp_path.glob("*.so")][0].startswith("mpc_rtiqrqpcondensed_N5_")
+
+
+@pytest.mark.needs_cc
+def test_rti_solver_comparison_measures_in_c_only_the_solvers_asked_for():
+    from heli_sym.analysis.mpc_bench import rti_solver_comparison
+
+    o = MPCOptions(horizon_s=0.2)  # N = 4
+    res = rti_solver_comparison(n=3, options=o, c_solvers=("qrqp-condensed",))
+    assert res["sqpmethod"]["c"] is None and res["qrqp"]["c"] is None  # VM only: not compiled
+    assert res["sqpmethod"]["vm"]["median_ms"] > 0
+    cond = res["qrqp-condensed"]
+    assert cond["c"]["ran"] == "c" and cond["c_over_vm"] > 0
+    # the C step is compared with the sqpmethod step on the VM, as the VM step is
+    du = cond["max_abs_du_vs_sqpmethod"]
+    assert du["c"] == pytest.approx(du["vm"], abs=1e-6)
+    with pytest.raises(ValueError, match="unknown RTI solver 'osqp'"):
+        rti_solver_comparison(n=2, options=o, c_solvers=("osqp",))
+
+
+@pytest.mark.needs_cc
+def test_the_solver_source_is_the_library_a_compiled_nmpc_loads(tmp_path, monkeypatch):
+    """What the report compiles ahead (mpc_solver_source) is exactly what simulate_mpc's solver loads."""
+    from heli_sym.control.mpc import solver as mpc_solver
+    from heli_sym.params import load_gains
+    from heli_sym.sim.mpc_loop import mpc_solver_source
+
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("HELI_SYM_CACHE", str(cache))
+    monkeypatch.setattr(mpc_solver, "SOLVER_MEMO", {})
+    gains = tmp_path / "short.toml"
+    gains.write_text('base = "default"\n[mpc]\nhorizon_s = 0.2\n')  # N = 4: a small solver to compile
+    name, src = mpc_solver_source(str(gains))
+    so = jit.build_source(name, src)
+    built = so.stat().st_mtime_ns
+    gs = load_gains(str(gains))
+    nm = mpc_solver.get_nmpc(MPCOptions.from_gains(gs.mpc), gs.helicopter, "c")
+    assert jit.backend_of(nm.solver) == "c" and nm.solver.name() == name
+    assert "_N4_" in name and sorted(p.name for p in cache.glob("*.so")) == [so.name]  # loaded, not compiled again
+    assert so.stat().st_mtime_ns == built

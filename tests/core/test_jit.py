@@ -30,3 +30,41 @@ def test_compile_function_returns_the_loaded_library(private_cache):
     x = np.array([1.0, -2.0, 0.5])
     assert np.array_equal(np.array(compiled(x)).ravel(), x * x + 1)
     assert compiled.name_in() == f.name_in() and compiled.size_out(0) == f.size_out(0)
+
+
+@pytest.mark.needs_cc
+def test_build_source_compiles_once_for_threads_asking_together(private_cache, monkeypatch):
+    import threading
+
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("jit_probe_threads", [x], [3 * x])
+    src = jit.generate_source(f)
+    builds, real_build, gate = [], jit._build, threading.Event()
+
+    def slow_build(name, compiler, so, source):
+        builds.append(name)
+        gate.wait(5)  # the second thread asks while this build runs
+        real_build(name, compiler, so, source)
+
+    monkeypatch.setattr(jit, "_build", slow_build)
+    out = {}
+    first = threading.Thread(target=lambda: out.setdefault("so", jit.build_source(f.name(), src)))
+    first.start()
+    while not builds:
+        threading.Event().wait(0.01)
+    second = threading.Thread(target=lambda: out.setdefault("fn", jit.compile_source(f.name(), src)[0]))
+    second.start()
+    threading.Event().wait(0.1)
+    assert "fn" not in out  # waiting for the first build, not compiling a second copy
+    gate.set()
+    first.join(10)
+    second.join(10)
+    assert builds == ["jit_probe_threads"]
+    assert out["so"].parent == private_cache and jit.entry_state(out["so"]) == "ok"
+    assert np.array_equal(np.array(out["fn"](np.array([1.0, 2.0]))).ravel(), [3.0, 6.0])
+
+
+def test_build_source_without_a_compiler_is_one_error(monkeypatch):
+    monkeypatch.setattr(jit, "find_compiler", lambda: None)
+    with pytest.raises(jit.HeliSymError, match="no C compiler found"):
+        jit.build_source("f", "int x;")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -24,8 +25,32 @@ def test_prefetched_value_is_computed_once_in_another_thread_and_taken_by_memo(t
     release.set()
     assert ctx.memo("k", lambda: pytest.fail("memo recomputed a prefetched value")) == 42
     assert ctx.memo("k", lambda: 0) == 42
-    assert calls == ["heli-sym prefetch k"]
+    assert calls == ["heli-sym prefetch"]  # once, in the background thread
     assert "compute.k.background_wall_s" in ctx.timings and "compute.k" in ctx.timings
+
+
+def test_prefetched_jobs_run_one_at_a_time_in_the_order_queued(tmp_path):
+    ctx = Context(0, True, tmp_path, False)
+    log, lock = [], threading.Lock()
+    running = []
+
+    def job(name):
+        def run():
+            with lock:
+                running.append(name)
+                overlap = len(running) > 1
+            log.append((name, overlap))
+            threading.Event().wait(0.05)
+            with lock:
+                running.remove(name)
+            return name
+        return run
+
+    for name in ("a", "b", "c"):
+        ctx.prefetch(name, job(name))
+    assert ctx.memo("c", lambda: None) == "c"  # waiting for the last waits for all before it
+    assert log == [("a", False), ("b", False), ("c", False)]
+    assert ctx.memo("a", lambda: None) == "a"
 
 
 def test_a_prefetched_error_is_re_raised_by_every_memo(tmp_path):
@@ -37,14 +62,41 @@ def test_a_prefetched_error_is_re_raised_by_every_memo(tmp_path):
 
 
 def test_codegen_prefetch_only_when_the_section_is_not_cached(tmp_path, monkeypatch):
-    started = []
-    monkeypatch.setattr(Context, "prefetch", lambda self, key, fn: started.append(key))
+    started, folders = [], []
+    monkeypatch.setattr(Context, "prefetch", lambda self, key, fn: started.append((key, fn)))
+
+    def export_for_check(folder, include_mpc=True):  # the files are written in the calling thread
+        folders.append((folder, include_mpc, threading.current_thread() is threading.main_thread()))
+        return {"csmc": {"files": {}, "folder": folder}}
+
+    monkeypatch.setattr(codegen_section, "export_for_check", export_for_check)
+    monkeypatch.setattr(codegen_section, "check_exports", lambda exported: {"checked": list(exported)})
+    monkeypatch.setattr(codegen_section, "mcu_build", lambda: "mcu")
     ctx = Context(0, True, tmp_path, False)
     monkeypatch.setattr(Context, "is_cached", lambda self, name: name == "codegen")
-    assert codegen_section.prefetch_codegen(ctx) is False and started == []
+    assert codegen_section.prefetch_codegen(ctx) is False and started == [] and folders == []
     monkeypatch.setattr(Context, "is_cached", lambda self, name: False)
     assert codegen_section.prefetch_codegen(ctx) is True
-    assert started == ["codegen-export", "mcu-build"]
+    assert [k for k, _ in started] == ["codegen-export", "mcu-build"]
+    (folder, include_mpc, in_main), = folders
+    assert include_mpc is False and in_main  # quick: no NMPC export
+    assert Path(folder).is_dir()  # kept for the background make check ...
+    assert started[0][1]() == {"checked": ["csmc"]} and started[1][1]() == "mcu"
+    assert not Path(folder).exists()  # ... which removes it
+
+
+def test_a_failing_export_queues_nothing_and_leaves_no_scratch_folder(tmp_path, monkeypatch):
+    started, folders = [], []
+    monkeypatch.setattr(Context, "prefetch", lambda self, key, fn: started.append(key))
+    monkeypatch.setattr(Context, "is_cached", lambda self, name: False)
+
+    def broken(folder, include_mpc=True):
+        folders.append(folder)
+        raise RuntimeError("export failed")
+
+    monkeypatch.setattr(codegen_section, "export_for_check", broken)
+    assert codegen_section.prefetch_codegen(Context(0, True, tmp_path, False)) is False
+    assert started == [] and not Path(folders[0]).exists()
 
 
 def test_is_cached_is_false_without_the_cache(tmp_path):

@@ -77,6 +77,7 @@ controllers'.
 from __future__ import annotations
 
 import json
+import threading
 import time
 from typing import Any
 
@@ -363,13 +364,33 @@ def hash_options(options: MPCOptions, params: HelicopterParams) -> str:
 
 SOLVER_MEMO: dict[tuple[Any, ...], NMPC] = {}
 
+#: Held while a solver is built: a thread asking for a solver another thread is building
+#: (the report builds the NMPC in the background) waits for it instead of building it twice.
+_BUILD_LOCK = threading.Lock()
+
 
 def get_nmpc(options: MPCOptions, params: HelicopterParams, backend: str) -> NMPC:
-    """A fresh-state NMPC, reusing the (expensive) solver of an identical configuration."""
+    """A fresh-state NMPC, reusing the (expensive) solver of an identical configuration.
+
+    Parameters
+    ----------
+    options : MPCOptions
+    params : HelicopterParams
+    backend : {"casadi", "c"}
+        Already resolved (:func:`heli_sym.jit.resolve_backend`).
+
+    Returns
+    -------
+    NMPC
+        The memoised instance (:data:`SOLVER_MEMO`), its warm start cleared.  Safe to call
+        from several threads (one builds, the others wait); the instance itself is not:
+        one thread flies it at a time.
+    """
     key = (hash_options(options, params), solver_kind(options), backend)
-    if key not in SOLVER_MEMO:
-        SOLVER_MEMO[key] = NMPC(options, params, backend)
-    m = SOLVER_MEMO[key]
+    with _BUILD_LOCK:
+        if key not in SOLVER_MEMO:
+            SOLVER_MEMO[key] = NMPC(options, params, backend)
+        m = SOLVER_MEMO[key]
     m.w[:], m.lam_x[:], m.lam_g[:] = 0.0, 0.0, 0.0
     m.started = False
     return m

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tempfile
 import time
 from typing import Any
 
@@ -10,18 +11,20 @@ from heli_sym.report.constants import PAPER_CONTROLLERS
 from heli_sym.report.context import Context, error_message
 from heli_sym.report.jsonable import jsonable
 from heli_sym.report.markup import esc, num, render_generic, status_badge, table
-from heli_sym.verify.equivalence import (EQUIV_SAMPLES, closed_loop_equivalence, codegen_export, compiler_missing,
-                                        float_closed_loop, mcu_build)
+from heli_sym.verify.equivalence import (EQUIV_SAMPLES, check_exports, closed_loop_equivalence, codegen_export,
+                                        compiler_missing, export_for_check, float_closed_loop, mcu_build)
 
 __all__ = ["section_codegen", "prefetch_codegen"]
 
 
 def prefetch_codegen(ctx: Context) -> bool:
-    """Start the export's ``make check`` and ``make mcu`` in the background unless the section is cached.
+    """Queue the export's ``make check`` and ``make mcu`` in the background unless the section is cached.
 
     Both wait on the C compiler (other processes), so on a machine with two cores they
     overlap the simulations run before this section; the section then takes their results
-    (:meth:`Context.memo` of the same keys).
+    (:meth:`Context.memo` of the same keys).  The exported files are written here, in
+    the calling thread (Python and CasADi work a background thread would wait for behind
+    the main thread), into a scratch folder the background job removes when done.
 
     Parameters
     ----------
@@ -34,8 +37,20 @@ def prefetch_codegen(ctx: Context) -> bool:
     """
     if ctx.is_cached("codegen"):
         return False
-    include_mpc = not ctx.quick
-    ctx.prefetch("codegen-export", lambda: codegen_export(include_mpc=include_mpc))
+    scratch = tempfile.TemporaryDirectory(prefix="heli-sym-codegen-")
+    try:
+        exported = export_for_check(scratch.name, include_mpc=not ctx.quick)
+    except Exception:  # noqa: BLE001 - the section exports again and reports the error
+        scratch.cleanup()
+        return False
+
+    def check() -> dict[str, Any]:
+        try:
+            return check_exports(exported)
+        finally:
+            scratch.cleanup()
+
+    ctx.prefetch("codegen-export", check)
     ctx.prefetch("mcu-build", mcu_build)
     return True
 

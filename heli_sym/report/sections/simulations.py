@@ -12,7 +12,38 @@ from heli_sym.report.constants import TRACKING_TOL, TRACKING_WINDOW
 from heli_sym.report.context import FIG_DIR, Context, error_message
 from heli_sym.report.markup import esc, num, slug, status_badge, table, verdict_badge
 
-__all__ = ["section_simulations"]
+__all__ = ["section_simulations", "prefetch_simulations"]
+
+
+def prefetch_simulations(ctx: Context) -> bool:
+    """Compile the NMPC solver in the background unless the section is cached or there is no compiler.
+
+    The mpc and mpc-of runs share one compiled solver, tens of seconds of C compiler with
+    an empty cache.  Its source is generated here, in the calling thread (a second of
+    CasADi, which a background thread would wait for behind the main thread's work), and
+    the compiler runs in the background (:func:`heli_sym.jit.build_source`); the runs load
+    the cached library, or wait for the build when it is still running.
+
+    Parameters
+    ----------
+    ctx : Context
+
+    Returns
+    -------
+    bool
+        Whether anything was queued.
+    """
+    from heli_sym.jit import build_source, find_compiler
+    from heli_sym.sim.mpc_loop import mpc_solver_source
+
+    if ctx.is_cached("simulations") or find_compiler() is None:
+        return False
+    try:
+        name, source = mpc_solver_source("default")
+    except Exception:  # noqa: BLE001 - the section's own runs report the error
+        return False
+    ctx.prefetch("nmpc-solver", lambda: build_source(name, source))
+    return True
 
 
 def _tracking_data(res: Any) -> dict[str, Any]:
