@@ -403,10 +403,17 @@ CAMPAIGN_TARGETS = (("campaign_speedup", "Monte-Carlo runs/s, 2 workers vs 1 (sp
 
 
 def _campaign(quick: bool, have_cc: bool) -> dict[str, Any]:
-    """Campaign throughput with 1 and 2 dask workers (:mod:`heli_sym.analysis.bench_campaign`)."""
+    """Campaign throughput with 1 and 2 dask workers (:mod:`heli_sym.analysis.bench_campaign`).
+
+    The paper's 60 s maneuver in both modes: a run is then about 65 ms of compiled loop, so
+    the per-task cost of Dask is a small part of it (10 s runs were overhead-bound).  The
+    full benchmark flies 32 runs per campaign, three pairs: the timed window is then a
+    second or two, not the 0.3 s of 8 runs (8-run measurements minutes apart on this
+    2-core machine read 1.3 and 2.0).
+    """
     from heli_sym.analysis.bench_campaign import campaign_throughput, format_throughput
 
-    res = campaign_throughput(runs=4 if quick else 8, duration=10.0 if quick else 60.0, serial=not quick,
+    res = campaign_throughput(runs=8 if quick else 32, duration=60.0, serial=not quick, repeats=2 if quick else 3,
                               backend="c" if have_cc else "casadi", verbose=False)
     return {**res, "formatted": format_throughput(res)}
 
