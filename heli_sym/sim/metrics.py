@@ -47,12 +47,30 @@ def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.sqrt(np.mean(a * a, axis=axis))
 
 
+def _ramp_spectrum(n: int, k0: int) -> np.ndarray:
+    """rfft bins ``k0 .. n // 2`` (``k0 >= 1``) of the ramp ``0, 1, ..., n - 1``: ``n / (exp(-2 pi i m / n) - 1)``."""
+    key = (n, k0)
+    if key not in _RAMP_SPECTRA:
+        if len(_RAMP_SPECTRA) >= 8:
+            _RAMP_SPECTRA.pop(next(iter(_RAMP_SPECTRA)))
+        m = np.arange(k0, n // 2 + 1)
+        _RAMP_SPECTRA[key] = n / (np.exp(-2j * np.pi * m / n) - 1.0)
+    return _RAMP_SPECTRA[key]
+
+
+#: A few ramp spectra by (n, first bin): every run of a campaign has the same length.
+_RAMP_SPECTRA: dict[tuple[int, int], np.ndarray] = {}
+
+
 def chattering_indices(u: np.ndarray, h: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> np.ndarray:
     """:func:`chattering_index` of every column of ``u`` (N, m) with one FFT.
 
     The RMS of the high-passed signal is taken from its spectrum (Parseval: for a real
     signal of n samples, ``sum x^2 = (|X_0|^2 + 2 sum |X_k|^2 [+ |X_{n/2}|^2]) / n``), so
-    no inverse transform is needed; equal to the time-domain form up to round-off.
+    no inverse transform is needed.  The straight line through the end points
+    ``a + b k`` is removed in the frequency domain: above bin 0 it is ``b`` times the
+    ramp's spectrum ``n / (exp(-2 pi i m / n) - 1)``, so the input is transformed as it
+    is, without a detrended copy.  Equal to the time-domain form up to round-off.
 
     Parameters
     ----------
@@ -73,15 +91,14 @@ def chattering_indices(u: np.ndarray, h: float, cutoff_hz: float = CHATTER_CUTOF
     if n < 4:
         return np.zeros(u.shape[1])
     uT = u.T  # (m, n): rows contiguous when u came from compute_metrics
-    first, step = uT[:, 0].copy(), (uT[:, -1] - uT[:, 0]) / (n - 1)
-    detrended = np.subtract(uT, first[:, None], order="C")  # a new (m, n) array, rows contiguous for the FFT
-    detrended -= np.multiply.outer(step, np.arange(n))  # the straight line through the end points
-    spec = np.fft.rfft(detrended, axis=-1)
+    step = (uT[:, -1] - uT[:, 0]) / (n - 1)  # slope of the line through the end points
+    spec = np.fft.rfft(uT, axis=-1)
     freqs = np.fft.rfftfreq(n, h)
-    hi = spec[:, freqs > cutoff_hz]
-    power = 2.0 * np.sum(hi.real ** 2 + hi.imag ** 2, axis=1)
+    k0 = max(1, int(np.searchsorted(freqs, cutoff_hz, side="right")))  # first bin above the cut-off
+    hi = spec[:, k0:] - step[:, None] * _ramp_spectrum(n, k0)[None, :]  # the line's offset is in bin 0 only
+    power = 2.0 * (np.einsum("ij,ij->i", hi.real, hi.real) + np.einsum("ij,ij->i", hi.imag, hi.imag))
     if n % 2 == 0 and freqs[-1] > cutoff_hz:
-        power -= np.abs(spec[:, -1]) ** 2  # the Nyquist bin appears once
+        power -= np.abs(hi[:, -1]) ** 2  # the Nyquist bin appears once
     return np.sqrt(power) / n
 
 

@@ -98,3 +98,21 @@ def test_compute_metrics_on_a_known_run():
     assert "ftdo_convergence" not in M.compute_metrics(t, x, u, P_r, psi_r, h, d, np.zeros((n, 7)))
     with_ftdo = M.compute_metrics(t, x, u, P_r, psi_r, h, d, d, d_floor=np.full(7, 0.3))
     assert with_ftdo["ftdo_convergence"]["d3"] == {"time": 0.0, "tol": 0.3}
+
+
+@pytest.mark.parametrize("n", [4, 5, 64, 999, 1000])
+@pytest.mark.parametrize("cutoff", [0.0, 25.0, 250.0, 499.9, 500.0])
+def test_chattering_indices_equal_the_time_domain_high_pass(n, cutoff):
+    """The frequency-domain line removal is the time-domain form: detrend, zero the bins <= cutoff, RMS."""
+    rng = np.random.default_rng(n)
+    h = 1e-3
+    u = rng.normal(size=(n, 3)) + np.outer(np.arange(n), [0.3, -2.0, 0.0]) + [1.0, 5.0, -3.0]
+    k = np.arange(n)
+    line = u[0] + np.outer(k, (u[-1] - u[0]) / (n - 1))
+    spec = np.fft.rfft(u - line, axis=0)
+    spec[np.fft.rfftfreq(n, h) <= cutoff] = 0.0
+    expected = np.sqrt(np.mean(np.fft.irfft(spec, n, axis=0) ** 2, axis=0))
+    got = M.chattering_indices(u, h, cutoff)
+    assert got == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    none_above = not np.any(np.fft.rfftfreq(n, h) > cutoff)
+    assert none_above == bool(np.all(got == 0.0))  # zero exactly when no bin is above the cut-off
