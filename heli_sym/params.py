@@ -67,11 +67,19 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     raise TypeError(f"unsupported field type {tp!r}")  # pragma: no cover (programming error)
 
 
+#: Resolved field annotations per class (``typing.get_type_hints`` evaluates the string
+#: annotations anew on each call: 0.2 ms per section, 2 ms of every load of a gain set).
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
 class _Validated:
     """Mixin: coerce every field to its annotation on construction."""
 
     def __post_init__(self) -> None:
-        hints = typing.get_type_hints(type(self))
+        cls = type(self)
+        hints = _HINTS.get(cls)
+        if hints is None:
+            hints = _HINTS[cls] = typing.get_type_hints(cls)
         for f in dataclasses.fields(self):
             where = f"{self._section}.{f.name}"
             object.__setattr__(self, f.name, _coerce(getattr(self, f.name), hints[f.name], where))
