@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -311,7 +310,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """``heli-sym reproduce``: exit 0 when the study ran (its conclusions are results)."""
     from heli_sym.analysis.reproduce import format_study, reproduce
-    from heli_sym.plots.campaign import figure_png
+    from heli_sym.plots.campaign import figure_files
     from heli_sym.plots.reproduce import reproduce_figures
     from heli_sym.fileio import atomic_write_bytes
 
@@ -324,11 +323,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         print(format_study(result), end="")
     if args.out:
         out = Path(args.out)
-        for stem, fig in reproduce_figures(result).items():
-            atomic_write_bytes(out / f"{stem}.png", figure_png(fig))
+        figs = reproduce_figures(result)
+        for stem, fig in figs.items():
+            for fmt, data in figure_files(fig).items():
+                atomic_write_bytes(out / f"{stem}.{fmt}", data)
         atomic_write_text(out / "reproduce.json", json.dumps(result, indent=2, sort_keys=True) + "\n")
         if args.json != "-":
-            print(f"wrote reproduce.json and 2 figures to {out}/")
+            print(f"wrote reproduce.json and {len(figs)} figures (PNG and SVG) to {out}/")
     _emit_json(result, args.json)
     return 0
 

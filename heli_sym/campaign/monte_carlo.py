@@ -11,7 +11,7 @@ from typing import Any, Sequence
 
 from heli_sym.campaign.arguments import MAX_TASKS, cap_workers, check_out_dir, prepare
 from heli_sym.campaign.outputs import finish
-from heli_sym.campaign.result import RUNTIME_SUMMARY_KEYS, CampaignResult
+from heli_sym.campaign.result import RUNTIME_COLUMNS, RUNTIME_SUMMARY_KEYS, CampaignResult
 from heli_sym.campaign.runner import execute
 from heli_sym.campaign.summary import collect, format_summary
 from heli_sym.campaign.tasks import make_spec
@@ -83,7 +83,8 @@ def montecarlo(controller: str | Sequence[str] = "csmc", scenario: Any = "hover"
 
 def default_campaign(out_dir: str | Path | None = None, seed: int = 0, quick: bool = False, runs: int | None = None,
                      duration: float | None = None, workers: int = 2, scheduler: str | None = None,
-                     progress: bool | None = False, include_runtime: bool = False) -> dict[str, Any]:
+                     progress: bool | None = False, include_runtime: bool = False,
+                     with_rows: bool = False) -> dict[str, Any]:
     """The campaign of the verification report: seeds x every controller on a short hover.
 
     Parameters
@@ -103,6 +104,10 @@ def default_campaign(out_dir: str | Path | None = None, seed: int = 0, quick: bo
     include_runtime : bool, default False
         Keep what changes from one call to the next (worker addresses and pids, warm-up
         records, timing) under ``"runtime"``; without it the result is reproducible.
+    with_rows : bool, default False
+        Also return the runs (``"rows"``: ``controller``, ``seed``, ``status`` and the row
+        metrics of each, without what changes between calls: wall time, worker, pid), for
+        figures of the spread (:func:`heli_sym.plots.campaign.montecarlo_figures`).
 
     Returns
     -------
@@ -117,6 +122,8 @@ def default_campaign(out_dir: str | Path | None = None, seed: int = 0, quick: bo
     runtime = {k: res.summary[k] for k in RUNTIME_SUMMARY_KEYS if k in res.summary}
     out = {k: v for k, v in res.summary.items() if k not in RUNTIME_SUMMARY_KEYS}
     out["text"] = format_summary(res, timing=False)
+    if with_rows:
+        out["rows"] = [{k: v for k, v in r.items() if k not in RUNTIME_COLUMNS} for r in res.rows]
     if include_runtime:
         out["runtime"] = runtime
     return out

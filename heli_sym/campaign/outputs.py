@@ -26,7 +26,7 @@ from heli_sym.campaign.result import ROW_METRICS, CampaignResult
 from heli_sym.campaign.summary import jsonable
 from heli_sym.errors import HeliSymError, write_error
 from heli_sym.fileio import atomic_write_bytes
-from heli_sym.plots.campaign import figure_png, montecarlo_figures, sweep_figures
+from heli_sym.plots.campaign import figure_files, montecarlo_figures, sweep_figures
 
 __all__ = ["csv_bytes", "parquet_bytes", "write_outputs", "swap_in", "finish"]
 
@@ -113,8 +113,9 @@ def write_outputs(result: CampaignResult, out: Path) -> list[Path]:
         figs = montecarlo_figures(result.summary, result.rows, ROW_METRICS)
     else:
         figs = sweep_figures(result.summary, result.table, ROW_METRICS["rms_error"])
-    for name, fig in figs.items():
-        blobs[f"{name}.png"] = figure_png(fig)
+    for name, fig in figs.items():  # every figure as PNG and SVG (plots.campaign.FIGURE_FORMATS)
+        for fmt, data in figure_files(fig).items():
+            blobs[f"{name}.{fmt}"] = data
     names = [*blobs, f"{kind}_summary.json"]
     result.summary["files"] = names
     result.summary["parquet"] = pq is not None

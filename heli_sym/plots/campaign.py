@@ -9,7 +9,7 @@ campaign writes to ``<kind>_summary.json``), never the campaign runner:
 * :func:`sweep_figures`: for one swept gain a line plot of the mean (and 95th
   percentile) RMS error against the value, a cross on the axis where a run did
   not finish; for two gains a heat map per controller (grey: did not finish);
-* :func:`figure_png`: a figure as PNG bytes without a date in its metadata.
+* :func:`figure_png`, :func:`figure_svg`: a figure as PNG or SVG bytes, the same bytes on every run.
 
 Figures are built on the Agg canvas directly (no pyplot, no display);
 matplotlib is imported when a figure is made.
@@ -22,9 +22,12 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from heli_sym.plots.style import controller_style, figure_file_bytes
+from heli_sym.plots.style import SVG_HASHSALT, controller_style, figure_file_bytes
 
-__all__ = ["montecarlo_figures", "sweep_figures", "figure_png"]
+__all__ = ["montecarlo_figures", "sweep_figures", "figure_png", "figure_svg", "figure_files", "FIGURE_FORMATS"]
+
+#: The files of every campaign figure: a PNG to look at, an SVG to scale and print.
+FIGURE_FORMATS = ("png", "svg")
 
 
 def figure_png(fig: Any) -> bytes:
@@ -39,6 +42,35 @@ def figure_png(fig: Any) -> bytes:
     bytes
     """
     return figure_file_bytes(fig, "png", 100)
+
+
+def figure_svg(fig: Any) -> bytes:
+    """SVG bytes of ``fig``: no date in the metadata, element ids from a fixed salt, text as paths.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    bytes
+    """
+    return figure_file_bytes(fig, "svg", 100, {"svg.hashsalt": SVG_HASHSALT, "svg.fonttype": "path"})
+
+
+def figure_files(fig: Any) -> dict[str, bytes]:
+    """``fig`` in every format of :data:`FIGURE_FORMATS`: ``{"png": bytes, "svg": bytes}``.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    dict of str to bytes
+    """
+    writers = {"png": figure_png, "svg": figure_svg}
+    return {fmt: writers[fmt](fig) for fmt in FIGURE_FORMATS}
 
 
 def _unit(entry: str) -> str:

@@ -41,15 +41,14 @@ from matplotlib.figure import Figure
 
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import atomic_write_bytes
-from heli_sym.plots.style import (REFERENCE_STYLE, TRUTH_STYLE, controller_style, figure_file_bytes, has_sliding_surface,
-                                  is_switching)
+from heli_sym.plots.style import (REFERENCE_STYLE, SVG_HASHSALT, TRUTH_STYLE, controller_style, figure_file_bytes,
+                                  has_sliding_surface, is_switching)
 
 __all__ = ["MAX_POINTS", "ZOOM_SECONDS", "FIGURE_NUMBERS", "DISTURBANCE_UNITS", "SIGMA_UNITS", "figure_keys",
            "make_figures", "figure_bytes", "save_figures", "envelope"]
 
 MAX_POINTS = 4000
 ZOOM_SECONDS = 1.0
-SVG_HASHSALT = "heli-sym"
 FORMATS = ("png", "svg", "pdf")
 
 #: Figure numbers of the paper per scenario and figure kind.

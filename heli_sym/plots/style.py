@@ -22,7 +22,7 @@ from typing import Any
 from heli_sym.control.registry import CONTROLLERS, MPC_CONTROLLERS, all_names
 
 __all__ = ["OKABE_ITO", "LineStyle", "CONTROLLER_STYLES", "REFERENCE_STYLE", "TRUTH_STYLE", "controller_style",
-           "has_sliding_surface", "is_switching", "figure_file_bytes"]
+           "has_sliding_surface", "is_switching", "figure_file_bytes", "SVG_HASHSALT"]
 
 #: The Okabe-Ito colour-blind-safe palette (Okabe & Ito 2008), black first.
 OKABE_ITO: dict[str, str] = {
@@ -135,6 +135,9 @@ def is_switching(name: str) -> bool:
 
 #: The metadata left out of each file format (dates, software): the same figure gives the same bytes.
 _NO_STAMP = {"png": {"Software": None}, "svg": {"Date": None}, "pdf": {"CreationDate": None}}
+
+#: matplotlib's ``svg.hashsalt``: fixed, so an SVG's element ids (and bytes) are the same on every run.
+SVG_HASHSALT = "heli-sym"
 
 
 def figure_file_bytes(fig: Any, fmt: str, dpi: float, rc: dict[str, Any] | None = None) -> bytes:

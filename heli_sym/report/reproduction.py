@@ -18,14 +18,14 @@ contradictory cells).
 
 from __future__ import annotations
 
-import base64
 import contextlib
 import dataclasses
 import io
 from typing import Any, Mapping
 
 from heli_sym.report.constants import QUICK_DURATIONS
-from heli_sym.report.context import FIG_DIR, Context
+from heli_sym.report.context import Context
+from heli_sym.report.figures import embed_figure
 from heli_sym.report.markup import esc, num, table
 
 __all__ = ["TINY_ASSUMPTIONS", "TINY_SEEDS", "MIN_CAUSE", "RUNTIME_KEYS", "report_space", "report_study",
@@ -166,7 +166,7 @@ def study_causes(study: Mapping[str, Any], table_key: str, column: str,
 
 
 def study_figures(ctx: Context, study: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Write the study's figures (distances, per-cell ratio heat map) as PNG into the figure folder.
+    """Write the study's figures (distances, per-cell ratio heat map) as PNG and SVG into the figure folder.
 
     Parameters
     ----------
@@ -178,24 +178,19 @@ def study_figures(ctx: Context, study: Mapping[str, Any]) -> list[dict[str, Any]
     Returns
     -------
     list of dict
-        ``{"name", "png", "caption", "b64"}`` per figure (``b64``: the PNG for embedding).
+        ``{"name", "png", "svg", "caption", "html"}`` per figure (``html``: the embedded figure).
     """
-    from heli_sym.fileio import atomic_write_bytes
-    from heli_sym.plots.campaign import figure_png
     from heli_sym.plots.reproduce import reproduce_figures
 
     captions = {"reproduce_ratios": "Per cell of Tables 1-2, reproduced / printed (log colour scale) for the default "
                                     "and the best hypothesis of the study; grey: diverged.",
                 "reproduce_distance": "Distance (mean |log10 reproduced/printed| over the 24 cells) of every "
                                       "evaluated hypothesis, named by what it changes; green best, red default."}
-    ctx.fig_dir.mkdir(parents=True, exist_ok=True)
     out = []
     figs = reproduce_figures(study)
     for name in ("reproduce_ratios", "reproduce_distance"):
-        png = figure_png(figs[name])
-        atomic_write_bytes(ctx.fig_dir / f"{name}.png", png)
-        out.append({"name": name, "png": f"{FIG_DIR}/{name}.png", "caption": captions[name],
-                    "b64": base64.b64encode(png).decode("ascii")})
+        html, rec = embed_figure(ctx.fig_dir, name, figs[name], captions[name])
+        out.append({**rec, "html": html})
     return out
 
 
@@ -250,9 +245,7 @@ def study_html(study: Mapping[str, Any], figures: list[dict[str, Any]], quick: b
     parts.append(table(["table", "controller", "column", "printed", "default", "ratio", "best", "ratio"], rows,
                        cls="numbers"))
     for f in figures:
-        parts.append(f'<figure id="fig-{esc(f["name"])}"><img alt="{esc(f["name"])}" '
-                     f'src="data:image/png;base64,{f["b64"]}"><figcaption>{esc(f["caption"])} '
-                     f'<span class="muted">(file {esc(f["png"])})</span></figcaption></figure>')
+        parts.append(f["html"])
     c = study["conclusions"]
     parts.append('<h4 id="reproduction-conclusions">What the study concludes</h4>')
     if c["unreproduced"]:

@@ -64,6 +64,8 @@ def test_small_montecarlo_rows_table_and_files(small, png_size):
     assert {"montecarlo_runs.csv", "montecarlo_table.csv", "montecarlo_summary.json",
             "montecarlo_rms_error_hist.png", "montecarlo_rms_error_box.png"} <= set(names)
     assert not [n for n in names if n.startswith(".") or n.endswith(".tmp")]  # nothing half-written
+    pngs = [n[:-4] for n in names if n.endswith(".png")]
+    assert pngs and pngs == [n[:-4] for n in names if n.endswith(".svg")]  # an SVG beside every PNG
     with open(out / "montecarlo_runs.csv", newline="") as fh:
         reader = csv.DictReader(fh)
         rows = list(reader)

@@ -40,3 +40,15 @@ def test_units_and_styles():
     assert hist.legends and not any(ax.get_legend() for ax in hist.axes)
     texts = [t.get_text() for t in hist.legends[0].get_texts()]
     assert texts == [controller_style("csmc").label, controller_style("smc").label]
+
+
+def test_figure_files_are_png_and_svg_and_the_same_bytes_every_time():
+    from heli_sym.campaign.result import ROW_METRICS
+    from heli_sym.plots.campaign import FIGURE_FORMATS, figure_files
+
+    summary = {"controllers": ["csmc", "smc"], "scenario": "hover", "duration": 5.0, "runs": 4}
+    fig = montecarlo_figures(summary, _rows(), ROW_METRICS)["montecarlo_rms_error_box"]
+    a, b = figure_files(fig), figure_files(fig)
+    assert tuple(a) == FIGURE_FORMATS == ("png", "svg")
+    assert a == b  # byte-stable: no date, a fixed SVG id salt
+    assert a["png"][:8] == b"\x89PNG\r\n\x1a\n" and b"<svg" in a["svg"] and b"<dc:date>" not in a["svg"]

@@ -136,6 +136,16 @@ def test_every_figure_is_embedded_and_written(built: dict, png_size) -> None:
     assert max(scales) - min(scales) <= 0.01 * min(scales), scales  # one resolution for every figure
 
 
+def test_every_png_of_the_report_has_its_svg_beside_it(built: dict) -> None:
+    folder = built["out"] / "figures"
+    pngs = sorted(p.stem for p in folder.glob("*.png"))
+    assert len(pngs) >= 13 and pngs == sorted(p.stem for p in folder.glob("*.svg"))
+    for stem in pngs:
+        text = (folder / f"{stem}.svg").read_text(encoding="utf-8")
+        assert text.lstrip().startswith("<?xml") and "<svg" in text and "<dc:date>" not in text, stem
+        assert f"figures/{stem}.svg" in built["html"], stem  # the caption names the SVG
+
+
 def test_no_external_references(built: dict) -> None:
     text = built["html"]
     for kind, ref in built["parsed"].refs:

@@ -9,14 +9,14 @@ targets of the study on the closed loop and the decision on the default it impli
 
 from __future__ import annotations
 
-import base64
 import math
 from typing import Any
 
 from heli_sym.conventions import H
 from heli_sym.report.constants import (DISC_CHATTER_TARGET, DISC_D2_TARGET, DISC_HOVER_TARGET, DISC_ORDER_TOL,
                                        T2_COLS)
-from heli_sym.report.context import FIG_DIR, Context, error_message
+from heli_sym.report.context import Context, error_message
+from heli_sym.report.figures import embed_figure
 from heli_sym.report.markup import esc, num, status_badge, table
 
 __all__ = ["EXACT", "order_rows", "target_rows", "section_discretization"]
@@ -86,18 +86,13 @@ def target_rows(closed: dict[str, Any], method: str = "implicit") -> list[dict[s
 
 
 def _figure(ctx: Context, observer: dict[str, Any]) -> str:
-    from heli_sym.fileio import atomic_write_bytes
-    from heli_sym.plots.campaign import figure_png
     from heli_sym.plots.discretization import discretization_figure
 
-    png = figure_png(discretization_figure(observer))
-    ctx.fig_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(ctx.fig_dir / "discretization.png", png)
-    return (f'<figure id="fig-discretization"><img alt="discretization" src="data:image/png;base64,'
-            f'{base64.b64encode(png).decode("ascii")}"><figcaption>Steady-state error of each observer state '
-            "against the sample time (log-log), explicit Euler solid, implicit dashed, Livne-Levant dotted; the legend gives the fitted "
-            f'slope beside Levant\'s order. <span class="muted">(file {FIG_DIR}/discretization.png)</span>'
-            "</figcaption></figure>")
+    html, _ = embed_figure(ctx.fig_dir, "discretization", discretization_figure(observer),
+                           "Steady-state error of each observer state against the sample time (log-log), explicit "
+                           "Euler solid, implicit dashed, Livne-Levant dotted; the legend gives the fitted slope "
+                           "beside Levant's order.")
+    return html
 
 
 def section_discretization(ctx: Context) -> dict[str, Any]:

@@ -6,7 +6,8 @@ import time
 from typing import Any
 
 from heli_sym.report.constants import T1_COLS, T2_COLS
-from heli_sym.report.context import Context
+from heli_sym.report.context import Context, error_message
+from heli_sym.report.figures import embed_figure
 from heli_sym.report.jsonable import jsonable
 from heli_sym.report.markup import esc, num, table
 
@@ -39,8 +40,9 @@ def section_montecarlo(ctx: Context) -> dict[str, Any]:
     from heli_sym.campaign.monte_carlo import default_campaign
 
     t0 = time.perf_counter()
-    summ = default_campaign(out_dir=None, seed=ctx.seed, progress=ctx.progress)
+    summ = default_campaign(out_dir=None, seed=ctx.seed, progress=ctx.progress, with_rows=True)
     ctx.timings["montecarlo.wall_s"] = time.perf_counter() - t0
+    runs = summ.pop("rows")  # the campaign's runs, for the figures
     ctx.timings["montecarlo.runtime"] = jsonable({k: summ.get(k) for k in CAMPAIGN_RUNTIME_KEYS})
     data = {k: v for k, v in summ.items() if k not in CAMPAIGN_RUNTIME_KEYS}
     parts = [f"<p>{esc(summ.get('runs'))} disturbance realisations (seeds {esc(summ['seeds'][0])}-"
@@ -57,8 +59,34 @@ def section_montecarlo(ctx: Context) -> dict[str, Any]:
                      for e in entries]
             rows.append([esc(r["controller"]), esc(f"{r['ok']}/{r['runs']}")] + [esc(c) for c in cells])
         parts.append(table(["controller", "ok/runs", *entries], rows, cls="numbers"))
+    figures, errors = _figures(ctx, summ, runs)
+    parts.extend(html for html, _ in figures)
     if summ.get("not_ok"):
         parts.append("<p>Runs that did not finish:</p><ul>" + "".join(
             f"<li>{esc(r.get('controller'))} seed {esc(r.get('seed'))}: {esc(r.get('status'))}: "
             f"{esc(r.get('message'))}</li>" for r in summ["not_ok"][:20]) + "</ul>")
-    return {"html": "\n".join(parts), "data": {"available": True, **data}, "errors": []}
+    return {"html": "\n".join(parts), "data": {"available": True, **data, "figures": [rec for _, rec in figures]},
+            "errors": errors}
+
+
+def _figures(ctx: Context, summ: dict[str, Any], rows: list[dict[str, Any]]) -> tuple[list[tuple[str, Any]], list[str]]:
+    """The campaign's spread as figures (histogram and box plots), written as PNG and SVG, with captions."""
+    from heli_sym.campaign.result import ROW_METRICS
+    from heli_sym.plots.campaign import montecarlo_figures
+
+    what = (f"{summ['runs']} disturbance realisations (seeds {summ['seeds'][0]}-{summ['seeds'][1]}) of a "
+            f"{num(summ['duration'])} s {summ['scenario']}, every controller, the runs that finished")
+    captions = {
+        "montecarlo_rms_error_hist": f"Histogram of the RMS tracking error per axis over {what}. The paper flies "
+                                     "one realisation per controller (Tables 1-2); this is how far another one moves it.",
+        "montecarlo_rms_error_box": f"Box plots of the RMS tracking error per axis over {what} (median, quartiles, "
+                                    "whiskers at 1.5 IQR): the spread behind the table above.",
+        "montecarlo_rms_input_box": f"Box plots of the RMS control input per channel over {what}: the paper's Table 2 "
+                                    "quantity, spread over realisations.",
+    }
+    try:
+        figs = montecarlo_figures(summ, rows, ROW_METRICS)
+        out = [embed_figure(ctx.fig_dir, name, fig, captions.get(name, name)) for name, fig in figs.items()]
+    except Exception as exc:  # noqa: BLE001 - the tables stand without the figures
+        return [], [f"montecarlo figures: {error_message(exc)}"]
+    return out, []

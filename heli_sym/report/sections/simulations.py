@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import base64
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +9,8 @@ import numpy as np
 
 from heli_sym.report.constants import TRACKING_TOL, TRACKING_WINDOW
 from heli_sym.report.context import FIG_DIR, Context, error_message
-from heli_sym.report.markup import esc, num, slug, status_badge, table, verdict_badge
+from heli_sym.report.figures import figure_html
+from heli_sym.report.markup import esc, num, status_badge, table, verdict_badge
 
 __all__ = ["section_simulations", "prefetch_simulations"]
 
@@ -62,13 +62,6 @@ def _tracking_data(res: Any) -> dict[str, Any]:
 def _ftdo_rows(conv: dict[str, Any], duration: float) -> list[list[str]]:
     return [[esc(ch), esc(num(v["time"]) if v["time"] is not None else "never"), esc(num(v["tol"]))]
             for ch, v in conv.items()]
-
-
-def _figure_html(fig: dict[str, Any], png: bytes) -> str:
-    b64 = base64.b64encode(png).decode("ascii")
-    return (f'<figure id="fig-{esc(slug(fig["name"]))}"><img alt="{esc(fig["name"])}" '
-            f'src="data:image/png;base64,{b64}"><figcaption>{esc(fig["caption"])} '
-            f'<span class="muted">(files {esc(fig["png"])}, {esc(fig["svg"])})</span></figcaption></figure>')
 
 
 def _scenario_summary(result: dict[str, Any]) -> dict[str, Any]:
@@ -176,7 +169,8 @@ def section_simulations(ctx: Context) -> dict[str, Any]:
                          "svg": f"{FIG_DIR}/{files['svg'].name}" if "svg" in files else None,
                          "caption": _caption(figs[name], name, captions.get(name, ""), list(ok))}
                 figures.append(entry)
-                parts.append(_figure_html(entry, files["png"].read_bytes()))
+                parts.append(figure_html(name, files["png"].read_bytes(), entry["caption"],
+                                         [entry["png"], entry["svg"]]))
             _close_figures(figs)
         except Exception as exc:  # noqa: BLE001
             errors.append(f"{sc} figures: {error_message(exc)}")

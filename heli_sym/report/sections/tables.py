@@ -210,7 +210,7 @@ def section_tables(ctx: Context) -> dict[str, Any]:
         study = report_study(ctx)
         figs = study_figures(ctx, study)
         data["reproduction"] = study
-        data["reproduction_figures"] = [{k: v for k, v in f.items() if k != "b64"} for f in figs]
+        data["reproduction_figures"] = [{k: v for k, v in f.items() if k != "html"} for f in figs]
         for f in (data["measured"] or {}).get("findings", []):
             if f.get("scenario") == "maneuver" and f.get("table") in ("table1", "table2") and f.get("column"):
                 f["causes"] = study_causes(study, f["table"], f["column"], f["controllers"]) + f["causes"]
