@@ -571,7 +571,8 @@ def format_report(res: dict[str, Any]) -> str:
                      f"{cl['casadi_s'] / k:.3g}x faster than the VM{extra}")
         if c_s:
             lines.append(f"  (simulate() with the C backend spends {100 * (1 - k / c_s):.0f}% of its time outside "
-                         "the compiled code: per-chunk argument conversion and checks)")
+                         "the compiled code: loading the gains and the scenario, the disturbance realisation and its "
+                         "wind table, first touch of the result arrays, the result's log copy and its metrics)")
     if cl.get("numpy_cpu_s") and cl.get("c_cpu_s"):
         lines.append(f"  CPU time (whole simulate() call, numpy scaled): C {_fmt(cl['c_cpu_s'], ' s')}, numpy "
                      f"{_fmt(cl['numpy_cpu_s'], ' s')}: {cl['numpy_cpu_s'] / cl['c_cpu_s']:.3g}x (wall ratios "
