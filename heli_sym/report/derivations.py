@@ -414,7 +414,7 @@ def _position_page(d: Derivation, s: dict[str, Any], tex: _Tex, claims: dict[str
 
 
 def _yaw_page(d: Derivation, s: dict[str, Any], tex: _Tex, claims: dict[str, Any]) -> str:
-    ext, angles = s["ext"], s["angles"]
+    ext = s["ext"]
     Theta, Omega = s["Theta"], s["Omega"]
     u = ext.u
     psi_ddot = s["f_psi"] + (s["g_psi"] @ u)[0]
