@@ -535,7 +535,8 @@ def mcu_build(controller: str = "csmc", timeout: float = 300) -> dict[str, Any]:
         except subprocess.TimeoutExpired:
             return {"available": True, "status": "fail", "detail": f"make mcu timed out after {timeout:g} s"}
     if proc.returncode != 0:
-        last = ((proc.stderr + proc.stdout).strip().splitlines() or ["(no output)"])[-1]
+        # the error is on stderr; stdout's last line only when stderr is empty
+        last = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[-1]
         return {"available": True, "status": "fail", "detail": f"make mcu exited {proc.returncode}: {last}"}
     fig = _mcu_figures(proc.stdout)
     ok = (fig["flash_bytes"] is not None and fig["frames_sum_bytes"] is not None

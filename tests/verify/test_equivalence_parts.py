@@ -676,6 +676,8 @@ def test_mcu_build_failures(mcu_rig):
     mcu_rig.rc, mcu_rig.stdout, mcu_rig.stderr = 2, "", "ld: region FLASH overflowed\n"
     assert eq.mcu_build() == {"available": True, "status": "fail",
                               "detail": "make mcu exited 2: ld: region FLASH overflowed"}
+    mcu_rig.stdout = "arm-none-eabi-gcc ... -c csmc.c\nlinking\n"  # make's echo after the error: not the cause
+    assert eq.mcu_build()["detail"] == "make mcu exited 2: ld: region FLASH overflowed"
     mcu_rig.stdout, mcu_rig.stderr = "compiling\n", ""
     assert eq.mcu_build()["detail"] == "make mcu exited 2: compiling"
     mcu_rig.stdout = ""
