@@ -453,9 +453,12 @@ def float_closed_loop(duration: float, controller: str = "csmc", scenario: str =
     with tempfile.TemporaryDirectory(prefix="heli-sym-float-") as tmp:
         export(controller, tmp, gains, real="float")
         folder = Path(tmp) / export_folder(controller, "float")
-        proc = subprocess.run([cc, *common.C_WARN.split(), *common.C_WARN_FLOAT.split(), "-O2", "-fPIC", "-shared",
-                               f"{cn}.c", "-o", f"lib{cn}_float.so", "-lm"], cwd=folder, capture_output=True,
-                              text=True, timeout=timeout)
+        try:
+            proc = subprocess.run([cc, *common.C_WARN.split(), *common.C_WARN_FLOAT.split(), "-O2", "-fPIC",
+                                   "-shared", f"{cn}.c", "-o", f"lib{cn}_float.so", "-lm"], cwd=folder,
+                                  capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return {"available": True, "status": "fail", "detail": f"float build timed out after {timeout:g} s"}
         if proc.returncode != 0:
             last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
             return {"available": True, "status": "fail", "detail": f"float build failed: {last}"}

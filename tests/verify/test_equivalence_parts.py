@@ -597,6 +597,15 @@ def test_float_closed_loop_build_failure_and_no_compiler(float_rig, monkeypatch)
     assert eq.float_closed_loop(0.01) == {"available": False, "reason": "no C compiler found (cc, gcc, clang or $CC)"}
 
 
+def test_float_closed_loop_build_timeout_is_a_failure_not_an_exception(float_rig, monkeypatch):
+    def slow(cmd, **kw):
+        raise subprocess.TimeoutExpired(cmd, kw["timeout"])
+
+    monkeypatch.setattr(subprocess, "run", slow)
+    assert eq.float_closed_loop(0.01, timeout=3) == {"available": True, "status": "fail",
+                                                     "detail": "float build timed out after 3 s"}
+
+
 # --------------------------------------------------------------------------
 # make mcu: the report's figures, the limits, missing tools
 # --------------------------------------------------------------------------
