@@ -18,7 +18,6 @@ disk, a missing tool), so it is computed again next time.
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import os
@@ -71,13 +70,9 @@ def package_hash(root: Path | None = None) -> str:
     str
     """
     root = Path(__file__).resolve().parents[1] if root is None else Path(root)
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*")):
-        if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo"):
-            h.update(p.relative_to(root).as_posix().encode() + b"\0")
-            h.update(p.read_bytes())
-            h.update(b"\0")
-    return h.hexdigest()
+    files = [p for p in sorted(root.rglob("*"))
+             if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo")]
+    return jit.content_hash(*(part for p in files for part in (p.relative_to(root).as_posix(), p.read_bytes())))
 
 
 def _tool_version(exe: str | None) -> str | None:
@@ -152,7 +147,7 @@ def section_key(name: str, seed: int, quick: bool, fingerprint: dict[str, Any] |
     """
     ident = {"v": CACHE_VERSION, "name": name, "seed": int(seed), "quick": bool(quick),
              **(inputs_fingerprint() if fingerprint is None else fingerprint)}
-    return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()
+    return jit.content_hash(json.dumps(ident, sort_keys=True, default=str))
 
 
 def _snapshot(folder: Path) -> dict[str, tuple[int, int]]:
