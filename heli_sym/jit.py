@@ -361,13 +361,18 @@ _BUILDING: dict[Path, threading.Lock] = {}
 _BUILDING_GUARD = threading.Lock()
 
 
-def _ensure_built(name: str, compiler: str, so: Path, src: str) -> None:
-    """Build ``so`` from ``src`` unless the cache holds a whole copy (one build per library per process)."""
+def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = False) -> None:
+    """Build ``so`` from ``src`` unless the cache holds a whole copy (one build per library per process).
+
+    ``force`` rebuilds a whole-looking copy too (one that would not load).
+    """
     with _BUILDING_GUARD:
         lock = _BUILDING.setdefault(so, threading.Lock())
     with lock:
-        state = entry_state(so)
-        if state != "ok":
+        state = "forced" if force else entry_state(so)
+        if state == "forced":
+            _build(name, compiler, so, src)
+        elif state != "ok":
             if state not in ("missing", "has no checksum"):  # no checksum: old or cut-short build
                 note(f"cached library {so} {state}: rebuilding it")
             _build(name, compiler, so, src)
@@ -425,7 +430,7 @@ def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | 
             return ca.external(name, str(so)), so
         except RuntimeError:  # checksum fine yet not loadable: rebuild once
             note(f"cached library {so} cannot be loaded: rebuilding it")
-            _build(name, compiler, so, src)
+            _ensure_built(name, compiler, so, src, force=True)
             return ca.external(name, str(so)), so
     except (_CacheUnwritable, OSError) as exc:
         if isinstance(exc, _CacheUnwritable):

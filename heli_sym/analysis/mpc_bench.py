@@ -162,6 +162,8 @@ def rti_solver_comparison(n: int = 50, options: MPCOptions | None = None, params
     ValueError
         ``c_solvers`` names a solver not in :data:`~heli_sym.control.mpc.options.RTI_SOLVERS`.
     """
+    if isinstance(c_solvers, str):  # one name, not its letters
+        c_solvers = (c_solvers,)
     in_c = tuple(k for k in RTI_SOLVERS if k != "hpipm") if c_solvers is None else tuple(c_solvers)
     unknown = [k for k in in_c if k not in RTI_SOLVERS]
     if unknown:

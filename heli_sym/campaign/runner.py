@@ -239,7 +239,11 @@ def _muted_teardown(stack: ExitStack) -> Callable[[], None]:
     loggers are raised above CRITICAL.  Call this before pushing the closes (its
     restore runs after them) and push the returned callable after them (it runs first).
     """
-    loggers = [logging.getLogger(name) for name in _TEARDOWN_LOGGERS]
+    # the loggers themselves and every existing child: dask's config gives some children their own
+    # level (distributed.client WARNING, tornado.application ERROR), which a parent's level does not reach
+    names = set(_TEARDOWN_LOGGERS) | {n for n in list(logging.root.manager.loggerDict)
+                                      if any(n.startswith(f"{p}.") for p in _TEARDOWN_LOGGERS)}
+    loggers = [logging.getLogger(name) for name in sorted(names)]
     levels = [lg.level for lg in loggers]
 
     def restore() -> None:

@@ -9,7 +9,7 @@ message.
 
 from __future__ import annotations
 
-import queue
+import collections
 import threading
 import time
 from pathlib import Path
@@ -42,6 +42,45 @@ def error_message(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text}"
 
 
+class _JobQueue:
+    """Jobs run one after the other, in the order put, in one daemon thread that ends when none is left.
+
+    The thread holds the queue only (not the :class:`Context`), so a finished build's
+    context, and its memoised runs, can be freed; a job's error, of any kind, is kept in
+    the job for :meth:`Context.memo` and its ``done`` event is always set.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._jobs: collections.deque[dict[str, Any]] = collections.deque()
+        self._running = False
+
+    def put(self, job: dict[str, Any]) -> None:
+        """Queue ``job`` (``{"fn", "done"}``); start the thread when none runs."""
+        with self._lock:
+            self._jobs.append(job)
+            if self._running:
+                return
+            self._running = True
+        threading.Thread(target=self._work, name="heli-sym prefetch", daemon=True).start()
+
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                if not self._jobs:
+                    self._running = False
+                    return
+                job = self._jobs.popleft()
+            t0 = time.perf_counter()
+            try:
+                job["value"] = job["fn"]()
+            except BaseException as exc:  # noqa: BLE001 - any kind: re-raised by memo in the main thread
+                job["error"] = exc
+            finally:
+                job["wall_s"] = time.perf_counter() - t0
+                job["done"].set()
+
+
 class Context:
     """Inputs of the build and the computations several sections share (memoised, errors too).
 
@@ -70,8 +109,7 @@ class Context:
         self.timings: dict[str, Any] = {}
         self._memo: dict[Any, Any] = {}
         self._started: dict[Any, dict[str, Any]] = {}
-        self._queue: queue.SimpleQueue[dict[str, Any]] = queue.SimpleQueue()
-        self._worker: threading.Thread | None = None
+        self._background = _JobQueue()
         self.provenance: dict[str, Any] = {}
         self.reporter: Callable[[str], None] | None = None
 
@@ -128,22 +166,7 @@ class Context:
             return
         job = {"fn": fn, "done": threading.Event()}
         self._started[key] = job
-        self._queue.put(job)
-        if self._worker is None:
-            self._worker = threading.Thread(target=self._work, name="heli-sym prefetch", daemon=True)
-            self._worker.start()
-
-    def _work(self) -> None:
-        """The background thread: run the queued jobs in order."""
-        while True:
-            job = self._queue.get()
-            t0 = time.perf_counter()
-            try:
-                job["value"] = job["fn"]()
-            except Exception as exc:  # noqa: BLE001 - re-raised by memo in the main thread
-                job["error"] = exc
-            job["wall_s"] = time.perf_counter() - t0
-            job["done"].set()
+        self._background.put(job)
 
     def memo(self, key: Any, fn: Callable[[], Any]) -> Any:
         """``fn()`` computed once per ``key``; its wall time goes to ``timings``, an error is re-raised each time.

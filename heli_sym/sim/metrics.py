@@ -19,6 +19,7 @@ Definitions (documented in docs/CONVENTIONS.md as well):
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -47,19 +48,18 @@ def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.sqrt(np.mean(a * a, axis=axis))
 
 
+@functools.lru_cache(maxsize=8)  # every run of a campaign has the same length; thread-safe
 def _ramp_spectrum(n: int, k0: int) -> np.ndarray:
-    """rfft bins ``k0 .. n // 2`` (``k0 >= 1``) of the ramp ``0, 1, ..., n - 1``: ``n / (exp(-2 pi i m / n) - 1)``."""
-    key = (n, k0)
-    if key not in _RAMP_SPECTRA:
-        if len(_RAMP_SPECTRA) >= 8:
-            _RAMP_SPECTRA.pop(next(iter(_RAMP_SPECTRA)))
-        m = np.arange(k0, n // 2 + 1)
-        _RAMP_SPECTRA[key] = n / (np.exp(-2j * np.pi * m / n) - 1.0)
-    return _RAMP_SPECTRA[key]
+    """rfft bins ``k0 .. n // 2`` (``k0 >= 1``) of the ramp ``0, 1, ..., n - 1``: ``n / (exp(-2 pi i m / n) - 1)``.
 
-
-#: A few ramp spectra by (n, first bin): every run of a campaign has the same length.
-_RAMP_SPECTRA: dict[tuple[int, int], np.ndarray] = {}
+    Written as ``n / (-2i sin(pi m / n) exp(-i pi m / n))``, which keeps its precision for the low
+    bins of a long run (``exp(-2 pi i m / n) - 1`` cancels there).  Read-only: it is shared.
+    """
+    m = np.arange(k0, n // 2 + 1)
+    a = np.pi * m / n
+    out = n / (-2j * np.sin(a) * np.exp(-1j * a))
+    out.flags.writeable = False
+    return out
 
 
 def chattering_indices(u: np.ndarray, h: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> np.ndarray:
@@ -79,12 +79,19 @@ def chattering_indices(u: np.ndarray, h: float, cutoff_hz: float = CHATTER_CUTOF
     h : float
         Sample time [s].
     cutoff_hz : float, default CHATTER_CUTOFF_HZ
-        Content above this frequency counts as chattering.
+        Content above this frequency counts as chattering (>= 0).
 
     Returns
     -------
     numpy.ndarray, shape (m,)
+
+    Raises
+    ------
+    ValueError
+        ``cutoff_hz`` negative or not a number.
     """
+    if not cutoff_hz >= 0:
+        raise ValueError(f"chattering cut-off: expected a frequency >= 0 Hz, got {cutoff_hz!r}")
     u = np.asarray(u, float)
     u = u.reshape(u.shape[0], -1)
     n = u.shape[0]

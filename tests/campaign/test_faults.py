@@ -286,11 +286,19 @@ def test_the_teardown_mutes_dask_loggers_between_the_closes_and_restores_them():
 
     seen = []
     sched = logging.getLogger("distributed.scheduler")
-    with ExitStack() as stack:
-        before = logging.getLogger("distributed").level
-        mute = runner._muted_teardown(stack)
-        stack.callback(lambda: seen.append(sched.isEnabledFor(logging.CRITICAL)))  # a close
-        stack.callback(mute)
-        assert sched.isEnabledFor(logging.CRITICAL)  # not muted while the campaign runs
-    assert seen == [False]  # muted during the close
-    assert logging.getLogger("distributed").level == before  # restored after it
+    client = logging.getLogger("distributed.client")  # a child with a level of its own, as dask's config sets
+    old_client = client.level
+    client.setLevel(logging.WARNING)
+    try:
+        with ExitStack() as stack:
+            before = logging.getLogger("distributed").level
+            mute = runner._muted_teardown(stack)
+            stack.callback(lambda: seen.append((sched.isEnabledFor(logging.CRITICAL),
+                                                client.isEnabledFor(logging.ERROR))))  # a close
+            stack.callback(mute)
+            assert sched.isEnabledFor(logging.CRITICAL)  # not muted while the campaign runs
+        assert seen == [(False, False)]  # both muted during the close
+        assert logging.getLogger("distributed").level == before  # restored after it
+        assert client.level == logging.WARNING
+    finally:
+        client.setLevel(old_client)

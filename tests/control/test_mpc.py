@@ -268,8 +268,9 @@ def test_rti_solver_comparison_measures_in_c_only_the_solvers_asked_for():
     # the C step is compared with the sqpmethod step on the VM, as the VM step is
     du = cond["max_abs_du_vs_sqpmethod"]
     assert du["c"] == pytest.approx(du["vm"], abs=1e-6)
-    with pytest.raises(ValueError, match="unknown RTI solver 'osqp'"):
-        rti_solver_comparison(n=2, options=o, c_solvers=("osqp",))
+    for bad in (("osqp",), "osqp"):  # a bare name is one solver, not its letters
+        with pytest.raises(ValueError, match="unknown RTI solver 'osqp'"):
+            rti_solver_comparison(n=2, options=o, c_solvers=bad)
 
 
 @pytest.mark.needs_cc

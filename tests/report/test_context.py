@@ -101,3 +101,38 @@ def test_a_failing_export_queues_nothing_and_leaves_no_scratch_folder(tmp_path, 
 
 def test_is_cached_is_false_without_the_cache(tmp_path):
     assert Context(0, True, tmp_path, False, use_cache=False).is_cached("codegen") is False
+
+
+def test_a_finished_context_is_freed_and_its_thread_ends(tmp_path):
+    import gc
+    import weakref
+
+    ctx = Context(0, True, tmp_path, False)
+    ctx.prefetch("big", lambda: bytearray(10**6))
+    assert len(ctx.memo("big", lambda: None)) == 10**6
+    ref = weakref.ref(ctx)
+    del ctx
+    for _ in range(100):  # the thread ends once the queue is empty
+        gc.collect()
+        if ref() is None and not [t for t in threading.enumerate() if t.name == "heli-sym prefetch"]:
+            break
+        threading.Event().wait(0.02)
+    assert ref() is None, "the background thread kept the context (and its memoised runs) alive"
+    assert not [t for t in threading.enumerate() if t.name == "heli-sym prefetch"]
+
+
+def test_a_job_raising_a_base_exception_neither_hangs_memo_nor_the_next_job(tmp_path):
+    ctx = Context(0, True, tmp_path, False)
+
+    def leave():
+        raise SystemExit(3)
+
+    ctx.prefetch("exits", leave)
+    ctx.prefetch("after", lambda: "ran")
+    done = {}
+    t = threading.Thread(target=lambda: done.setdefault("v", ctx.memo("after", lambda: None)), daemon=True)
+    t.start()
+    t.join(5)
+    assert done == {"v": "ran"}  # the queue went on
+    with pytest.raises(SystemExit):
+        ctx.memo("exits", lambda: None)

@@ -116,3 +116,9 @@ def test_chattering_indices_equal_the_time_domain_high_pass(n, cutoff):
     assert got == pytest.approx(expected, rel=1e-9, abs=1e-12)
     none_above = not np.any(np.fft.rfftfreq(n, h) > cutoff)
     assert none_above == bool(np.all(got == 0.0))  # zero exactly when no bin is above the cut-off
+
+
+@pytest.mark.parametrize("bad", [-1.0, float("nan")])
+def test_a_negative_or_nan_cutoff_is_refused(bad):
+    with pytest.raises(ValueError, match="chattering cut-off: expected a frequency >= 0 Hz"):
+        M.chattering_indices(np.zeros((10, 2)), 1e-3, bad)
