@@ -369,13 +369,21 @@ def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = Fa
     with _BUILDING_GUARD:
         lock = _BUILDING.setdefault(so, threading.Lock())
     with lock:
-        state = "forced" if force else entry_state(so)
-        if state == "forced":
-            _build(name, compiler, so, src)
-        elif state != "ok":
+        if not force:
+            state = entry_state(so)
+            if state == "ok":
+                return
             if state not in ("missing", "has no checksum"):  # no checksum: old or cut-short build
                 note(f"cached library {so} {state}: rebuilding it")
-            _build(name, compiler, so, src)
+        _build(name, compiler, so, src)
+
+
+def _target(name: str, src: str, compiler: str | None) -> tuple[str, Path]:
+    """The compiler to use (:func:`find_compiler` by default) and the cached library of ``src``."""
+    compiler = compiler or find_compiler()
+    if compiler is None:
+        raise HeliSymError("no C compiler found (cc, gcc or clang, or set CC)")
+    return compiler, source_library_path(name, src, compiler)
 
 
 def build_source(name: str, source: str, compiler: str | None = None) -> Path:
@@ -404,10 +412,7 @@ def build_source(name: str, source: str, compiler: str | None = None) -> Path:
     HeliSymError
         No compiler, an unusable cache folder or a failed compilation.
     """
-    compiler = compiler or find_compiler()
-    if compiler is None:
-        raise HeliSymError("no C compiler found (cc, gcc or clang, or set CC)")
-    so = source_library_path(name, source, compiler)
+    compiler, so = _target(name, source, compiler)
     try:
         _ensure_built(name, compiler, so, source)
     except (_CacheUnwritable, OSError) as exc:
@@ -417,10 +422,7 @@ def build_source(name: str, source: str, compiler: str | None = None) -> Path:
 
 def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | None) -> tuple[ca.Function, Path | None]:
     """Load ``src``'s library from the cache, building it first when needed (see :func:`compile_function`)."""
-    compiler = compiler or find_compiler()
-    if compiler is None:
-        raise HeliSymError("no C compiler found (cc, gcc or clang, or set CC)")
-    so = source_library_path(name, src, compiler)
+    compiler, so = _target(name, src, compiler)
     # concurrent builders in other processes (campaign workers) need no lock: each builds in its
     # own temporary folder and renames complete files into place, so a loaded library is always
     # whole; threads of this process wait for one build (_ensure_built)

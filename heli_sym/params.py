@@ -18,6 +18,7 @@ shapes or types and non-finite numbers raise
 from __future__ import annotations
 
 import dataclasses
+import functools
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,19 +68,18 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     raise TypeError(f"unsupported field type {tp!r}")  # pragma: no cover (programming error)
 
 
-#: Resolved field annotations per class (``typing.get_type_hints`` evaluates the string
-#: annotations anew on each call: 0.2 ms per section, 2 ms of every load of a gain set).
-_HINTS: dict[type, dict[str, Any]] = {}
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    """Resolved field annotations of ``cls``, once per class (``typing.get_type_hints`` evaluates the
+    string annotations anew on each call: 0.2 ms per section, 2 ms of every load of a gain set)."""
+    return typing.get_type_hints(cls)
 
 
 class _Validated:
     """Mixin: coerce every field to its annotation on construction."""
 
     def __post_init__(self) -> None:
-        cls = type(self)
-        hints = _HINTS.get(cls)
-        if hints is None:
-            hints = _HINTS[cls] = typing.get_type_hints(cls)
+        hints = _hints(type(self))
         for f in dataclasses.fields(self):
             where = f"{self._section}.{f.name}"
             object.__setattr__(self, f.name, _coerce(getattr(self, f.name), hints[f.name], where))

@@ -1,9 +1,9 @@
 """Figures of the report: written beside it as PNG and SVG, embedded as PNG with a caption.
 
 One place turns a matplotlib figure into the report's files and markup:
-:func:`write_figure` writes ``<name>.png`` and ``<name>.svg`` into the build's
+:func:`embed_figure` writes ``<name>.png`` and ``<name>.svg`` into the build's
 figure folder (:func:`heli_sym.plots.campaign.figure_files`, the same bytes on
-every run) and :func:`figure_html` embeds the PNG (the page stays one
+every run) and embeds the PNG through :func:`figure_html` (the page stays one
 self-contained file) with its caption and the names of both files.
 """
 
@@ -16,34 +16,7 @@ from typing import Any, Sequence
 from heli_sym.report.context import FIG_DIR
 from heli_sym.report.markup import esc, slug
 
-__all__ = ["write_figure", "figure_html", "embed_figure"]
-
-
-def write_figure(fig_dir: Path, name: str, fig: Any) -> dict[str, Any]:
-    """Write ``fig`` as ``<name>.png`` and ``<name>.svg`` into ``fig_dir``.
-
-    Parameters
-    ----------
-    fig_dir : Path
-        The build's figure folder (created when missing).
-    name : str
-        File stem, also the figure's id in the page.
-    fig : matplotlib.figure.Figure
-
-    Returns
-    -------
-    dict
-        ``{"name", "png", "svg"}`` (paths relative to the report, for the JSON and the caption)
-        and ``"png_bytes"`` (for embedding).
-    """
-    from heli_sym.fileio import atomic_write_bytes
-    from heli_sym.plots.campaign import figure_files
-
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    files = figure_files(fig)
-    for fmt, data in files.items():
-        atomic_write_bytes(fig_dir / f"{name}.{fmt}", data)
-    return {"name": name, **{fmt: f"{FIG_DIR}/{name}.{fmt}" for fmt in files}, "png_bytes": files["png"]}
+__all__ = ["figure_html", "embed_figure"]
 
 
 def figure_html(name: str, png: bytes, caption: str, files: Sequence[str]) -> str:
@@ -71,21 +44,29 @@ def figure_html(name: str, png: bytes, caption: str, files: Sequence[str]) -> st
 
 
 def embed_figure(fig_dir: Path, name: str, fig: Any, caption: str) -> tuple[str, dict[str, Any]]:
-    """:func:`write_figure` then :func:`figure_html`: the markup and the figure's record.
+    """Write ``fig`` as ``<name>.png`` and ``<name>.svg`` into ``fig_dir``; the markup and the figure's record.
 
     Parameters
     ----------
     fig_dir : Path
+        The build's figure folder (created when missing).
     name : str
+        File stem, also the figure's id in the page.
     fig : matplotlib.figure.Figure
     caption : str
 
     Returns
     -------
     tuple
-        (HTML, ``{"name", "png", "svg", "caption"}``).
+        (HTML of :func:`figure_html`, ``{"name", "png", "svg", "caption"}`` with the paths relative
+        to the report).
     """
-    rec = write_figure(fig_dir, name, fig)
-    png = rec.pop("png_bytes")
-    rec["caption"] = caption
-    return figure_html(name, png, caption, [rec["png"], rec["svg"]]), rec
+    from heli_sym.fileio import atomic_write_bytes
+    from heli_sym.plots.campaign import figure_files
+
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    files = figure_files(fig)
+    for fmt, data in files.items():
+        atomic_write_bytes(fig_dir / f"{name}.{fmt}", data)
+    rec = {"name": name, **{fmt: f"{FIG_DIR}/{name}.{fmt}" for fmt in files}, "caption": caption}
+    return figure_html(name, files["png"], caption, [rec[fmt] for fmt in files]), rec
