@@ -28,6 +28,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.errors import HeliSymError
 
 __all__ = [
@@ -114,10 +115,10 @@ def resolve_backend(backend: str) -> str:
 
 
 def generate_source(fn: ca.Function) -> str:
-    """C source of ``fn`` (CasADi code generation, no main, no header)."""
+    """C source of ``fn`` (CasADi code generation, no main, no header; :func:`heli_sym.c_runtime.rewrite_runtime`)."""
     gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False, "verbose": False})
     gen.add(fn)
-    return gen.dump()
+    return rewrite_runtime(gen.dump())
 
 
 def content_hash(*parts: str | bytes) -> str:

@@ -25,6 +25,7 @@ import casadi as ca
 import jinja2
 import numpy as np
 
+from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.errors import HeliSymError
 from heli_sym.model.plant import NU, NX, plant_function
 from heli_sym.sim.scenario import load_scenario
@@ -175,6 +176,7 @@ def generate_c(basename: str, functions: list[ca.Function], memory_pool: tuple[s
         gen.generate(tmp + "/")
         source = (Path(tmp) / f"{basename}.c").read_text()
         header = (Path(tmp) / f"{basename}.h").read_text()
+    source = rewrite_runtime(source)  # the same numbers, faster helpers (heli_sym.c_runtime)
     if real == "float":
         source = single_precision(source)
     sizes = {}

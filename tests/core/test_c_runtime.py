@@ -1,0 +1,92 @@
+"""heli_sym.c_runtime: the rewritten CasADi helpers compute the same numbers bit for bit."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from heli_sym import c_runtime, jit
+
+
+def _ldl_function(n: int, dense: bool = True) -> ca.Function:
+    """x = M \\ b through casadi.solve(..., "ldl") and the LDL' factors, with a dense or a banded M."""
+    sp = ca.Sparsity.dense(n, n) if dense else ca.Sparsity.banded(n, 1)
+    M, b = ca.MX.sym("M", sp), ca.MX.sym("b", n)
+    return ca.Function(f"ldl{n}{'d' if dense else 's'}", [M, b], [ca.solve(M, b, "ldl")])
+
+
+def _symmetric(n: int, rng: np.random.Generator, dense: bool = True) -> np.ndarray:
+    A = rng.normal(size=(n, n))
+    M = A @ A.T + n * np.eye(n) if dense else np.diag(rng.uniform(2, 3, n)) + np.diag(np.full(n - 1, 0.5), 1) \
+        + np.diag(np.full(n - 1, 0.5), -1)
+    return M
+
+
+def test_the_ldl_rewrite_matches_the_installed_casadi():
+    src = jit.generate_source(_ldl_function(6))
+    raw = ca.CodeGenerator("x.c", {"with_header": False, "verbose": False})
+    raw.add(_ldl_function(6))
+    assert "ldl-dense" in c_runtime.rewrites_applied(raw.dump())  # CasADi's text is the one it was written for
+    assert "heli_sym.c_runtime: a dense L" in src  # and generate_source put the dense form in
+
+
+def test_a_source_without_the_helper_is_unchanged():
+    src = "int main(void) { return 0; }\n"
+    assert c_runtime.rewrite_runtime(src) == src
+    assert c_runtime.rewrites_applied(src) == []
+
+
+@pytest.mark.needs_cc
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 13, 40])
+def test_dense_ldl_is_bitwise_casadis(n):
+    """Compiled (rewritten helper) against the VM (CasADi's own helper): the same bits, including n % 4 != 0."""
+    fn = _ldl_function(n)
+    c = jit.compile_function(fn)
+    assert jit.backend_of(c) == "c"
+    rng = np.random.default_rng(n)
+    for _ in range(3):
+        M = _symmetric(n, rng)
+        M[0, 0] -= 2 * n  # indefinite too: LDL' takes any non-zero pivots
+        b = rng.normal(size=n)
+        x_vm, x_c = np.array(fn(M, b)).ravel(), np.array(c(M, b)).ravel()
+        assert np.array_equal(x_vm, x_c)
+        assert np.allclose(M @ x_c, b, atol=1e-9 * np.abs(M).max() * max(1.0, np.abs(x_c).max()))
+
+
+@pytest.mark.needs_cc
+def test_a_sparse_factor_takes_casadis_loop():
+    """A banded factor is not dense: the fallback (CasADi's loop) runs and agrees with the VM exactly."""
+    fn = _ldl_function(9, dense=False)
+    c = jit.compile_function(fn)
+    rng = np.random.default_rng(1)
+    M = _symmetric(9, rng, dense=False)
+    b = rng.normal(size=9)
+    sp = fn.sparsity_in(0)
+    Mnz = ca.DM(sp, M[np.array(sp.get_triplet()[0]), np.array(sp.get_triplet()[1])])
+    x_vm, x_c = np.array(fn(Mnz, b)).ravel(), np.array(c(Mnz, b)).ravel()
+    assert np.array_equal(x_vm, x_c)
+    assert np.allclose(M @ x_c, b, atol=1e-12)
+
+
+def test_the_mtimes_rewrite_matches_the_installed_casadi():
+    A, B = ca.MX.sym("A", 5, 3), ca.MX.sym("B", 3, 2)
+    raw = ca.CodeGenerator("x.c", {"with_header": False, "verbose": False})
+    raw.add(ca.Function("mt", [A, B], [A @ B]))
+    assert c_runtime.rewrites_applied(raw.dump()) == ["mtimes-dense"]
+
+
+@pytest.mark.needs_cc
+@pytest.mark.parametrize("shape", [(1, 1, 1), (4, 12, 4), (12, 4, 1), (5, 7, 3), (9, 2, 6), (120, 120, 1)])
+def test_dense_products_are_bitwise_casadis(shape):
+    """z + A B and z + A' B (both branches of casadi_mtimes_dense), compiled against the VM: the same bits."""
+    m, k, n = shape
+    A, At, B, Z = ca.MX.sym("A", m, k), ca.MX.sym("At", k, m), ca.MX.sym("B", k, n), ca.MX.sym("Z", m, n)
+    fn = ca.Function(f"mt{m}_{k}_{n}", [A, At, B, Z], [Z + A @ B, Z + At.T @ B])
+    c = jit.compile_function(fn)
+    assert jit.backend_of(c) == "c"
+    rng = np.random.default_rng(m * 100 + k * 10 + n)
+    args = [rng.normal(size=(m, k)), rng.normal(size=(k, m)), rng.normal(size=(k, n)), rng.normal(size=(m, n))]
+    for vm, cc in zip(fn(*args), c(*args)):
+        assert np.array_equal(np.array(vm), np.array(cc))
+    assert np.allclose(np.array(c(*args)[0]), args[3] + args[0] @ args[2], rtol=1e-12, atol=1e-12)
