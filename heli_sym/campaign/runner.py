@@ -28,10 +28,13 @@ from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_task, warm_task
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "execute", "cluster_client", "local_cluster", "warm_workers", "warm_here"]
+__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "execute", "cluster_client", "local_cluster", "warm_workers", "warm_here"]
 
 #: Seconds to wait for a given scheduler and its first worker.
 SCHEDULER_TIMEOUT_S = 20.0
+#: Bytes of freed memory glibc keeps at the top of a LocalCluster worker's heap (``MALLOC_TOP_PAD_``;
+#: :func:`local_cluster`).
+WORKER_TOP_PAD = 64 * 2**20
 
 
 def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | None, warmup: bool,
@@ -169,7 +172,12 @@ def local_cluster(workers: int) -> Any:
     by default; with it glibc returns freed memory eagerly and a run that
     allocates per chunk pays for fresh pages (measured 1.6x slower per run
     before the simulation preallocated its buffers, about 4 % since), so
-    heli-sym leaves glibc's default.  The nanny also writes its variables into
+    heli-sym leaves glibc's default.  It sets ``MALLOC_TOP_PAD_`` to
+    :data:`WORKER_TOP_PAD` instead: glibc then keeps that much freed memory at the
+    top of the heap, so the next run's result arrays (about 40 MB for a 60 s flight)
+    reuse pages already mapped instead of faulting in fresh zeroed ones (60 s
+    maneuver runs one after the other in one process: 63-68 ms a run without it,
+    60-62 ms with it, three pairs).  The nanny also writes its variables into
     this process's ``os.environ``; they are put back afterwards.
 
     Parameters
@@ -187,7 +195,8 @@ def local_cluster(workers: int) -> Any:
 
     saved = dict(os.environ)
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                              "distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(WORKER_TOP_PAD)}):
             cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=":0", silence_logs=logging.CRITICAL,
                                    preload=["heli_sym.campaign.quiet", "heli_sym.campaign.ready"])

@@ -234,10 +234,16 @@ def test_unreachable_scheduler_is_a_one_line_config_error(monkeypatch):
 
 
 def test_local_cluster_leaves_this_process_environment_alone():
+    from distributed import Client
+
     before = dict(os.environ)
     cluster = runner.local_cluster(1)
     try:
         assert dict(os.environ) == before  # the nanny's pre-spawn variables are put back
+        with Client(cluster) as client:
+            env = list(client.run(lambda: (os.environ.get("MALLOC_TOP_PAD_"),
+                                           os.environ.get("MALLOC_TRIM_THRESHOLD_"))).values())[0]
+        assert env == (str(runner.WORKER_TOP_PAD), before.get("MALLOC_TRIM_THRESHOLD_"))  # the worker's own
     finally:
         cluster.close()
 
