@@ -44,7 +44,9 @@ QP solvers (``RTI_QP``):
   compile step does not do, so it is a CasADi VM choice only.
 
 Measured (``rti_solver_comparison``, N = 30, 50 warm-started maneuver samples
-interleaved, 2-core machine shared with other jobs, load average 5-6): condensed
+interleaved, 2-core machine shared with other jobs, load average 5-6; before the
+faster LDL' and product helpers of :mod:`heli_sym.c_runtime`, which brought the
+condensed step's C/VM to 0.44-0.46 and its C step to 0.58-0.67 ms): condensed
 step C 0.99 ms, VM 1.77 ms (C/VM 0.56), against qrqp C 1.49 ms, VM 2.32 ms and
 sqpmethod C 2.49 ms in the same run; generated C 0.66 MB, 18.7 s of compiler CPU at
 -O2 (the main MX function of ~1000 small products; qrqp's 4.6 s).  On one
