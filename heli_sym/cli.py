@@ -1,14 +1,19 @@
 """``heli-sym`` command line: a thin layer over the library.
 
 Exit codes: 0 success, 1 a check or run failed, 2 usage error (bad option,
-unreadable or invalid input).  User errors print one line, no traceback.
+unreadable or invalid input), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM:
+the command unwinds as for a Ctrl-C, so its temporary files are removed).  User
+errors print one line, no traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any, Callable
 
@@ -534,12 +539,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM arrived: unwound like a Ctrl-C (not an Exception, so no catch-all takes it for a failed run), so
+    every ``finally`` and ``with`` of the command runs."""
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_unwinds():
+    """While a command runs, SIGTERM raises :class:`_Terminated` in it (Python's default stops at once, leaving
+    temporary files); the previous handler is put back after.  Only in the main thread (signals go there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return func(args)
+        with _sigterm_unwinds():
+            return func(args)
+    except _Terminated:
+        print("heli-sym: terminated", file=sys.stderr)
+        return 143
     except HeliSymError as exc:
         print(f"heli-sym: error: {exc}", file=sys.stderr)
         return exc.exit_code

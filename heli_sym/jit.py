@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
@@ -54,6 +56,7 @@ __all__ = [
     "content_hash",
     "read_cached",
     "write_cached",
+    "sweep_stale",
 ]
 
 BACKENDS = ("auto", "c", "casadi")
@@ -211,6 +214,62 @@ def _recorded(path: Path) -> str | None:
         return None
 
 
+#: A temporary folder of this module in the cache: ``.<kind>-<pid>-<host digest>-<random>``.
+_TMP_NAME = re.compile(r"^\.(build|write)-(\d+)-([0-9a-f]{8})-")
+
+
+def _host_digest() -> str:
+    return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+
+
+def _tmp_prefix(kind: str) -> str:
+    """Prefix of a temporary folder in the cache: names the process (and its host) that owns it."""
+    return f".{kind}-{os.getpid()}-{_host_digest()}-"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # e.g. another user's process
+        return True
+    return True
+
+
+def sweep_stale(folder: Path) -> list[Path]:
+    """Remove the temporary folders a killed process left in the cache folder ``folder``.
+
+    A build or a write works in a temporary folder named after its process and host
+    (``.build-<pid>-<host>-...``); a process killed mid-build (SIGKILL, or a SIGTERM
+    that stops the interpreter with a compiler running) cannot remove it.  The folders
+    of processes of this host that no longer run are removed; those of live processes
+    and of other hosts (a cache shared over the network) are left alone.  Called before
+    every build.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        A cache folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The folders removed.
+    """
+    host, removed = _host_digest(), []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        m = _TMP_NAME.match(name)
+        if m and m.group(3) == host and int(m.group(2)) != os.getpid() and not _alive(int(m.group(2))):
+            shutil.rmtree(folder / name, ignore_errors=True)
+            removed.append(folder / name)
+    return removed
+
+
 class _CacheUnwritable(Exception):
     """The cache folder cannot hold a new entry (the caller falls back to the VM)."""
 
@@ -219,7 +278,8 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
     """Compile ``src`` into ``so`` via a temporary file renamed into place, then its checksum."""
     try:
         so.parent.mkdir(parents=True, exist_ok=True)
-        tmp_dir = tempfile.TemporaryDirectory(dir=so.parent, prefix=".build-")
+        sweep_stale(so.parent)
+        tmp_dir = tempfile.TemporaryDirectory(dir=so.parent, prefix=_tmp_prefix("build"))
     except OSError as exc:
         raise _CacheUnwritable(f"{so.parent}: {exc.strerror or exc}") from None
     with tmp_dir as tmp:
@@ -264,7 +324,7 @@ def write_cached(path: Path, data: bytes) -> bool:
     """
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=path.parent, prefix=".write-") as tmp:
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=_tmp_prefix("write")) as tmp:
             tmp_file = Path(tmp) / path.name
             tmp_file.write_bytes(data)
             _install(tmp_file, path)

@@ -36,9 +36,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -374,11 +372,8 @@ def load_chunk_artefact(controller: Controller, scenario: Scenario, terms: tuple
         if _sha256(path.read_bytes()) != artefact.get("sha256"):
             return False
     elif isinstance(data, bytes) and _sha256(data) == artefact.get("sha256"):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".so.part")
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)  # atomic: a half-written library is never in the cache
+        if not jit.write_cached(path, data):  # atomic, its checksum file last: never half-written in the cache
+            return False
     else:
         return False
     CHUNK_MEMO[key] = ca.external(name, str(path))
