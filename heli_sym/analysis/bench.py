@@ -36,6 +36,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 from typing import Any, Callable
 
@@ -45,7 +46,7 @@ import numpy as np
 from heli_sym import jit
 from heli_sym.analysis import numpy_loop
 
-__all__ = ["TARGETS", "MPC_TARGETS", "MPC_SAMPLES", "run_benchmarks", "CAMPAIGN_TARGETS", "format_report",
+__all__ = ["TARGETS", "MPC_TARGETS", "MPC_SAMPLES", "run_benchmarks", "CAMPAIGN_TARGETS", "format_report", "WIDTH",
            "bench_document", "missed_targets", "STAGES", "wind_table_figures"]
 
 #: (key, description, comparison, target)
@@ -627,4 +628,17 @@ def format_report(res: dict[str, Any]) -> str:
         unit = "x" if t["key"].startswith("loop") or t["key"].endswith("speedup") else ""
         lines.append(f"  {t['what']:<42} {_fmt(v, unit):>9}   target {t['op']} {t['target']:g}{unit}   "
                      f"{t['verdict']}")
-    return "\n".join(lines)
+    return "\n".join(_wrapped(line) for line in "\n".join(lines).split("\n"))
+
+
+#: Width of the printed report (terminals, the report's text block); longer lines are wrapped.
+WIDTH = 110
+
+
+def _wrapped(line: str) -> str:
+    """``line`` folded at :data:`WIDTH` between words, continuations indented 4 beyond its own indent."""
+    if len(line) <= WIDTH:
+        return line
+    indent = " " * (len(line) - len(line.lstrip()) + 4)
+    return "\n".join(textwrap.wrap(line, WIDTH, subsequent_indent=indent, break_long_words=False,
+                                    break_on_hyphens=False))

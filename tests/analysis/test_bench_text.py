@@ -1,0 +1,19 @@
+"""The benchmark's printed text stays within its width (the report shows it in a fixed-width block)."""
+
+from __future__ import annotations
+
+from heli_sym.analysis import bench
+
+
+def test_long_lines_fold_between_words_with_a_deeper_indent():
+    line = "  (simulate() spends 41% of its time outside the compiled code: " + "loading the gains, " * 12 + "end)"
+    out = bench._wrapped(line).split("\n")
+    assert len(out) > 1 and all(len(x) <= bench.WIDTH for x in out)
+    assert out[0].startswith("  (simulate()") and all(x.startswith("      ") for x in out[1:])
+    assert " ".join(x.strip() for x in out).split() == line.split()  # nothing lost, words whole
+
+
+def test_short_lines_and_table_rows_are_left_as_they_are():
+    row = f"  {'NMPC RTI step, C / CasADi VM (median)':<42} {'0.416':>9}   target <= 0.45   PASS"
+    assert bench._wrapped(row) == row
+    assert bench._wrapped("") == ""
