@@ -8,7 +8,14 @@ a replacement that keeps CasADi's code as its fallback says where with the line
 :data:`CASADI_MARK`).
 When a CasADi version generates other text the rewrite does not match and the source is
 left as CasADi wrote it (the test suite checks that every rewrite applies with the
-installed CasADi).
+installed CasADi).  A rewrite is applied once: its replacement carries the tag
+``heli_sym.c_runtime (<name>)``, and a source holding it is not rewritten again.
+
+"The same numbers bit for bit" holds when the compiler does not contract ``a * b + c``
+into a fused multiply-add, as in ISO C mode (heli-sym builds with ``-std=c99``, where GCC
+contracts nothing).  A GNU mode on a processor with FMA (``-std=gnu99 -mfma``,
+``-ffp-contract=fast``) may contract CasADi's form and the rewritten one differently; both
+are then still correct to round-off.
 
 * ``ldl-dense``: the numeric factorisation of ``casadi_ldl`` (the sparse up-looking LDL'
   behind ``casadi.solve(..., "ldl")``).  On a dense factor (the condensed NMPC QP's 120 x 120
@@ -39,15 +46,23 @@ REWRITES = {"ldl-dense": ("casadi_ldl_factor.c", "casadi_ldl_factor_dense.c"),
 CASADI_MARK = "@CASADI@"
 
 
+def _marker(name: str) -> str:
+    """The tag every replacement carries in its comment: present when the rewrite is already in (applied once)."""
+    return f"heli_sym.c_runtime ({name})"
+
+
 @functools.cache
 def _texts(name: str) -> tuple[str, str]:
     orig, fast = REWRITES[name]
     folder = resources.files("heli_sym") / "c_templates"
-    return (folder / orig).read_text(), (folder / fast).read_text()
+    texts = (folder / orig).read_text(), (folder / fast).read_text()
+    if _marker(name) not in texts[1]:  # a replacement without its tag would be applied again and again
+        raise RuntimeError(f"c_templates/{fast} lacks its tag {_marker(name)!r}")
+    return texts
 
 
 def rewrites_applied(source: str) -> list[str]:
-    """Names of the :data:`REWRITES` whose CasADi text occurs in ``source`` (what :func:`rewrite_runtime` changes).
+    """Names of the :data:`REWRITES` whose CasADi text occurs in ``source`` and that are not applied yet.
 
     Parameters
     ----------
@@ -58,7 +73,7 @@ def rewrites_applied(source: str) -> list[str]:
     -------
     list of str
     """
-    return [name for name in REWRITES if _texts(name)[0] in source]
+    return [name for name in REWRITES if _texts(name)[0] in source and _marker(name) not in source]
 
 
 def rewrite_runtime(source: str) -> str:

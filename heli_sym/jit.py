@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -57,6 +58,7 @@ __all__ = [
     "read_cached",
     "write_cached",
     "sweep_stale",
+    "STALE_AFTER_S",
 ]
 
 BACKENDS = ("auto", "c", "casadi")
@@ -215,7 +217,10 @@ def _recorded(path: Path) -> str | None:
 
 
 #: A temporary folder of this module in the cache: ``.<kind>-<pid>-<host digest>-<random>``.
-_TMP_NAME = re.compile(r"^\.(build|write)-(\d+)-([0-9a-f]{8})-")
+_TMP_NAME = re.compile(r"^\.(build|write)-(\d{1,10})-([0-9a-f]{8})-")
+#: Seconds after its last change before a dead process's temporary folder is swept (a process of another PID
+#: namespace on a host of the same name, e.g. a container sharing the cache, may look dead while it builds).
+STALE_AFTER_S = 3600.0
 
 
 def _host_digest() -> str:
@@ -232,7 +237,7 @@ def _alive(pid: int) -> bool:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
-    except OSError:  # e.g. another user's process
+    except (OSError, OverflowError, ValueError):  # another user's process; a pid out of range is not ours
         return True
     return True
 
@@ -242,10 +247,10 @@ def sweep_stale(folder: Path) -> list[Path]:
 
     A build or a write works in a temporary folder named after its process and host
     (``.build-<pid>-<host>-...``); a process killed mid-build (SIGKILL, or a SIGTERM
-    that stops the interpreter with a compiler running) cannot remove it.  The folders
-    of processes of this host that no longer run are removed; those of live processes
-    and of other hosts (a cache shared over the network) are left alone.  Called before
-    every build.
+    that stops the interpreter with a compiler running) cannot remove it.  A folder is
+    removed when its host is this one (by name), its process no longer runs and it has
+    not changed for :data:`STALE_AFTER_S`; other hosts' folders (a cache shared over the
+    network) and live processes' are left alone.  Called before every build and write.
 
     Parameters
     ----------
@@ -262,11 +267,20 @@ def sweep_stale(folder: Path) -> list[Path]:
         names = os.listdir(folder)
     except OSError:
         return removed
+    now = time.time()
     for name in names:
         m = _TMP_NAME.match(name)
-        if m and m.group(3) == host and int(m.group(2)) != os.getpid() and not _alive(int(m.group(2))):
-            shutil.rmtree(folder / name, ignore_errors=True)
-            removed.append(folder / name)
+        if not m or m.group(3) != host or int(m.group(2)) == os.getpid() or _alive(int(m.group(2))):
+            continue
+        path = folder / name
+        try:
+            if now - path.stat().st_mtime < STALE_AFTER_S:
+                continue
+        except OSError:
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        if not path.exists():
+            removed.append(path)
     return removed
 
 
@@ -324,6 +338,7 @@ def write_cached(path: Path, data: bytes) -> bool:
     """
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        sweep_stale(path.parent)
         with tempfile.TemporaryDirectory(dir=path.parent, prefix=_tmp_prefix("write")) as tmp:
             tmp_file = Path(tmp) / path.name
             tmp_file.write_bytes(data)

@@ -1,4 +1,4 @@
-  /* heli_sym.c_runtime: a dense L (every entry above the diagonal of L' stored) is factorised here, four
+  /* heli_sym.c_runtime (ldl-dense): a dense L (every entry above the diagonal of L' stored) is factorised here, four
      entries of a row of L at a time.  Each entry subtracts the same products in the same order as the loop
      below (CasADi's), so the factors are the same bit for bit; the four running sums are independent, so the
      processor overlaps them instead of waiting for each subtraction in turn. */

@@ -1,8 +1,8 @@
 void casadi_mtimes_dense(const casadi_real* x, casadi_int nrow_x, casadi_int ncol_x,
     const casadi_real* y, casadi_int ncol_y, casadi_real* z, casadi_int tr) {
-  /* heli_sym.c_runtime: CasADi's loop with four entries of z at a time, each in a running sum of its own that
-     adds the same products in the same order (the same z bit for bit); CasADi's form adds into z in memory, one
-     entry after the other, so every addition waited for the one before. */
+  /* heli_sym.c_runtime (mtimes-dense): CasADi's loop with four entries of z at a time, each in a running sum
+     of its own that adds the same products in the same order (the same z bit for bit); CasADi's form adds into
+     z in memory, one entry after the other, so every addition waited for the one before. */
   casadi_int i, j, k;
   casadi_real s0, s1, s2, s3, yk;
   if (tr) {  /* the transposed product: CasADi's loop as it was */

@@ -174,10 +174,12 @@ def local_cluster(workers: int) -> Any:
     before the simulation preallocated its buffers, about 4 % since), so
     heli-sym leaves glibc's default.  It sets ``MALLOC_TOP_PAD_`` to
     :data:`WORKER_TOP_PAD` instead: glibc then keeps that much freed memory at the
-    top of the heap, so the next run's result arrays (about 40 MB for a 60 s flight)
-    reuse pages already mapped instead of faulting in fresh zeroed ones (60 s
-    maneuver runs one after the other in one process: 63-68 ms a run without it,
-    60-62 ms with it, three pairs).  The nanny also writes its variables into
+    top of the heap, so part of the next run's result arrays (about 40 MB for a 60 s
+    flight) reuse pages already mapped instead of faulting in fresh zeroed ones
+    (31 maneuver runs one after the other in one process: 133 k minor page faults
+    without it, 66 k with it; the run time gained, a few per cent, is within this
+    machine's noise).  Setting it also fixes glibc's mmap threshold at its default
+    instead of letting it adapt.  The nanny also writes its variables into
     this process's ``os.environ``; they are put back afterwards.
 
     Parameters
@@ -215,8 +217,30 @@ def local_cluster(workers: int) -> Any:
 
 
 @contextmanager
+def _sigterm_deferred() -> Iterator[None]:
+    """A SIGTERM in the block is noted and delivered again, to the handler in force before, when the block ends.
+
+    The command line turns SIGTERM into an exception that unwinds the command
+    (:mod:`heli_sym.cli`); raised in the middle of dask starting or closing a cluster it
+    would leave the same half-made objects as a Ctrl-C there.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    hits: list[int] = []
+    old = signal.signal(signal.SIGTERM, lambda signum, frame: hits.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+        if hits:
+            signal.raise_signal(signal.SIGTERM)
+
+
+@contextmanager
 def _sigint_deferred() -> Iterator[None]:
-    """A Ctrl-C in the block is noted and raised as KeyboardInterrupt when the block ends.
+    """A Ctrl-C in the block is noted and raised as KeyboardInterrupt when the block ends (a SIGTERM likewise
+    delivered after it, :func:`_sigterm_deferred`).
 
     Interrupting dask while it starts a cluster or a client leaves half-made objects
     that print warnings and tracebacks when they are collected or closed at exit.
@@ -227,7 +251,8 @@ def _sigint_deferred() -> Iterator[None]:
     hits: list[int] = []
     old = signal.signal(signal.SIGINT, lambda signum, frame: hits.append(signum))
     try:
-        yield
+        with _sigterm_deferred():
+            yield
     finally:
         signal.signal(signal.SIGINT, old)
     if hits:
@@ -268,13 +293,16 @@ def _muted_teardown(stack: ExitStack) -> Callable[[], None]:
 
 
 def _close_quietly(thing: Any) -> None:
-    """Close a Client or cluster in at most 10 s, a Ctrl-C meanwhile ignored, whatever it raises."""
+    """Close a Client or cluster in at most 10 s, a Ctrl-C meanwhile ignored (a SIGTERM delivered after the
+    close, :func:`_sigterm_deferred`), whatever it raises."""
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        thing.close(timeout=10)
-    except BaseException:  # noqa: BLE001 - closing after a fault or an interrupt: nothing left to report
-        pass
+        with _sigterm_deferred():
+            try:
+                thing.close(timeout=10)
+            except BaseException:  # noqa: BLE001 - closing after a fault or an interrupt: nothing left to report
+                pass
     finally:
         if main:
             signal.signal(signal.SIGINT, old)

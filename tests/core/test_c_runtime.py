@@ -9,6 +9,15 @@ import pytest
 from heli_sym import c_runtime, jit
 
 
+def _raw_compiled(fn: ca.Function) -> ca.Function:
+    """``fn`` compiled from CasADi's own source (no rewrite): the reference under the same compiler."""
+    gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False, "verbose": False})
+    gen.add(fn)
+    raw = gen.dump().replace(fn.name(), fn.name() + "_raw")
+    compiled, _ = jit.compile_source(fn.name() + "_raw", raw)
+    return compiled
+
+
 def _ldl_function(n: int, dense: bool = True) -> ca.Function:
     """x = M \\ b through casadi.solve(..., "ldl") and the LDL' factors, with a dense or a banded M."""
     sp = ca.Sparsity.dense(n, n) if dense else ca.Sparsity.banded(n, 1)
@@ -28,7 +37,8 @@ def test_the_ldl_rewrite_matches_the_installed_casadi():
     raw = ca.CodeGenerator("x.c", {"with_header": False, "verbose": False})
     raw.add(_ldl_function(6))
     assert "ldl-dense" in c_runtime.rewrites_applied(raw.dump())  # CasADi's text is the one it was written for
-    assert "heli_sym.c_runtime: a dense L" in src  # and generate_source put the dense form in
+    assert "heli_sym.c_runtime (ldl-dense)" in src  # and generate_source put the dense form in
+    assert c_runtime.rewrite_runtime(src) == src  # applied once: a second pass changes nothing
 
 
 def test_a_source_without_the_helper_is_unchanged():
@@ -42,15 +52,16 @@ def test_a_source_without_the_helper_is_unchanged():
 def test_dense_ldl_is_bitwise_casadis(n):
     """Compiled (rewritten helper) against the VM (CasADi's own helper): the same bits, including n % 4 != 0."""
     fn = _ldl_function(n)
-    c = jit.compile_function(fn)
-    assert jit.backend_of(c) == "c"
+    c, raw = jit.compile_function(fn), _raw_compiled(fn)
+    assert jit.backend_of(c) == "c" and jit.backend_of(raw) == "c"
     rng = np.random.default_rng(n)
     for _ in range(3):
         M = _symmetric(n, rng)
         M[0, 0] -= 2 * n  # indefinite too: LDL' takes any non-zero pivots
         b = rng.normal(size=n)
-        x_vm, x_c = np.array(fn(M, b)).ravel(), np.array(c(M, b)).ravel()
-        assert np.array_equal(x_vm, x_c)
+        x_vm, x_c, x_raw = (np.array(f(M, b)).ravel() for f in (fn, c, raw))
+        assert np.array_equal(x_raw, x_c)  # CasADi's helper and the rewrite, one compiler: the same bits
+        assert np.array_equal(x_vm, x_c)  # and the VM's (its library is built without FMA contraction here)
         assert np.allclose(M @ x_c, b, atol=1e-9 * np.abs(M).max() * max(1.0, np.abs(x_c).max()))
 
 
@@ -79,14 +90,16 @@ def test_the_mtimes_rewrite_matches_the_installed_casadi():
 @pytest.mark.needs_cc
 @pytest.mark.parametrize("shape", [(1, 1, 1), (4, 12, 4), (12, 4, 1), (5, 7, 3), (9, 2, 6), (120, 120, 1)])
 def test_dense_products_are_bitwise_casadis(shape):
-    """z + A B and z + A' B (both branches of casadi_mtimes_dense), compiled against the VM: the same bits."""
+    """z + A B and z + A' B compiled against the VM: the same bits (CasADi writes A' B as a transpose and a
+    plain product, so both run the rewritten non-transposed branch, at two shapes)."""
     m, k, n = shape
     A, At, B, Z = ca.MX.sym("A", m, k), ca.MX.sym("At", k, m), ca.MX.sym("B", k, n), ca.MX.sym("Z", m, n)
     fn = ca.Function(f"mt{m}_{k}_{n}", [A, At, B, Z], [Z + A @ B, Z + At.T @ B])
-    c = jit.compile_function(fn)
+    c, raw = jit.compile_function(fn), _raw_compiled(fn)
     assert jit.backend_of(c) == "c"
     rng = np.random.default_rng(m * 100 + k * 10 + n)
     args = [rng.normal(size=(m, k)), rng.normal(size=(k, m)), rng.normal(size=(k, n)), rng.normal(size=(m, n))]
-    for vm, cc in zip(fn(*args), c(*args)):
+    for vm, cc, rr in zip(fn(*args), c(*args), raw(*args)):
+        assert np.array_equal(np.array(rr), np.array(cc))
         assert np.array_equal(np.array(vm), np.array(cc))
     assert np.allclose(np.array(c(*args)[0]), args[3] + args[0] @ args[2], rtol=1e-12, atol=1e-12)

@@ -20,22 +20,43 @@ def _dead_pid() -> int:
     return proc.pid
 
 
-def test_sweep_removes_only_the_folders_of_dead_processes_of_this_host(tmp_path):
+def _old(*folders):
+    """Make ``folders`` look untouched for longer than the sweep waits."""
+    past = time.time() - jit.STALE_AFTER_S - 60
+    for d in folders:
+        os.utime(d, (past, past))
+
+
+def test_sweep_removes_only_the_old_folders_of_dead_processes_of_this_host(tmp_path):
     host = jit._host_digest()
     dead = tmp_path / f".build-{_dead_pid()}-{host}-abc"
     dead_write = tmp_path / f".write-{_dead_pid()}-{host}-xyz"
+    dead_recent = tmp_path / f".build-{_dead_pid()}-{host}-new"  # may be a live build of another PID namespace
     mine = tmp_path / f".build-{os.getpid()}-{host}-def"
     parent = tmp_path / f".build-{os.getppid()}-{host}-ghi"  # alive
     elsewhere = tmp_path / f".build-{_dead_pid()}-{'0' * 8 if host != '0' * 8 else '1' * 8}-jkl"  # another host
+    huge_pid = tmp_path / f".build-{'9' * 10}-{host}-big"  # no such process can exist: not ours to judge, kept
     other = tmp_path / ".build-notapid"
-    for d in (dead, dead_write, mine, parent, elsewhere, other):
+    folders = (dead, dead_write, dead_recent, mine, parent, elsewhere, huge_pid, other)
+    for d in folders:
         d.mkdir()
         (d / "half.c").write_text("int x;")
+    _old(*(d for d in folders if d is not dead_recent))
     removed = jit.sweep_stale(tmp_path)
     assert sorted(removed) == sorted([dead, dead_write])
     assert not dead.exists() and not dead_write.exists()
-    assert mine.exists() and parent.exists() and elsewhere.exists() and other.exists()
+    assert all(d.exists() for d in folders if d not in (dead, dead_write))
     assert jit.sweep_stale(tmp_path / "missing") == []  # no folder: nothing to do, no error
+
+
+def test_a_write_sweeps_its_own_folder(tmp_path):
+    sub = tmp_path / "report"
+    sub.mkdir()
+    stale = sub / f".write-{_dead_pid()}-{jit._host_digest()}-left"
+    stale.mkdir()
+    _old(stale)
+    assert jit.write_cached(sub / "entry.json", b"{}")
+    assert not stale.exists() and (sub / "entry.json").read_bytes() == b"{}"
 
 
 @pytest.mark.needs_cc
@@ -44,6 +65,7 @@ def test_a_build_sweeps_what_a_killed_build_left(tmp_path, monkeypatch):
     stale = tmp_path / f".build-{_dead_pid()}-{jit._host_digest()}-left"
     stale.mkdir()
     (stale / "csmc_step.c").write_text("/* half a build */")
+    _old(stale)
     x = ca.SX.sym("x")
     jit.compile_function(ca.Function("swept_sq", [x], [x * x]))
     assert not stale.exists()
@@ -52,13 +74,19 @@ def test_a_build_sweeps_what_a_killed_build_left(tmp_path, monkeypatch):
 
 def test_sigterm_ends_a_command_with_one_line_and_143(tmp_path):
     env = dict(os.environ, HELI_SYM_CACHE=str(tmp_path / "cache"))
+    # a 1200 s flight on the VM runs for about 10 s after a start of 1-3 s; the handler is in place after ~1 s
     proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "simulate", "--scenario", "maneuver",
-                             "--duration", "3000", "--backend", "casadi"],
+                             "--duration", "1200", "--backend", "casadi"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    time.sleep(8.0)  # imports, the model and the VM chunk built: the 3000 s flight is under way (minutes on the VM)
-    assert proc.poll() is None
-    proc.send_signal(signal.SIGTERM)
-    out, err = proc.communicate(timeout=60)
+    try:
+        time.sleep(4.0)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 143
     assert err.strip().splitlines()[-1] == "heli-sym: terminated"
     assert "Traceback" not in err
