@@ -632,7 +632,7 @@ def format_report(res: dict[str, Any]) -> str:
 
 
 #: Width of the printed report (terminals, the report's text block); longer lines are wrapped.
-WIDTH = 110
+WIDTH = 120
 
 
 def _wrapped(line: str) -> str:

@@ -34,7 +34,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from heli_sym.control.observers import ftdo_rhs, implicit_first_order_step, implicit_step, livne_levant_step
+from heli_sym.control.observers import (ftdo_rhs, implicit_first_order_step, implicit_outputs, implicit_step,
+                                        livne_levant_step)
 from heli_sym.conventions import H, QUICK_DURATIONS
 from heli_sym.params import FTDO_DISCRETIZATIONS, default_gains
 
@@ -51,21 +52,28 @@ _SIGNAL = (np.sin, np.cos, lambda t: -np.sin(t), lambda t: -np.cos(t))
 
 
 def _observer_chunk(order: int, method: str, lam: list[float], L: float, h: float, n: int) -> ca.Function:
-    """z (order+1) advanced over n samples f_1..f_n (mapaccum), for one scalar channel."""
+    """z (order+1) advanced over n samples f_1..f_n (mapaccum), for one scalar channel: ``(z_all, estimates)``.
+
+    The estimates of f, f', ... are the states, except for the implicit step, whose
+    estimates are :func:`~heli_sym.control.observers.implicit_outputs` of its states (what
+    the law reads).
+    """
     z, f = ca.SX.sym("z", order + 1), ca.SX.sym("f")
     zs = [z[i] for i in range(order + 1)]
     if method == "implicit" and order == 1:
         z0n, z1n, _ = implicit_first_order_step(zs[0], zs[1], f, 0.0, lam[0], lam[1], L, h)
         nxt = ca.vertcat(z0n, z1n)
     elif method == "implicit":
-        nxt = ca.vertcat(*implicit_step(zs, f, 0.0, lam, L, h)[0])
+        zn = implicit_step(zs, f, 0.0, lam, L, h)[0]
+        nxt = ca.vertcat(*zn)
+        return ca.Function("obs", [z, f], [nxt, ca.vertcat(*implicit_outputs(zn, h))]).mapaccum("obs_acc", n)
     elif method == "livne-levant":  # explicit Euler plus the Taylor terms of the higher states
         zd, _ = ftdo_rhs(zs, f, 0.0, lam, L)
         nxt = ca.vertcat(*livne_levant_step(zs, zd, h))
     else:  # explicit Euler: z(t_k + h) from z(t_k) and the sample f(t_k)
         zd, _ = ftdo_rhs(zs, f, 0.0, lam, L)
         nxt = ca.vertcat(*[zi + h * d for zi, d in zip(zs, zd)])
-    return ca.Function("obs", [z, f], [nxt]).mapaccum("obs_acc", n)
+    return ca.Function("obs", [z, f], [nxt, nxt]).mapaccum("obs_acc", n)
 
 
 def _slope(h: np.ndarray, err: np.ndarray) -> float:
@@ -106,7 +114,7 @@ def observer_study(sample_times: tuple[float, ...] = SAMPLE_TIMES, duration: flo
                 z0 = np.array([_SIGNAL[0](0.0)] + [0.0] * order)
                 # the implicit step at t_k takes f(t_k); explicit Euler reaches t_k from the sample at t_k - h
                 ts = t if method == "implicit" else t - h
-                zk = np.array(_observer_chunk(order, method, lam, L, h, n)(z0, np.sin(ts)[None, :]))
+                zk = np.array(_observer_chunk(order, method, lam, L, h, n)(z0, np.sin(ts)[None, :])[1])
                 tail = t >= duration / 2
                 errs.append([float(np.max(np.abs(zk[i, tail] - _SIGNAL[i](t[tail])))) for i in range(order + 1)])
                 top = zk[order, tail]

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from heli_sym.control.base import SURFACE_LAYOUT, Controller, StepParts, surface_layout
-from heli_sym.control.observers import (euler_step, ftdo_rhs, implicit_first_order_step, implicit_step,
+from heli_sym.control.observers import (euler_step, ftdo_rhs, implicit_first_order_step, implicit_outputs, implicit_step,
                                         livne_levant_step, sig)
 from heli_sym.params import GainSet
 
@@ -44,8 +44,11 @@ class CSMC(Controller):
     at the start of the step, with the new measurement (backward Euler:
     :func:`heli_sym.control.observers.implicit_first_order_step` for d_2, d_3 in
     closed form, :func:`heli_sym.control.observers.implicit_step` for the third-order
-    d_1, a fixed number of Newton steps on its scalar equation); the law then uses
-    the corrected states and the v_i evaluated at the implicit solution.
+    d_1, a fixed number of Newton steps on its scalar equation); the law then takes
+    d_1 and its derivatives from :func:`heli_sym.control.observers.implicit_outputs`
+    (linear combinations of the corrected states, exact on cubics; where explicit Euler
+    uses z^1_1, z^1_2 and v_1, v_2, the implicit law uses y_1, y_2 and y_2, y_3), and the
+    first-order observers' corrected z_1 (their y_1).
     With ``discretization = "livne-levant"`` the d_1 observer is advanced by
     :func:`heli_sym.control.observers.livne_levant_step` (explicit Euler plus the Taylor
     terms ``h^2/2 z^1_2 + h^3/6 z^1_3`` on z^1_0 and ``h^2/2 z^1_3`` on z^1_1); the
@@ -95,14 +98,17 @@ class CSMC(Controller):
                                                 g["L3"], h)[:2])
         lam1 = [g["lambda1"][i] for i in range(4)]
         # FTDO for d_1 (10)-(17): z_0 estimates xi_2, drift xi_3
-        if implicit:
-            z1, v1, _ = implicit_step(z1, s["V"], 0.0, lam1, g["L1"], h)
+        if implicit:  # the estimates are linear combinations of the corrected states (no sig(e, 1/4) in them)
+            z1, _, _ = implicit_step(z1, s["V"], 0.0, lam1, g["L1"], h)
+            y = implicit_outputs(z1, h)
+            d1, d1_dot, v1_1, v1_2 = y[1], y[2], y[2], y[3]
         else:
             z1_dot, v1 = ftdo_rhs(z1, s["V"], s["xi3"], lam1, g["L1"])
+            d1, d1_dot, v1_1, v1_2 = z1[1], z1[2], v1[1], v1[2]
         # sliding surface (30) and position law (32)
-        sigma = (s["e4"] + z1[2]) + g["Lambda3"] * (s["e3"] + z1[1]) + g["Lambda2"] * s["e2"] + g["Lambda1"] * s["e1"]
-        rhs = (s["f_p"] - s["Pr4"] + z2[1] + v1[2] + g["Lambda3"] * (s["e4"] + v1[1])
-               + g["Lambda2"] * (s["e3"] + z1[1]) + g["Lambda1"] * s["e2"]
+        sigma = (s["e4"] + d1_dot) + g["Lambda3"] * (s["e3"] + d1) + g["Lambda2"] * s["e2"] + g["Lambda1"] * s["e1"]
+        rhs = (s["f_p"] - s["Pr4"] + z2[1] + v1_2 + g["Lambda3"] * (s["e4"] + v1_1)
+               + g["Lambda2"] * (s["e3"] + d1) + g["Lambda1"] * s["e2"]
                + sliding_norm_term(sigma, g["K_P"], g["alpha1"]))
         tau_pos = self._position_input(s, T, rhs)
         # yaw surface (33) and law (35)
@@ -123,4 +129,4 @@ class CSMC(Controller):
                        else euler_step(z1, z1_dot, h))
         mem_next = ca.vertcat(T + h * Td, Td + h * u_t[3], *z1_next, *z2_next, *z3_next)
         return StepParts(self._allocate(s, T, u_t), mem_next, ca.vertcat(sigma, sigma_psi),
-                         ca.vertcat(z1[1], z2[1], z3[1]), T)
+                         ca.vertcat(d1, z2[1], z3[1]), T)

@@ -30,6 +30,10 @@ monotone inclusion ``e + sum_i h^(i+1) c_i sig(e, (n-i)/(n+1)) + h^(n+1) c_n s =
 it is a polynomial with positive coefficients, solved by a fixed number
 (:data:`NEWTON_ITERATIONS`) of Newton steps from an upper bound within a factor 4
 of the root (monotone convergence: the polynomial is increasing and convex).
+The estimates the law reads are not the outputs ``v_i`` at the implicit solution,
+whose ``sig(e, 1/4)`` turns round-off in ``e`` into chattering, but
+:func:`implicit_outputs`: linear combinations of the new states, exact on
+polynomials of degree n (Newton's backward-difference formula).
 
 ``[ftdo] discretization = "livne-levant"`` is the explicit discretisation of Livne and
 Levant (2014, "Proper discretization of homogeneous differentiators", Automatica 50(8),
@@ -44,13 +48,15 @@ first-order observer (n = 1) there is no Taylor term: it *is* explicit Euler.
 
 from __future__ import annotations
 
+from fractions import Fraction
 from typing import Any, Sequence
 
 import casadi as ca
 
 __all__ = ["NEWTON_ITERATIONS", "sig", "ftdo_outputs", "ftdo_rhs", "euler_step", "livne_levant_step",
            "implicit_first_order_step",
-           "implicit_first_order_residual", "nonrecursive_gains", "implicit_step", "implicit_residual",
+           "implicit_first_order_residual", "nonrecursive_gains", "implicit_step", "implicit_outputs",
+           "implicit_residual",
            "ftdo_function"]
 
 #: Newton iterations of :func:`implicit_step` (fixed, so the C has a bounded cost; tests check the residual).
@@ -314,6 +320,53 @@ def implicit_step(z: Sequence[Any], f: Any, drift: Any, lambdas: Sequence[Any], 
     zn[0] = f + sw * rho ** (n + 1)
     v = [zn[i + 1] - corr[i] for i in range(n)] + [-c[n] * s]
     return zn, v, s
+
+
+def _log_series_powers(n: int) -> list[list[Fraction]]:
+    """Coefficients of ``(-ln(1 - x))^i`` up to ``x^n``, i = 0..n (exact fractions)."""
+    base = [Fraction(0)] + [Fraction(1, k) for k in range(1, n + 1)]  # -ln(1 - x) = x + x^2/2 + x^3/3 + ...
+    powers = [[Fraction(1)] + [Fraction(0)] * n]
+    for _ in range(n):
+        prev = powers[-1]
+        powers.append([sum((prev[a] * base[m - a] for a in range(m + 1)), Fraction(0)) for m in range(n + 1)])
+    return powers
+
+
+def implicit_outputs(z_next: Sequence[Any], h: float) -> list[Any]:
+    """The derivative estimates of an implicit step: linear combinations of its new states, exact on degree n.
+
+    In the implicit step's sliding mode (``e = 0``) the states are backward differences of
+    the signal, ``z_j+ = nabla^j f_k / h^j`` (each state is the previous one's backward
+    difference quotient, :func:`implicit_step`), so ``z_j+`` itself lags ``f^(j)(t_k)`` by
+    ``O(h)``.  Newton's backward-difference formula ``h D = -ln(1 - nabla)`` turns them
+    into the derivatives at ``t_k``::
+
+        y_i = sum_{j=i}^{n} b_ij h^(j-i) z_j+,   b_ij = [x^j] (-ln(1 - x))^i,
+
+    (``y_1 = z_1 + h/2 z_2 + h^2/3 z_3``, ``y_2 = z_2 + h z_3``, ``y_3 = z_3`` for n = 3), exact
+    for a polynomial of degree n and accurate to ``O(h^(n+1-i))`` otherwise: Levant's
+    asymptotic orders.  Being combinations of the states, the outputs carry no
+    ``sig(e, (n-i)/(n+1))`` term, whose small exponents (1/4 for n = 3) turn the step's
+    round-off in ``e`` into chattering; this is the construction Seeber (2024, arXiv
+    2404.02770) names in his abstract ("the differentiator's outputs as appropriately
+    designed linear combinations of its state variables"); its coefficients here are
+    derived from exactness on polynomials, not copied from that paper.
+
+    Parameters
+    ----------
+    z_next : sequence of n+1 casadi.SX
+        The new states of :func:`implicit_step` (or of the first-order step, n = 1).
+    h : float
+        Sample time [s].
+
+    Returns
+    -------
+    list
+        y_0 .. y_n (``y_0 = z_0+``, ``y_n = z_n+``).
+    """
+    n = len(z_next) - 1
+    b = _log_series_powers(n)
+    return [sum(float(b[i][j]) * h ** (j - i) * z_next[j] for j in range(i, n + 1)) for i in range(n + 1)]
 
 
 def implicit_residual(z: Sequence[Any], f: Any, drift: Any, lambdas: Sequence[Any], L: Any, h: float,

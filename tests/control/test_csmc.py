@@ -110,12 +110,16 @@ def reference(x, rP, rpsi, mem, method, p=HelicopterParams(), g=GAINS, h=H):
             for i in range(4):
                 z1n[i][a], v1[i][a] = zz[i], vz[i]
         z1 = z1n
+        # the law's estimates: Newton's backward-difference formula on the new states (exact on cubics)
+        d1, d1_dot, v1_1, v1_2 = (z1[1] + h / 2 * z1[2] + h ** 2 / 3 * z1[3], z1[2] + h * z1[3], z1[2] + h * z1[3],
+                                  z1[3])
     else:
         v1 = _third_order_v(z1, V, fg.lambda1, fg.L1)
+        d1, d1_dot, v1_1, v1_2 = z1[1], z1[2], v1[1], v1[2]
     # (30) sliding surface, (32) position law
-    sigma = (e4 + z1[2]) + L3_ * (e3 + z1[1]) + L2_ * e2 + L1_ * e1
+    sigma = (e4 + d1_dot) + L3_ * (e3 + d1) + L2_ * e2 + L1_ * e1
     ns = np.linalg.norm(sigma)
-    rhs = (f_p - rP[12:15] + z2[1] + v1[2] + L3_ * (e4 + v1[1]) + L2_ * (e3 + z1[1]) + L1_ * e2
+    rhs = (f_p - rP[12:15] + z2[1] + v1_2 + L3_ * (e4 + v1_1) + L2_ * (e3 + d1) + L1_ * e2
            + np.array(cg.K_P) * sigma / ns ** (1 - cg.alpha1))
     c, s_, = math.cos, math.sin
     ph, th, ps = Th
@@ -152,7 +156,7 @@ def reference(x, rP, rpsi, mem, method, p=HelicopterParams(), g=GAINS, h=H):
     gyro = np.linalg.solve(J, np.cross(Om, J @ Om))
     rest = np.linalg.solve(B[:, 1:4], ut[0:3] + gyro - A @ Om - B[:, 0] * d_col)
     u = np.concatenate([[d_col], rest])
-    return u, mem_next, np.concatenate([sigma, [sp_]]), np.concatenate([z1[1], z2[1], [z3[1]]])
+    return u, mem_next, np.concatenate([sigma, [sp_]]), np.concatenate([d1, z2[1], [z3[1]]])
 
 
 def _inputs(rng):

@@ -12,7 +12,8 @@ import pytest
 
 from heli_sym import jit
 from heli_sym.control.observers import (NEWTON_ITERATIONS, ftdo_outputs, ftdo_rhs, implicit_first_order_residual,
-                                        implicit_first_order_step, implicit_residual, implicit_step, livne_levant_step,
+                                        implicit_first_order_step, implicit_outputs, implicit_residual, implicit_step,
+                                        livne_levant_step,
                                         nonrecursive_gains, sig)
 from heli_sym.control.registry import controller_for, get_controller
 from heli_sym.conventions import H
@@ -193,6 +194,36 @@ def test_third_order_implicit_estimates_do_not_chatter_on_a_cubic():
     assert np.max(np.abs(zi[3, tail] - 1.0)) < 1e-4
     assert np.max(np.abs(np.diff(zi[3, tail]))) < 1e-4
     assert np.max(np.abs(np.diff(ze[3, tail]))) > 1e-2
+
+
+def test_implicit_outputs_are_exact_on_a_cubic_where_the_states_lag():
+    """On f = (t - 3)^3 / 6 the implicit step's states settle to backward differences (z_1 lags f' by about
+    h f'' / 2); its outputs are f and its first three derivatives at t_k, to rounding."""
+    h, n = H, 6000
+    z, fs = ca.SX.sym("z", 4), ca.SX.sym("f")
+    zn, _, _ = implicit_step([z[i] for i in range(4)], fs, 0.0, LAM_D1, L_D1, h)
+    acc = ca.Function("imp", [z, fs], [ca.vertcat(*zn), ca.vertcat(*implicit_outputs(zn, h))]).mapaccum("acc", n)
+    t = np.arange(1, n + 1) * h
+    exact = [(t - 3) ** 3 / 6, (t - 3) ** 2 / 2, t - 3, np.ones_like(t)]
+    zs, ys = (np.array(a) for a in acc(np.zeros(4), exact[0][None, :]))
+    tail = slice(n - 1000, n)
+    for i, tol in ((1, 1e-9), (2, 1e-6), (3, 1e-4)):  # rounding amplified by 1/h^i in an i-th difference
+        assert np.max(np.abs(ys[i, tail] - exact[i][tail])) < tol, i
+    assert np.max(np.abs(zs[1, tail] - exact[1][tail])) > 0.4 * h * 1.0  # the state itself: h f''/2 behind
+    assert np.max(np.abs(np.diff(ys[2, tail]) - h)) < 1e-6  # no chattering: every step is the true increment
+
+
+def test_implicit_output_coefficients_are_newtons_backward_formula():
+    """y_i = sum_j b_ij h^(j-i) z_j with b from (-ln(1 - x))^i, written out independently for n = 3 and n = 1."""
+    h = 0.01
+    z = [ca.SX.sym(f"z{i}") for i in range(4)]
+    y = ca.Function("y", z, implicit_outputs(z, h))
+    vals = [1.3, -0.7, 2.1, 0.4]
+    got = [float(v) for v in y(*vals)]
+    want = [vals[0], vals[1] + h / 2 * vals[2] + h ** 2 / 3 * vals[3], vals[2] + h * vals[3], vals[3]]
+    assert np.allclose(got, want, rtol=1e-15, atol=0)
+    y1 = ca.Function("y1", z[:2], implicit_outputs(z[:2], h))
+    assert [float(v) for v in y1(*vals[:2])] == vals[:2]  # first order: the outputs are the states
 
 
 # -- Livne-Levant (2014): explicit Euler plus Taylor terms ----------------------------------------------------------

@@ -356,5 +356,5 @@ def test_newton_iteration_count_and_public_names():
     assert worst[NEWTON_ITERATIONS] < 1e-13 < 1e-6 < worst[3], worst
     assert all(callable(getattr(obs, name)) or name == "NEWTON_ITERATIONS" for name in obs.__all__)
     assert {"sig", "ftdo_outputs", "ftdo_rhs", "euler_step", "livne_levant_step", "implicit_first_order_step",
-            "implicit_first_order_residual", "nonrecursive_gains", "implicit_step", "implicit_residual",
+            "implicit_first_order_residual", "nonrecursive_gains", "implicit_step", "implicit_outputs", "implicit_residual",
             "ftdo_function", "NEWTON_ITERATIONS"} == set(obs.__all__)

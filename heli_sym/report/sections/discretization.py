@@ -13,8 +13,8 @@ import math
 from typing import Any
 
 from heli_sym.conventions import H
-from heli_sym.report.constants import (DISC_CHATTER_TARGET, DISC_D2_TARGET, DISC_HOVER_TARGET, DISC_ORDER_TOL,
-                                       T2_COLS)
+from heli_sym.report.constants import (CHATTER_FLOOR, DISC_CHATTER_TARGET, DISC_D2_TARGET, DISC_HOVER_TARGET,
+                                       DISC_ORDER_TOL, T2_COLS)
 from heli_sym.report.context import Context, error_message
 from heli_sym.report.figures import embed_figure
 from heli_sym.report.markup import esc, num, status_badge, table
@@ -68,11 +68,17 @@ def target_rows(closed: dict[str, Any], method: str = "implicit") -> list[dict[s
         ``{"name", "value", "target", "met"}``: the d_2 step-RMS ratio (explicit / method,
         at least :data:`~heli_sym.report.constants.DISC_D2_TARGET`), the hover position RMS ratio
         (method / explicit, at most ``DISC_HOVER_TARGET``) and the smallest maneuver
-        chattering ratio over the inputs (explicit / method, at least ``DISC_CHATTER_TARGET``).
+        chattering ratio over the inputs that chatter with explicit Euler (index at least
+        :data:`~heli_sym.report.constants.CHATTER_FLOOR`; explicit / method, at least ``DISC_CHATTER_TARGET``).
     """
     r = closed["ratios_by_method"][method]
     ch = r["maneuver_chattering_explicit_over_method"]
-    worst = min(T2_COLS, key=lambda c: ch[c])
+    base = closed["methods"]["explicit-euler"]["maneuver_chattering"]
+    # an input whose explicit-Euler index is under the chattering floor does not chatter: there is nothing to divide
+    judged = [c for c in T2_COLS if base[c] >= CHATTER_FLOOR] or list(T2_COLS)
+    worst = min(judged, key=lambda c: ch[c])
+    skipped = [c for c in T2_COLS if c not in judged]
+    not_judged = f"; {', '.join(skipped)} under the floor of {CHATTER_FLOOR:g} rad" if skipped else ""
     d2 = r["d2_step_rms_explicit_over_method"]
     pos = r["hover_position_rms_method_over_explicit"]
     return [
@@ -80,7 +86,7 @@ def target_rows(closed: dict[str, Any], method: str = "implicit") -> list[dict[s
                  f"explicit / {method}", "value": d2, "target": f">= {DISC_D2_TARGET:g}", "met": d2 >= DISC_D2_TARGET},
         {"name": f"hover position RMS error, {method} / explicit", "value": pos,
          "target": f"<= {DISC_HOVER_TARGET:g}", "met": pos <= DISC_HOVER_TARGET},
-        {"name": f"CSMC input chattering index on the maneuver, explicit / {method} (smallest: {worst})",
+        {"name": f"CSMC input chattering index on the maneuver, explicit / {method} (smallest: {worst}{not_judged})",
          "value": ch[worst], "target": f">= {DISC_CHATTER_TARGET:g}", "met": ch[worst] >= DISC_CHATTER_TARGET},
     ]
 
