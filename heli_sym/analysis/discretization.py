@@ -97,7 +97,8 @@ def observer_study(sample_times: tuple[float, ...] = SAMPLE_TIMES, duration: flo
     -------
     dict
         ``{"observers": {name: {"order", "gains", "methods": {method: {"h_ms", "error" (per state),
-        "chattering", "slope" (per state), "expected_order" (per state)}}}}}``.
+        "chattering", "estimates" (the name of each estimate: ``z_i``, or ``y_i`` for the implicit step's
+        outputs), "slope" (per state), "expected_order" (per state)}}}}}``.
     """
     fg = default_gains().ftdo
     observers = {"first-order (d_2 gains)": (1, list(fg.lambda2), fg.L2),
@@ -123,6 +124,9 @@ def observer_study(sample_times: tuple[float, ...] = SAMPLE_TIMES, duration: flo
             hs = np.array(sample_times)
             entry["methods"][method] = {
                 "h_ms": [h * 1e3 for h in sample_times], "error": e.T.tolist(), "chattering": chat,
+                # what estimates f^(i): the state z_i, or for the implicit step its output y_i (z_0 and z_n are both)
+                "estimates": [f"y_{i}" if method == "implicit" and 0 < i < order else f"z_{i}"
+                              for i in range(order + 1)],
                 "slope": [_slope(hs, e[:, i]) for i in range(order + 1)],
                 "expected_order": [order + 1 - i for i in range(order + 1)]}
         out["observers"][name] = entry

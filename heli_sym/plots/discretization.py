@@ -36,9 +36,10 @@ def discretization_figure(study: dict[str, Any]) -> Figure:
                 if not pts:
                     continue
                 ax.loglog(*zip(*pts), color=OKABE_ITO[i], ls=_LS[method], marker=_MARK[i], ms=4,
-                          label=f"z_{i} {method} (slope {d['slope'][i]:.2f}, Levant {d['expected_order'][i]})")
+                          label=f"{d['estimates'][i]} {method} (slope {d['slope'][i]:.2f}, "
+                                f"Levant {d['expected_order'][i]})")
         ax.set_xlabel("sample time h [ms]")
-        ax.set_ylabel("steady-state error max|z_i - f^(i)| [units of f^(i)]")
+        ax.set_ylabel("steady-state error max|estimate - f^(i)| [units of f^(i)]")
         ax.set_title(f"{name}, f = sin t")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)

@@ -36,8 +36,8 @@ def order_rows(observer: dict[str, Any]) -> list[dict[str, Any]]:
     Returns
     -------
     list of dict
-        ``{"observer", "method", "state", "slope", "expected", "max_error", "exact", "agrees"}``; a
-        state agrees when it is exact (every error <= :data:`EXACT`) or its slope is within
+        ``{"observer", "method", "state" (the estimate's name: z_i, or y_i for the implicit step's outputs),
+        "index", "slope", "expected", "max_error", "exact", "agrees"}``; an estimate agrees when it is exact (every error <= :data:`EXACT`) or its slope is within
         :data:`~heli_sym.report.constants.DISC_ORDER_TOL` of the order.
     """
     out = []
@@ -47,8 +47,8 @@ def order_rows(observer: dict[str, Any]) -> list[dict[str, Any]]:
                 worst = max(d["error"][i])
                 exact = worst <= EXACT
                 ok = exact or (slope is not None and math.isfinite(slope) and abs(slope - exp) <= DISC_ORDER_TOL)
-                out.append({"observer": name, "method": method, "state": f"z_{i}", "slope": slope,
-                            "expected": exp, "max_error": worst, "exact": exact, "agrees": bool(ok)})
+                out.append({"observer": name, "method": method, "state": d["estimates"][i], "index": i,
+                            "slope": slope, "expected": exp, "max_error": worst, "exact": exact, "agrees": bool(ok)})
     return out
 
 
@@ -139,20 +139,23 @@ def section_discretization(ctx: Context) -> dict[str, Any]:
              "(<code>\"implicit\"</code>: backward Euler, closed form for the first-order observers, 8 Newton steps "
              "for the third-order one) and the Livne-Levant step (<code>\"livne-levant\"</code>: explicit Euler plus "
              "the Taylor terms h^s/s! z_(i+s) of Livne and Levant 2014, Automatica 50(8); for the first-order "
-             "observers it is explicit Euler). Levant's asymptotic accuracy with sampling step h is |z_i - f^(i)| ~ "
+             "observers it is explicit Euler). The implicit step's estimates of the derivatives are its outputs "
+             "y_i (linear combinations of its states, exact on polynomials of the observer's order; "
+             "<code>heli_sym.control.observers.implicit_outputs</code>), what the law reads. Levant's asymptotic "
+             "accuracy with sampling step h is |z_i - f^(i)| ~ "
              "h^(n+1-i) (Levant 2003, Int. J. Control 76(9-10), Theorem 7): the log-log slope of the steady-state "
              f"error against h should be that order (within {DISC_ORDER_TOL:g} here).{quick}</p>"]
     hs = obs["observers"][next(iter(obs["observers"]))]["methods"]["explicit-euler"]["h_ms"]
     rows = []
     for r in orders:
         d = obs["observers"][r["observer"]]["methods"][r["method"]]
-        i = int(r["state"][2:])
+        i = r["index"]
         rows.append([esc(r["observer"]), esc(r["method"]), esc(r["state"])]
                     + [esc(num(e, 2)) for e in d["error"][i]]
                     + ["exact" if r["exact"] else esc(num(r["slope"], 3)), esc(r["expected"]),
                        status_badge("pass" if r["agrees"] else "warn")])
     parts.append('<h3 id="discretization-orders">Accuracy orders of the observers alone</h3>')
-    parts.append(table(["observer", "method", "state"] + [f"h = {num(h)} ms" for h in hs]
+    parts.append(table(["observer", "method", "estimate"] + [f"h = {num(h)} ms" for h in hs]
                        + ["slope", "Levant's order", "agrees"], rows, cls="numbers"))
     try:
         parts.append(_figure(ctx, obs))
