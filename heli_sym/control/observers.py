@@ -293,8 +293,8 @@ def implicit_step(z: Sequence[Any], f: Any, drift: Any, lambdas: Sequence[Any], 
     -------
     (z_next, v, s)
         The new states, the outputs ``v_i = z_{i+1}+ - c_i sig(e, (n-i)/(n+1))`` (``v_n = -c_n s``;
-        the paper's v_i evaluated at the implicit solution, ``(z_i+ - z_i)/h`` for i >= 1), and the
-        selected element of ``Sign(e)``.
+        the paper's v_i evaluated at the implicit solution, ``(z_i+ - z_i)/h`` for i >= 1; the CSMC law
+        reads :func:`implicit_outputs` of ``z_next`` instead), and the selected element of ``Sign(e)``.
     """
     n = len(z) - 1
     c = nonrecursive_gains(lambdas, L)
