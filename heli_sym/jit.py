@@ -435,23 +435,34 @@ def compile_source(name: str, source: str, compiler: str | None = None,
 #: asking for a library another thread is compiling waits for it instead of compiling it again.
 _BUILDING: dict[Path, threading.Lock] = {}
 _BUILDING_GUARD = threading.Lock()
+#: Libraries whose source the compiler rejected in this process, with the error (:func:`_ensure_built`).
+_FAILED: dict[Path, Exception] = {}
 
 
 def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = False) -> None:
     """Build ``so`` from ``src`` unless the cache holds a whole copy (one build per library per process).
 
-    ``force`` rebuilds a whole-looking copy too (one that would not load).
+    ``force`` rebuilds a whole-looking copy too (one that would not load).  A source the
+    compiler rejected is not compiled again in this process (the library's name is the hash
+    of the source, the compiler and its flags): the same :class:`CompileError` is raised at
+    once (:data:`_FAILED`), so a build queued ahead of its use that fails costs one compile.
     """
     with _BUILDING_GUARD:
         lock = _BUILDING.setdefault(so, threading.Lock())
     with lock:
+        if so in _FAILED:
+            raise CompileError(str(_FAILED[so]))
         if not force:
             state = entry_state(so)
             if state == "ok":
                 return
             if state not in ("missing", "has no checksum"):  # no checksum: old or cut-short build
                 note(f"cached library {so} {state}: rebuilding it")
-        _build(name, compiler, so, src)
+        try:
+            _build(name, compiler, so, src)
+        except CompileError as exc:
+            _FAILED[so] = exc
+            raise
 
 
 def _target(name: str, src: str, compiler: str | None) -> tuple[str, Path]:

@@ -90,3 +90,27 @@ def test_sigterm_ends_a_command_with_one_line_and_143(tmp_path):
     assert proc.returncode == 143
     assert err.strip().splitlines()[-1] == "heli-sym: terminated"
     assert "Traceback" not in err
+
+
+@pytest.mark.needs_cc
+def test_a_rejected_source_is_compiled_once_per_process(tmp_path, monkeypatch):
+    """A build queued ahead of its use (the report's NMPC solver) that fails is not run again by the use."""
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
+    runs = []
+    real = subprocess.run
+
+    def counting(*args, **kwargs):
+        runs.append(args[0])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(jit.subprocess, "run", counting)
+    src = "this is not C;\n"
+    for _ in range(3):
+        with pytest.raises(jit.CompileError, match="compiling broken failed"):
+            jit.build_source("broken", src)
+    assert len(runs) == 1
+    with pytest.raises(jit.CompileError):  # the loading path too
+        jit.compile_source("broken", src)
+    assert len(runs) == 1
+    jit.build_source("fine", "int fine_value = 1;\n")  # another source compiles as usual
+    assert len(runs) == 2
