@@ -270,7 +270,7 @@ def sweep_stale(folder: Path) -> list[Path]:
     now = time.time()
     for name in names:
         m = _TMP_NAME.match(name)
-        if not m or m.group(3) != host or int(m.group(2)) == os.getpid() or _alive(int(m.group(2))):
+        if not m or m.group(3) != host or _alive(int(m.group(2))):  # this process is alive too
             continue
         path = folder / name
         try:
@@ -436,7 +436,7 @@ def compile_source(name: str, source: str, compiler: str | None = None,
 _BUILDING: dict[Path, threading.Lock] = {}
 _BUILDING_GUARD = threading.Lock()
 #: Libraries whose source the compiler rejected in this process, with the error (:func:`_ensure_built`).
-_FAILED: dict[Path, Exception] = {}
+_FAILED: dict[Path, str] = {}
 
 
 def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = False) -> None:
@@ -451,7 +451,7 @@ def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = Fa
         lock = _BUILDING.setdefault(so, threading.Lock())
     with lock:
         if so in _FAILED:
-            raise CompileError(str(_FAILED[so]))
+            raise CompileError(_FAILED[so])
         if not force:
             state = entry_state(so)
             if state == "ok":
@@ -461,7 +461,7 @@ def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = Fa
         try:
             _build(name, compiler, so, src)
         except CompileError as exc:
-            _FAILED[so] = exc
+            _FAILED[so] = str(exc)
             raise
 
 

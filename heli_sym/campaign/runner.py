@@ -28,7 +28,8 @@ from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_task, warm_task
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "execute", "cluster_client", "local_cluster", "warm_workers", "warm_here"]
+__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "execute", "cluster_client", "local_cluster", "warm_workers",
+           "warm_here"]
 
 #: Seconds to wait for a given scheduler and its first worker.
 SCHEDULER_TIMEOUT_S = 20.0
@@ -149,7 +150,7 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
 
     with ExitStack() as stack:
         if scheduler is None:
-            with _sigint_deferred():  # a Ctrl-C during the start is raised once the cluster is whole
+            with _signals_deferred(signal.SIGINT, signal.SIGTERM):  # acted on once the cluster is whole
                 mute = _muted_teardown(stack)
                 cluster = local_cluster(workers)
                 stack.callback(_close_quietly, cluster)
@@ -217,45 +218,28 @@ def local_cluster(workers: int) -> Any:
 
 
 @contextmanager
-def _sigterm_deferred() -> Iterator[None]:
-    """A SIGTERM in the block is noted and delivered again, to the handler in force before, when the block ends.
+def _signals_deferred(*signums: int) -> Iterator[None]:
+    """The signals ``signums`` are noted in the block and acted on when it ends, not in its middle.
 
-    The command line turns SIGTERM into an exception that unwinds the command
-    (:mod:`heli_sym.cli`); raised in the middle of dask starting or closing a cluster it
-    would leave the same half-made objects as a Ctrl-C there.
+    Interrupting dask while it starts a cluster or a client (or closes one) leaves half-made
+    objects that print warnings and tracebacks when they are collected or closed at exit.
+    A SIGTERM is delivered again, to the handler in force before (the command line's, which
+    unwinds the command, :mod:`heli_sym.cli`), however the block ends; a Ctrl-C is raised as
+    KeyboardInterrupt once the block has ended normally.  Only in the main thread (signals go there).
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     hits: list[int] = []
-    old = signal.signal(signal.SIGTERM, lambda signum, frame: hits.append(signum))
+    old = {s: signal.signal(s, lambda signum, frame: hits.append(signum)) for s in signums}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
-        if hits:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+        if signal.SIGTERM in hits:
             signal.raise_signal(signal.SIGTERM)
-
-
-@contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """A Ctrl-C in the block is noted and raised as KeyboardInterrupt when the block ends (a SIGTERM likewise
-    delivered after it, :func:`_sigterm_deferred`).
-
-    Interrupting dask while it starts a cluster or a client leaves half-made objects
-    that print warnings and tracebacks when they are collected or closed at exit.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    hits: list[int] = []
-    old = signal.signal(signal.SIGINT, lambda signum, frame: hits.append(signum))
-    try:
-        with _sigterm_deferred():
-            yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-    if hits:
+    if signal.SIGINT in hits:
         raise KeyboardInterrupt
 
 
@@ -294,11 +278,11 @@ def _muted_teardown(stack: ExitStack) -> Callable[[], None]:
 
 def _close_quietly(thing: Any) -> None:
     """Close a Client or cluster in at most 10 s, a Ctrl-C meanwhile ignored (a SIGTERM delivered after the
-    close, :func:`_sigterm_deferred`), whatever it raises."""
+    close, :func:`_signals_deferred`), whatever it raises."""
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        with _sigterm_deferred():
+        with _signals_deferred(signal.SIGTERM):
             try:
                 thing.close(timeout=10)
             except BaseException:  # noqa: BLE001 - closing after a fault or an interrupt: nothing left to report

@@ -8,8 +8,8 @@ import casadi as ca
 import numpy as np
 
 from heli_sym.control.base import SURFACE_LAYOUT, Controller, StepParts, surface_layout
-from heli_sym.control.observers import (euler_step, ftdo_rhs, implicit_first_order_step, implicit_outputs, implicit_step,
-                                        livne_levant_step, sig)
+from heli_sym.control.observers import (euler_step, ftdo_rhs, implicit_first_order_step, implicit_outputs,
+                                        implicit_step, livne_levant_step, sig)
 from heli_sym.params import GainSet
 
 __all__ = ["CSMC", "sliding_norm_term"]

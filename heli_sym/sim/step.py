@@ -44,6 +44,7 @@ import casadi as ca
 import jinja2
 
 from heli_sym import jit
+from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.control.base import N_DHAT, Controller
 from heli_sym.conventions import H
 from heli_sym.model.plant import NX, plant_rhs, thrust
@@ -242,7 +243,7 @@ def chunk_source(step: ca.Function, chunk: int) -> tuple[str, str]:
     gen.add(core)
     # CasADi's helpers (casadi_sign, casadi_fabs, ...) are global functions, which a shared library calls
     # through its PLT, one indirect call each; static, the compiler inlines them (same arithmetic)
-    src = _HELPER.sub(r"static \1 \2(", gen.dump())
+    src = _HELPER.sub(r"static \1 \2(", rewrite_runtime(gen.dump()))
     return name, src + loop
 
 

@@ -20,7 +20,7 @@ def terms():
 
 
 def test_a_sigterm_in_the_block_is_delivered_after_it(terms):
-    with runner._sigterm_deferred():
+    with runner._signals_deferred(signal.SIGTERM):
         os.kill(os.getpid(), signal.SIGTERM)
         assert terms == []  # held
     assert terms == [signal.SIGTERM]
@@ -28,7 +28,7 @@ def test_a_sigterm_in_the_block_is_delivered_after_it(terms):
 
 def test_the_start_block_defers_sigterm_too(terms):
     with pytest.raises(KeyboardInterrupt):
-        with runner._sigint_deferred():
+        with runner._signals_deferred(signal.SIGINT, signal.SIGTERM):
             os.kill(os.getpid(), signal.SIGTERM)
             os.kill(os.getpid(), signal.SIGINT)
             assert terms == []

@@ -37,7 +37,8 @@ def order_rows(observer: dict[str, Any]) -> list[dict[str, Any]]:
     -------
     list of dict
         ``{"observer", "method", "state" (the estimate's name: z_i, or y_i for the implicit step's outputs),
-        "index", "slope", "expected", "max_error", "exact", "agrees"}``; an estimate agrees when it is exact (every error <= :data:`EXACT`) or its slope is within
+        "index", "slope", "expected", "max_error", "exact", "agrees"}``; an estimate agrees when it is
+        exact (every error <= :data:`EXACT`) or its slope is within
         :data:`~heli_sym.report.constants.DISC_ORDER_TOL` of the order.
     """
     out = []
@@ -86,7 +87,8 @@ def target_rows(closed: dict[str, Any], method: str = "implicit") -> list[dict[s
                  f"explicit / {method}", "value": d2, "target": f">= {DISC_D2_TARGET:g}", "met": d2 >= DISC_D2_TARGET},
         {"name": f"hover position RMS error, {method} / explicit", "value": pos,
          "target": f"<= {DISC_HOVER_TARGET:g}", "met": pos <= DISC_HOVER_TARGET},
-        {"name": f"CSMC input chattering index on the maneuver, explicit / {method} (smallest: {worst}{not_judged})",
+        {"name": f"CSMC input chattering index on the maneuver, explicit / {method} "
+                 f"(smallest: {worst}{not_judged})",
          "value": ch[worst], "target": f">= {DISC_CHATTER_TARGET:g}", "met": ch[worst] >= DISC_CHATTER_TARGET},
     ]
 
