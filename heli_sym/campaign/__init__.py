@@ -3,8 +3,9 @@
 :func:`montecarlo` flies ``runs`` realisations of the disturbance (run ``i``
 uses seed ``seed + i``, so a campaign is reproducible run for run) for each
 selected controller; :func:`sweep` flies a one- or two-dimensional grid of
-one or two gains (``"section.field"`` or ``"section.field[i]"``).  Every run
-is one task of :mod:`dask.distributed`, on a ``LocalCluster`` of worker
+one or two gains (``"section.field"`` or ``"section.field[i]"``).  The runs are
+tasks of :mod:`dask.distributed`, a few short runs to a task
+(:func:`heli_sym.campaign.runner.batches`), on a ``LocalCluster`` of worker
 *processes* (one thread each) by default, or on an existing cluster when a
 scheduler address is given.
 

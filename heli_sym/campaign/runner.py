@@ -26,21 +26,66 @@ from typing import Any, Callable, Iterator
 
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
-from heli_sym.campaign.tasks import failed_row, run_task, warm_task
+from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
+from heli_sym.control.registry import MPC_CONTROLLERS
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "execute", "cluster_client", "local_cluster", "warm_workers",
-           "warm_here"]
+__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
+           "cluster_client", "local_cluster", "warm_workers", "warm_here"]
 
 #: Seconds to wait for a given scheduler and its first worker.
 SCHEDULER_TIMEOUT_S = 20.0
 #: Bytes of freed memory glibc keeps at the top of a LocalCluster worker's heap (``MALLOC_TOP_PAD_``;
 #: :func:`local_cluster`).
 WORKER_TOP_PAD = 64 * 2**20
+#: Runs in one task at most (:func:`batches`).
+MAX_BATCH = 8
+#: Tasks per worker at least, runs permitting (:func:`batches`).
+TASKS_PER_WORKER = 4
+
+
+def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
+    """The campaign's tasks: indices of ``specs``, consecutive runs grouped a few to a task.
+
+    Each Dask task costs milliseconds of CPU in the scheduler, the client and the
+    worker, whatever it does, and on a 2-core machine that CPU is taken from the
+    workers.  Measured here on 2 workers: 128 runs of the 60 s maneuver took 2.5 s of
+    the main process's CPU one to a task and 1.7 s eight to a task (about 7 ms a
+    task); 300 runs of 10 steps ran 2.4x faster four to a task.  A task therefore flies up to
+    :data:`MAX_BATCH` runs in turn (:func:`heli_sym.campaign.tasks.run_batch`), as
+    many as leave every worker :data:`TASKS_PER_WORKER` tasks at least, so a worker
+    that falls behind (a busy machine) is balanced by the scheduler handing the
+    queued tasks to the other.  An NMPC run (``controller`` in
+    :data:`~heli_sym.control.registry.MPC_CONTROLLERS`) takes seconds, so it is a
+    task of its own.
+
+    Parameters
+    ----------
+    specs : list of dict
+        Specs of :func:`heli_sym.campaign.tasks.make_spec`.
+    workers : int
+        Workers the tasks are spread over (>= 1).
+
+    Returns
+    -------
+    list of list of int
+        Every index of ``specs`` once, in order.
+    """
+    size = max(1, min(MAX_BATCH, len(specs) // (max(1, workers) * TASKS_PER_WORKER)))
+    out: list[list[int]] = []
+    for i, spec in enumerate(specs):
+        alone = str(spec["controller"]).lower() in MPC_CONTROLLERS
+        last = out[-1] if out else None
+        if (last is not None and not alone and len(last) < size
+                and str(specs[last[-1]]["controller"]).lower() not in MPC_CONTROLLERS):
+            last.append(i)
+        else:
+            out.append([i])
+    return out
 
 
 def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | None, warmup: bool,
             label: str) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Run every spec as a task; returns the rows (in spec order) and runtime information.
+    """Run every spec, a few to a task (:func:`batches`); returns the rows (in spec order) and runtime information.
 
     Parameters
     ----------
@@ -63,7 +108,7 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         ``scheduler``, ``workers`` (address: ``{"pid"}``, and ``ready_s``: seconds from the
         process's creation to the end of its preload, :func:`heli_sym.campaign.ready.startup_seconds`), ``warmup`` (records of
         :func:`heli_sym.campaign.tasks.warm_task`) and ``timing`` (``startup_s``,
-        ``warmup_s``, ``runs_s``, ``total_s``).
+        ``warmup_s``, ``runs_s``, ``total_s``; ``tasks``: the Dask tasks of the runs, :func:`batches`).
 
     Raises
     ------
@@ -92,25 +137,30 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         info["timing"]["warmup_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        futures = [client.submit(run_task, s, pure=False, key=f"{label}-run-{i}") for i, s in enumerate(specs)]
-        index = {f.key: i for i, f in enumerate(futures)}
+        groups = batches(specs, len(addrs))
+        info["timing"]["tasks"] = len(groups)
+        futures = [client.submit(run_batch, [specs[i] for i in g], pure=False, key=f"{label}-runs-{g[0]}-{g[-1]}")
+                   for g in groups]
+        index = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(specs)
         show = sys.stderr.isatty() if progress is None else bool(progress)
         bar = None
         if show:
             from tqdm import tqdm
 
-            bar = tqdm(total=len(futures), desc=label, unit="run", leave=False, file=sys.stderr)
+            bar = tqdm(total=len(specs), desc=label, unit="run", leave=False, file=sys.stderr)
         try:
             for fut in as_completed(futures):
-                i = index[fut.key]
+                group = index[fut.key]
                 try:
-                    rows[i] = fut.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker died: the run is an error row
-                    rows[i] = failed_row(specs[i], exc)
+                    for i, row in zip(group, fut.result(), strict=True):
+                        rows[i] = row
+                except Exception as exc:  # noqa: BLE001 - e.g. a worker died: its runs are error rows
+                    for i in group:
+                        rows[i] = failed_row(specs[i], exc)
                 if bar is not None:
-                    bar.update(1)
-                    if rows[i]["status"] != "ok":
+                    bar.update(len(group))
+                    if any(rows[i]["status"] != "ok" for i in group):
                         bar.set_postfix_str(f"{sum(1 for r in rows if r and r['status'] != 'ok')} not ok")
         finally:
             if bar is not None:
@@ -183,6 +233,11 @@ def local_cluster(workers: int) -> Any:
     instead of letting it adapt.  The nanny also writes its variables into
     this process's ``os.environ``; they are put back afterwards.
 
+    The workers' statistical profiler is off (``distributed.worker.profile.enabled``):
+    it samples the task thread's stack every 10 ms and reads the source line of
+    every frame, about 3 % of a worker's CPU in a campaign of 60 s maneuvers (py-spy),
+    for a profile only dask's dashboard shows, and the cluster has none.
+
     Parameters
     ----------
     workers : int
@@ -199,7 +254,8 @@ def local_cluster(workers: int) -> Any:
     saved = dict(os.environ)
     try:
         with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                              "distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(WORKER_TOP_PAD)}):
+                              "distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(WORKER_TOP_PAD),
+                              "distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=":0", silence_logs=logging.CRITICAL,
                                    preload=["heli_sym.campaign.quiet", "heli_sym.campaign.ready"])
@@ -294,7 +350,11 @@ def _close_quietly(thing: Any) -> None:
 
 @contextmanager
 def _sigint_ignored_while_spawning(n: int) -> Iterator[None]:
-    """SIGINT ignored in this process until ``n`` worker processes exist (at most 10 s).
+    """SIGINT ignored in this process until ``n`` new worker processes exist (at most 10 s).
+
+    The cluster's settings (:func:`local_cluster`'s ``dask.config`` block) reach the
+    workers only if they are spawned before it ends, which this wait also ensures:
+    counting another cluster's workers, started before, ended it early.
 
     An ignored signal stays ignored across ``exec``: the workers start with SIGINT
     ignored (and :mod:`heli_sym.campaign.quiet` keeps it so), so a Ctrl-C to the process
@@ -306,13 +366,16 @@ def _sigint_ignored_while_spawning(n: int) -> Iterator[None]:
         return
     import psutil
 
+    me = psutil.Process()
+    before = {c.pid for c in me.children()}  # another cluster's workers (e.g. a test's) are not these
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
-        me, deadline = psutil.Process(), time.monotonic() + 10.0
+        deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
             try:
-                spawned = sum(1 for c in me.children() if "spawn_main" in " ".join(c.cmdline()))
+                spawned = sum(1 for c in me.children()
+                              if c.pid not in before and "spawn_main" in " ".join(c.cmdline()))
             except psutil.Error:
                 spawned = 0
             if spawned >= n:

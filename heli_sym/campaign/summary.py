@@ -56,7 +56,11 @@ def stats_table(rows: list[dict[str, Any]], group_cols: list[str]) -> list[dict[
 
 
 def worker_records(rows: list[dict[str, Any]], specs: list[dict[str, Any]], info: dict[str, Any]) -> bool:
-    """Per-worker counts of tasks, cache hits and builds, added to ``info["workers"]``.
+    """Per-worker counts of runs, cache hits and builds, added to ``info["workers"]``.
+
+    ``tasks`` counts the runs a worker flew (one row each; a Dask task may fly several,
+    :func:`heli_sym.campaign.runner.batches`), ``cache_hits`` and ``task_builds`` those
+    that found their compiled function or built it, ``task_wall_s`` their seconds.
 
     Parameters
     ----------
@@ -221,7 +225,8 @@ def format_summary(result: CampaignResult | dict[str, Any], timing: bool = True)
     if timing:
         lines.append("")
         lines.append(f"time: cluster {_g(t.get('startup_s'))} s, warm-up {_g(t.get('warmup_s'))} s, runs "
-                     f"{_g(t.get('runs_s'))} s ({_g(t.get('runs_per_s'))} runs/s); compiled once per worker: "
+                     f"{_g(t.get('runs_s'))} s ({_g(t.get('runs_per_s'))} runs/s, {_g(t.get('tasks'))} tasks); "
+                     f"compiled once per worker: "
                      f"{'yes' if s['compiled_once_per_worker'] else 'NO'}")
     if s["files"]:
         lines.append(f"wrote {len(s['files'])} files: {', '.join(s['files'])}")

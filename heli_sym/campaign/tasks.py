@@ -3,7 +3,8 @@
 A task takes a *spec* (:func:`make_spec`: controller, scenario as a dict,
 gains, disturbance, seed, backend, the key of the compiled function it uses,
 and the row's input columns).  :func:`run_task` flies one run and returns its
-row (a run that stops is a row, never an exception); :func:`warm_task` builds
+row (a run that stops is a row, never an exception), :func:`run_batch` a few
+runs in turn (the campaign's tasks); :func:`warm_task` builds
 or loads the compiled closed-loop function of a spec in the worker's memo;
 :func:`prime_task` imports the simulation and derives the model without
 building.  Each notes whether it found its functions already in the memos of
@@ -40,7 +41,8 @@ from heli_sym.sim.disturbance import disturbance_table, make_disturbance
 from heli_sym.sim.loop import simulate
 from heli_sym.sim.scenario import scenario_from_dict
 
-__all__ = ["MPC_WARMUP_S", "make_spec", "chunk_args", "warm_task", "prime_task", "run_task", "failed_row"]
+__all__ = ["MPC_WARMUP_S", "make_spec", "chunk_args", "warm_task", "prime_task", "run_task", "run_batch",
+           "failed_row"]
 
 #: Seconds flown by the warm-up of an MPC baseline (its solver and plant do not depend on the duration).
 MPC_WARMUP_S = 0.2
@@ -241,6 +243,22 @@ def run_task(spec: dict[str, Any]) -> dict[str, Any]:
     row["worker"] = _where()
     row["pid"] = os.getpid()
     return row
+
+
+def run_batch(specs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """:func:`run_task` of each spec in turn: one task for several runs (:func:`heli_sym.campaign.runner.batches`).
+
+    Parameters
+    ----------
+    specs : list of dict
+        Specs of :func:`make_spec`.
+
+    Returns
+    -------
+    list of dict
+        Their rows, in the order of ``specs``.
+    """
+    return [run_task(s) for s in specs]
 
 
 def failed_row(spec: dict[str, Any], exc: BaseException) -> dict[str, Any]:

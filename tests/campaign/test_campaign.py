@@ -243,9 +243,43 @@ def test_local_cluster_leaves_this_process_environment_alone():
         with Client(cluster) as client:
             env = list(client.run(lambda: (os.environ.get("MALLOC_TOP_PAD_"),
                                            os.environ.get("MALLOC_TRIM_THRESHOLD_"))).values())[0]
+            callbacks = list(client.run(lambda dask_worker: sorted(dask_worker.periodic_callbacks)).values())[0]
         assert env == (str(runner.WORKER_TOP_PAD), before.get("MALLOC_TRIM_THRESHOLD_"))  # the worker's own
+        assert "heartbeat" in callbacks and "profile" not in callbacks  # the statistical profiler is off
     finally:
         cluster.close()
+
+
+def _specs(*controllers: str) -> list[dict]:
+    return [{"controller": c} for c in controllers]
+
+
+@pytest.mark.parametrize("n, workers, size", [(1, 2, 1), (7, 2, 1), (8, 2, 1), (16, 2, 2), (32, 2, 4),
+                                              (32, 1, 8), (1000, 2, runner.MAX_BATCH), (64, 16, 1)])
+def test_batches_group_consecutive_runs_and_leave_every_worker_tasks(n, workers, size):
+    groups = runner.batches(_specs(*["csmc"] * n), workers)
+    assert [i for g in groups for i in g] == list(range(n))  # every run once, in order
+    assert max(len(g) for g in groups) == size
+    assert all(g == list(range(g[0], g[-1] + 1)) for g in groups)
+    if size > 1:
+        assert len(groups) >= workers * runner.TASKS_PER_WORKER
+
+
+def test_batches_keep_every_nmpc_run_a_task_of_its_own():
+    specs = _specs(*["csmc"] * 20, *["mpc"] * 6, *["smc"] * 20, "MPC-OF")
+    groups = runner.batches(specs, 1)
+    mpc = [g for g in groups if specs[g[0]]["controller"].lower().startswith("mpc")]
+    assert len(mpc) == 7 and all(len(g) == 1 for g in mpc)
+    assert all(len({specs[i]["controller"].lower().startswith("mpc") for i in g}) == 1 for g in groups)
+    assert max(len(g) for g in groups) > 1  # the others are batched
+    assert [i for g in groups for i in g] == list(range(len(specs)))
+
+
+def test_a_batched_campaign_has_one_row_per_run_in_order(scheduler):
+    res = montecarlo("csmc", "hover", runs=17, seed=3, scheduler=scheduler, duration=0.05, progress=False)
+    assert res.summary["timing"]["tasks"] == len(runner.batches([{"controller": "csmc"}] * 17, 2)) < 17
+    assert [r["seed"] for r in res.rows] == list(range(3, 20)) and all(r["status"] == "ok" for r in res.rows)
+    assert sum(w["tasks"] for w in res.summary["workers"].values()) == 17  # runs per worker, one row each
 
 
 # -- command line (heli-sym montecarlo / sweep, defined in heli_sym.cli) -------------------
