@@ -4,8 +4,8 @@ The functions take plain data (lists of row dicts and the summary dict a
 campaign writes to ``<kind>_summary.json``), never the campaign runner:
 
 * :func:`montecarlo_figures`: per metric group a 2 x 2 grid (one axis per
-  entry) of histograms (``rms_error``) and box plots (``rms_error``,
-  ``rms_input``) over the runs that finished, one series per controller;
+  entry) of every run as a dot, a row per controller (``rms_error``), and box
+  plots (``rms_error``, ``rms_input``) over the runs that finished;
 * :func:`sweep_figures`: for one swept gain a line plot of the mean (and 95th
   percentile) RMS error against the value, a cross on the axis where a run did
   not finish; for two gains a heat map per controller (grey: did not finish);
@@ -82,9 +82,34 @@ def _ok_values(rows: list[dict[str, Any]], controller: str, metric: str) -> np.n
     return np.array([r[metric] for r in rows if r["controller"] == controller and r["status"] == "ok"], float)
 
 
+def _runs_panel(ax: Any, names: Sequence[str], data: list[np.ndarray], xlabel: str) -> None:
+    """Every run a dot, one row per controller, its mean a black tick and its range in % at the right."""
+    keep = [(i, n, d) for i, (n, d) in enumerate(zip(names, data)) if d.size]
+    for row, (i, n, d) in enumerate(keep):
+        st = controller_style(n, i)
+        # the runs spread over the row's height in run order: every dot visible, the same picture every time
+        y = row + (np.linspace(-0.22, 0.22, d.size) if d.size > 1 else np.zeros(1))
+        ax.scatter(d, y, s=16, color=st.color, alpha=0.75, edgecolors="none", label=st.label, zorder=3)
+        mean = float(np.mean(d))
+        ax.plot([mean, mean], [row - 0.32, row + 0.32], color="black", linewidth=1.2, zorder=4)
+        spread = (float(np.max(d)) - float(np.min(d))) / abs(mean) * 100 if mean else float("nan")
+        ax.annotate(f"{spread:.2g} %", xy=(1.0, row), xycoords=("axes fraction", "data"), xytext=(4, 0),
+                    textcoords="offset points", va="center", fontsize=8)
+    ax.set_yticks(range(len(keep)), [n for _, n, _ in keep])
+    ax.set_ylim(len(keep) - 0.5, -0.5)  # the first controller on top, as in the tables
+    ax.set_xlabel(xlabel)
+
+
 def montecarlo_figures(summary: Mapping[str, Any], rows: list[dict[str, Any]],
                        entries: Mapping[str, Sequence[str]]) -> dict[str, Any]:
-    """Histograms and box plots of a Monte Carlo campaign's RMS errors and inputs.
+    """Every run's RMS error per axis, and box plots of the RMS errors and inputs, of a Monte Carlo campaign.
+
+    The ``runs`` figure draws each run that finished as a dot, one row per
+    controller on an axis shared by all of them, with the controller's mean as a
+    black tick and its range (max - min) in percent of its mean at the right of the
+    row: overlaid histograms hid each other wherever two controllers' runs fell in
+    the same bins, and a realisation-to-realisation spread far narrower than the
+    gaps between controllers (a short hover) showed as a single bar.
 
     Parameters
     ----------
@@ -98,29 +123,21 @@ def montecarlo_figures(summary: Mapping[str, Any], rows: list[dict[str, Any]],
     Returns
     -------
     dict of str to Figure
-        ``montecarlo_rms_error_hist``, ``montecarlo_rms_error_box``, ``montecarlo_rms_input_box``.
+        ``montecarlo_rms_error_runs``, ``montecarlo_rms_error_box``, ``montecarlo_rms_input_box``.
     """
     from matplotlib.figure import Figure
 
     s = summary
     names = s["controllers"]
     figs: dict[str, Any] = {}
-    for group, kinds in (("rms_error", ("hist", "box")), ("rms_input", ("box",))):
+    for group, kinds in (("rms_error", ("runs", "box")), ("rms_input", ("box",))):
         for kind in kinds:
             fig = Figure(figsize=(10, 6.5), layout="constrained")
             axes = fig.subplots(2, 2).ravel()
             for ax, e in zip(axes, entries[group]):
                 data = [_ok_values(rows, n, f"{group}_{e}") for n in names]
-                if kind == "hist":
-                    both = np.concatenate(data)
-                    edges = np.histogram_bin_edges(both, bins=max(5, min(30, both.size // 3))) if both.size else 5
-                    for i, (n, d) in enumerate(zip(names, data)):
-                        if d.size:
-                            st = controller_style(n, i)
-                            ax.hist(d, bins=edges, alpha=0.55, label=st.label, color=st.color, histtype="stepfilled",
-                                    edgecolor=st.color, linestyle=st.linestyle)
-                    ax.set_xlabel(f"RMS error {e} [{_unit(e)}]")
-                    ax.set_ylabel("runs")
+                if kind == "runs":
+                    _runs_panel(ax, names, data, f"RMS error {e} [{_unit(e)}]")
                 else:
                     keep = [(n, d) for n, d in zip(names, data) if d.size]
                     if keep:
@@ -128,7 +145,7 @@ def montecarlo_figures(summary: Mapping[str, Any], rows: list[dict[str, Any]],
                     ax.set_ylabel(f"{group.replace('_', ' ')} {e} [{_unit(e)}]")
                 ax.set_title(e)
                 ax.grid(alpha=0.3)
-            if kind == "hist":
+            if kind == "runs":
                 fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=4, frameon=False)
             unfinished = {n: sum(1 for r in rows if r["controller"] == n and r["status"] != "ok") for n in names}
             div = ", ".join(f"{n}: {k}" for n, k in unfinished.items() if k)

@@ -62,7 +62,7 @@ def test_small_montecarlo_rows_table_and_files(small, png_size):
     assert row["rms_error_x_max"] == max(xs) and min(xs) <= row["rms_error_x_p95"] <= max(xs)
     names = sorted(p.name for p in out.iterdir())
     assert {"montecarlo_runs.csv", "montecarlo_table.csv", "montecarlo_summary.json",
-            "montecarlo_rms_error_hist.png", "montecarlo_rms_error_box.png"} <= set(names)
+            "montecarlo_rms_error_runs.png", "montecarlo_rms_error_box.png"} <= set(names)
     assert not [n for n in names if n.startswith(".") or n.endswith(".tmp")]  # nothing half-written
     pngs = [n[:-4] for n in names if n.endswith(".png")]
     assert pngs and pngs == [n[:-4] for n in names if n.endswith(".svg")]  # an SVG beside every PNG
@@ -82,7 +82,7 @@ def test_small_montecarlo_rows_table_and_files(small, png_size):
     summary = json.loads((out / "montecarlo_summary.json").read_text())
     assert summary["n_runs"] == 4 and summary["n_workers"] == 2 and summary["seeds"] == [0, 3]
     assert summary["files"][-1] == "montecarlo_summary.json" and set(summary["files"]) <= set(names)
-    for name in ("montecarlo_rms_error_hist.png", "montecarlo_rms_error_box.png"):
+    for name in ("montecarlo_rms_error_runs.png", "montecarlo_rms_error_box.png"):
         w, h = png_size(out / name)
         assert w >= 200 and h >= 150, (name, w, h)
     assert (out / "montecarlo_runs.parquet").exists() == summary["parquet"]

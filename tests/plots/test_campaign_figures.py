@@ -33,7 +33,7 @@ def test_title_says_every_run_finished_when_they_did():
 
 def test_units_and_styles():
     figs = montecarlo_figures(SUMMARY, _rows(), ENTRIES)
-    hist = figs["montecarlo_rms_error_hist"]
+    hist = figs["montecarlo_rms_error_runs"]
     assert [ax.get_xlabel() for ax in hist.axes] == ["RMS error x [m]", "RMS error y [m]", "RMS error z [m]",
                                                       "RMS error psi [rad]"]
     assert all(ax.get_ylabel().endswith("[rad]") for ax in figs["montecarlo_rms_input_box"].axes)
@@ -52,3 +52,21 @@ def test_figure_files_are_png_and_svg_and_the_same_bytes_every_time():
     assert tuple(a) == FIGURE_FORMATS == ("png", "svg")
     assert a == b  # byte-stable: no date, a fixed SVG id salt
     assert a["png"][:8] == b"\x89PNG\r\n\x1a\n" and b"<svg" in a["svg"] and b"<dc:date>" not in a["svg"]
+
+
+def test_every_run_is_a_dot_in_its_controllers_row_with_the_mean_and_range():
+    rows = _rows("diverged")  # smc's last run did not finish: 5 dots
+    for r in rows:
+        if r["controller"] == "smc":
+            r["rms_error_x"] = 2.0  # a spread of zero: every dot at one place, still one per run
+    fig = montecarlo_figures(SUMMARY, rows, ENTRIES)["montecarlo_rms_error_runs"]
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["csmc", "smc"]
+    dots = [c.get_offsets() for c in ax.collections]
+    assert [len(d) for d in dots] == [6, 5]
+    assert sorted(dots[0][:, 0]) == [0.1 + 0.01 * k for k in range(6)] and set(dots[1][:, 0]) == {2.0}
+    assert all(abs(y - 0) <= 0.25 for y in dots[0][:, 1]) and all(abs(y - 1) <= 0.25 for y in dots[1][:, 1])
+    assert len(set(dots[0][:, 1])) == 6  # spread over the row, none hidden behind another
+    means = [ln.get_xdata()[0] for ln in ax.lines]
+    assert means == [sum(0.1 + 0.01 * k for k in range(6)) / 6, 2.0]
+    assert [t.get_text() for t in ax.texts] == ["40 %", "0 %"]  # (0.15 - 0.10) / 0.125; no spread

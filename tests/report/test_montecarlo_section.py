@@ -50,7 +50,7 @@ def test_the_section_embeds_three_figures_written_as_png_and_svg(tmp_path, monke
     res = mc_section.section_montecarlo(ctx)
     assert calls and calls[0]["with_rows"] is True and res["errors"] == []
     figs = res["data"]["figures"]
-    assert [f["name"] for f in figs] == ["montecarlo_rms_error_hist", "montecarlo_rms_error_box",
+    assert [f["name"] for f in figs] == ["montecarlo_rms_error_runs", "montecarlo_rms_error_box",
                                          "montecarlo_rms_input_box"]
     assert res["html"].count("data:image/png;base64,") == 3
     for f in figs:

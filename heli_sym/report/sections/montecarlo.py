@@ -70,15 +70,18 @@ def section_montecarlo(ctx: Context) -> dict[str, Any]:
 
 
 def _figures(ctx: Context, summ: dict[str, Any], rows: list[dict[str, Any]]) -> tuple[list[tuple[str, Any]], list[str]]:
-    """The campaign's spread as figures (histogram and box plots), written as PNG and SVG, with captions."""
+    """The campaign's spread as figures (every run, and box plots), written as PNG and SVG, with captions."""
     from heli_sym.campaign.result import ROW_METRICS
     from heli_sym.plots.campaign import montecarlo_figures
 
     what = (f"{summ['runs']} disturbance realisations (seeds {summ['seeds'][0]}-{summ['seeds'][1]}) of a "
             f"{num(summ['duration'])} s {summ['scenario']}, every controller, the runs that finished")
     captions = {
-        "montecarlo_rms_error_hist": f"Histogram of the RMS tracking error per axis over {what}. The paper flies "
-                                     "one realisation per controller (Tables 1-2); this is how far another one moves it.",
+        "montecarlo_rms_error_runs": f"The RMS tracking error per axis of every run (a dot each, a row per "
+                                     f"controller) over {what}; the black tick is the controller's mean and the "
+                                     "number at the right its range (max - min) in percent of the mean. The paper "
+                                     "flies one realisation per controller (Tables 1-2); this is how far another "
+                                     "one moves it.",
         "montecarlo_rms_error_box": f"Box plots of the RMS tracking error per axis over {what} (median, quartiles, "
                                     "whiskers at 1.5 IQR): the spread behind the table above.",
         "montecarlo_rms_input_box": f"Box plots of the RMS control input per channel over {what}: the paper's Table 2 "
