@@ -142,14 +142,15 @@ def _processing(dask_scheduler=None):
             if ts.state == "processing" and ts.processing_on is not None}
 
 
-@pytest.mark.parametrize("phase", ["warm", "montecarlo-run"])
-def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase):
+@pytest.mark.parametrize("phase, runs", [("warm", 6), ("montecarlo-run", 6), ("montecarlo-run", 16)])
+def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase, runs):
     from distributed import Client
 
     from heli_sym.campaign import montecarlo
-    from heli_sym.campaign.runner import local_cluster
+    from heli_sym.campaign.runner import batches, local_cluster
 
-    runs = 6
+    if runs > 6:  # runs two to a task: the killed task's runs are all flown again
+        assert max(len(g) for g in batches([{"controller": "csmc"}] * runs, 2)) == 2
     with local_cluster(2) as cluster, Client(cluster) as client:
         client.wait_for_workers(2)
         pids = client.run(os.getpid)
@@ -181,8 +182,9 @@ def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase):
     res = box["res"]
     assert sorted(r["run"] for r in res.rows) == list(range(runs))  # each run once
     assert all(r["status"] == "ok" for r in res.rows), [r["message"] for r in res.rows]
-    if phase == "montecarlo-run":  # the run in flight on the killed worker was flown again elsewhere
-        assert res.rows[int(key.rsplit("-", 1)[1])]["pid"] != pids[victim]
+    if phase == "montecarlo-run":  # the runs of the task in flight on the killed worker were flown again elsewhere
+        first, last = (int(i) for i in key.rsplit("-", 2)[1:])
+        assert all(res.rows[i]["pid"] != pids[victim] for i in range(first, last + 1))
 
 
 # --------------------------------------------------------------------------
