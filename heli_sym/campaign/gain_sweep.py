@@ -1,7 +1,7 @@
 """Gain sweeps: :func:`sweep` flies a line (one gain) or a grid (two gains) of values.
 
 A gain is ``"section.field"`` or ``"section.field[i]"`` of the gain set
-(:mod:`heli_sym.campaign.parameters`); every run is one task on Dask
+(:mod:`heli_sym.campaign.parameters`); the runs are tasks on Dask, a few to a task
 (:mod:`heli_sym.campaign.runner`).  Runs whose helicopter parameters are the
 same share one compiled function.
 """

@@ -1,7 +1,7 @@
 """Monte Carlo over disturbance realisations: :func:`montecarlo`, and the report's :func:`default_campaign`.
 
 Run ``i`` of a controller uses seed ``seed + i``, so a campaign is reproducible
-run for run; every run is one task on Dask (:mod:`heli_sym.campaign.runner`).
+run for run; the runs are tasks on Dask, a few to a task (:mod:`heli_sym.campaign.runner`).
 """
 
 from __future__ import annotations

@@ -3,11 +3,12 @@
 :func:`execute` starts a :func:`local_cluster` of worker processes (or
 connects to a given scheduler; both through :func:`cluster_client`), runs the warm-up (:func:`warm_workers`: each
 distinct compiled function built once in the campaign, then loaded on every
-other worker from the disk cache of :mod:`heli_sym.jit`), then one task per
-run, and returns the rows in spec order with the runtime records (workers and
-their pids, warm-up records, timing).  No task is pinned to a worker address,
-so the scheduler recomputes the runs of a lost worker elsewhere (each row is
-still counted once: one future per run).  The warm-up's builds are ordinary
+other worker from the disk cache of :mod:`heli_sym.jit`), then the runs, a few
+to a task (:func:`batches`), and returns the rows in spec order with the runtime
+records (workers and their pids, warm-up records, timing).  No task is pinned to
+a worker address, so the scheduler recomputes the runs of a lost worker
+elsewhere (each row is still counted once: one future per task, each run in one
+task).  The warm-up's builds are ordinary
 tasks; the loads on every worker are one ``client.run`` of a coroutine that
 works in a thread (a compile or load of seconds in the worker's event-loop
 thread would stall its heartbeats).
