@@ -12,10 +12,10 @@ installed CasADi).  A rewrite is applied once: its replacement carries the tag
 ``heli_sym.c_runtime (<name>)``, and a source holding it is not rewritten again.
 
 "The same numbers bit for bit" holds when the compiler does not contract ``a * b + c``
-into a fused multiply-add, as in ISO C mode (heli-sym builds with ``-std=c99``, where GCC
-contracts nothing).  A GNU mode on a processor with FMA (``-std=gnu99 -mfma``,
-``-ffp-contract=fast``) may contract CasADi's form and the rewritten one differently; both
-are then still correct to round-off.
+into a fused multiply-add, which heli-sym's flags forbid (``-ffp-contract=off`` in
+:data:`heli_sym.jit.CFLAGS`).  A build that allows it on a processor with FMA (``-mfma``
+with ``-ffp-contract=fast``, or clang's default on arm64) may contract CasADi's form and the
+rewritten one differently; both are then still correct to round-off.
 
 * ``ldl-dense``: the numeric factorisation of ``casadi_ldl`` (the sparse up-looking LDL'
   behind ``casadi.solve(..., "ldl")``).  On a dense factor (the condensed NMPC QP's 120 x 120

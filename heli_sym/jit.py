@@ -62,7 +62,11 @@ __all__ = [
 ]
 
 BACKENDS = ("auto", "c", "casadi")
-CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
+#: Flags of every library heli-sym compiles.  ``-ffp-contract=off``: no ``a * b + c`` fused into one
+#: multiply-add, on any compiler and processor, so compiled code rounds each operation as CasADi's
+#: virtual machine does (clang contracts within an expression by default, which on a processor with
+#: FMA, e.g. arm64, changes the last bits; GCC's ISO C mode contracts nothing already).
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off")
 _NOTED: set[str] = set()
 
 

@@ -103,3 +103,34 @@ def test_dense_products_are_bitwise_casadis(shape):
         assert np.array_equal(np.array(rr), np.array(cc))
         assert np.array_equal(np.array(vm), np.array(cc))
     assert np.allclose(np.array(c(*args)[0]), args[3] + args[0] @ args[2], rtol=1e-12, atol=1e-12)
+
+
+def _cpu_has_fma() -> bool:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            return any(line.startswith("flags") and " fma " in f" {line.split(':', 1)[-1].strip()} " for line in f)
+    except OSError:
+        return False
+
+
+@pytest.mark.needs_cc
+@pytest.mark.skipif(not _cpu_has_fma(), reason="needs an x86-64 processor with FMA (to let a compiler contract)")
+def test_the_flags_forbid_contracting_a_multiply_add(tmp_path):
+    """With FMA instructions allowed and a GNU mode (which contracts by default), jit's flags still round twice."""
+    import ctypes
+    import subprocess
+
+    cc = jit.find_compiler()
+    c = tmp_path / "fma.c"
+    c.write_text("double mad(double a, double b, double c) { return a * b + c; }\n")
+
+    def mad(*extra: str) -> float:
+        so = tmp_path / f"fma{len(extra)}.so"
+        subprocess.run([cc, *jit.CFLAGS, "-mfma", "-std=gnu99", *extra, str(c), "-o", str(so)], check=True,
+                       capture_output=True)
+        f = ctypes.CDLL(str(so)).mad
+        f.restype, f.argtypes = ctypes.c_double, [ctypes.c_double] * 3
+        return f(1 + 2.0**-30, 1 - 2.0**-30, -1.0)  # a*b = 1 - 2^-60: rounded to 1 unless fused
+
+    assert mad() == 0.0  # rounded product, then the sum: what CasADi's virtual machine computes
+    assert mad("-ffp-contract=fast") == -(2.0**-60)  # the case the flag rules out (a later flag wins)
