@@ -17,7 +17,7 @@ import numpy as np
 
 from heli_sym.errors import ConfigError, HeliSymError
 
-__all__ = ["is_number", "number", "vector", "integer", "check_keys", "label", "MAX_NAME_LENGTH"]
+__all__ = ["is_number", "number", "vector", "integer", "check_keys", "label", "int_digits", "MAX_NAME_LENGTH"]
 
 
 def is_number(value: Any) -> bool:
@@ -62,7 +62,11 @@ def number(value: Any, where: str, *, minimum: float | None = None, maximum: flo
     """
     if not is_number(value):
         raise error(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-    out = float(value)
+    try:
+        out = float(value)
+    except OverflowError:  # an integer beyond the largest float (TOML integers have no size limit)
+        raise error(f"{where}: must be finite, got an integer of {int_digits(int(value))} digits "
+                    f"(the largest number is about 1.8e308)") from None
     if not math.isfinite(out):
         raise error(f"{where}: must be finite, got {out}")
     rel_lo, rel_hi = (">", "<") if strict else (">=", "<=")
@@ -203,3 +207,11 @@ def label(value: Any, where: str, *, error: type[HeliSymError] = ConfigError) ->
     if bad is not None:
         raise error(f"{where}: control character {bad!r} not allowed; use printable characters")
     return value
+
+
+def int_digits(n: int) -> str:
+    """The decimal digits of ``n`` as a number for a message (``"about N"`` past Python's 4300-digit str limit)."""
+    n = abs(int(n))
+    if n.bit_length() < 14000:
+        return str(len(str(n)))
+    return f"about {int(n.bit_length() * math.log10(2)) + 1}"

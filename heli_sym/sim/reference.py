@@ -37,6 +37,7 @@ import numpy as np
 import sympy as sp
 from sympy.parsing.sympy_parser import convert_xor, parse_expr, standard_transformations
 
+from heli_sym._validate import int_digits
 from heli_sym.errors import ConfigError
 
 __all__ = [
@@ -45,6 +46,12 @@ __all__ = [
     "MAX_ORDER",
     "PSI_ORDER",
     "FUNCTIONS",
+    "MAX_CALL_DEPTH",
+    "MAX_TREE_DEPTH",
+    "MAX_DERIVATIVE_OPS",
+    "MAX_PIECES",
+    "MAX_TOTAL_OPS",
+    "MAX_EXACT_INT",
     "parse_expression",
     "PiecewiseReference",
     "smoothness",
@@ -72,6 +79,21 @@ FUNCTIONS = {
 _CASADI_MODULE = {name: f for name, (_, f) in FUNCTIONS.items()} | {"pi": math.pi}
 _OPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.BitXor, ast.USub, ast.UAdd)
 _MAX_LEN = 500
+#: Calls of :data:`FUNCTIONS` inside one another at most (``sin(cos(t))`` is 2).
+MAX_CALL_DEPTH = 4
+#: Depth of an expression's syntax tree at most (parentheses and operators nested).
+MAX_TREE_DEPTH = 60
+#: Operations (``sympy.count_ops``) of each derivative of a piece at most: the law reads orders up to
+#: :data:`MAX_ORDER`, whose size grows with nesting (20 nested sines took 83 s and 0.7 GB before this).
+MAX_DERIVATIVE_OPS = 3000
+#: Pieces of one axis at most (the step evaluates every piece; the maneuver has 6).
+MAX_PIECES = 50
+#: Operations of every derivative of every piece of a reference together at most (building one costs
+#: about a millisecond per thousand operations, and the closed-loop step evaluates them all).
+MAX_TOTAL_OPS = 20000
+#: Largest magnitude of an exact integer (or a fraction's numerator and denominator) in an expression:
+#: beyond 2^53 it is not a float any more, and CasADi takes no Python integer beyond 64 bits.
+MAX_EXACT_INT = 2**53
 
 
 # --------------------------------------------------------------------------
@@ -126,21 +148,76 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 bad = f"constant {node.value!r} is not a real number"
         elif isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Pow, ast.BitXor)):
-            sub = list(ast.walk(node.right))  # guard against e.g. 9**9**9 (huge exact integers)
+            # guard against e.g. 9**9**9 or ((99**99)**99)**99 (exact integers of millions of digits)
+            sub = [n for side in (node.left, node.right) for n in ast.walk(side)]
             nested = any(isinstance(n, ast.BinOp) and isinstance(n.op, (ast.Pow, ast.BitXor)) for n in sub)
             if nested or any(isinstance(n, ast.Constant) and isinstance(n.value, (int, float))
-                             and abs(n.value) > 100 for n in sub):
-                bad = "exponents must not contain powers or numbers above 100"
+                             and abs(n.value) > 100 for n in ast.walk(node.right)):
+                bad = "powers must not be nested (write (t**2)**3 as t**6) and exponents must be numbers up to 100"
         elif not isinstance(node, (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Load) + _OPS):
             bad = f"{type(node).__name__} is not allowed; use numbers, {names} and + - * / **"
         if bad:
             raise ConfigError(f"{where}: {bad} (in {text!r})")
+    calls, depth = _depths(tree.body)
+    if calls > MAX_CALL_DEPTH or depth > MAX_TREE_DEPTH:
+        raise ConfigError(f"{where}: expression nested too deeply ({calls} calls inside one another, limit "
+                          f"{MAX_CALL_DEPTH}; tree depth {depth}, limit {MAX_TREE_DEPTH}): write it out flatter "
+                          f"(in {text[:60]!r}{'...' if len(text) > 60 else ''})")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, int) and abs(node.value) > MAX_EXACT_INT:
+            raise ConfigError(f"{where}: the integer {_short_int(node.value)} is beyond 2^53; write it as a "
+                              f"float (e.g. 1e20) (in {text[:60]!r}{'...' if len(text) > 60 else ''})")
     local = {"t": T, "pi": sp.pi} | {name: f for name, (f, _) in FUNCTIONS.items()}
     expr = sp.sympify(parse_expr(text.strip(), local_dict=local,
                                  transformations=standard_transformations + (convert_xor,)))
     if expr.has(sp.I, sp.zoo, sp.oo, -sp.oo, sp.nan) or not expr.free_symbols <= {T}:
         raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
+    for a in expr.atoms(sp.Rational):  # what sympy folded, e.g. 99**9 (Integer is a Rational)
+        if abs(a.p) > MAX_EXACT_INT or a.q > MAX_EXACT_INT:
+            raise ConfigError(f"{where}: {text!r} holds an exact number beyond 2^53 ({_short_int(a.p)}"
+                              f"{' / ' + _short_int(a.q) if a.q != 1 else ''}); write it as a float")
+    for a in expr.atoms(sp.Float):
+        if not math.isfinite(float(a)):
+            raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
     return expr
+
+
+def _depths(node: ast.AST) -> tuple[int, int]:
+    """(calls nested inside one another, depth of the tree) below ``node``, without recursion."""
+    worst_calls, worst_depth = 0, 0
+    stack = [(node, 0, 1)]
+    while stack:
+        n, calls, depth = stack.pop()
+        calls += isinstance(n, ast.Call)
+        worst_calls, worst_depth = max(worst_calls, calls), max(worst_depth, depth)
+        stack.extend((c, calls, depth + 1) for c in ast.iter_child_nodes(n))
+    return worst_calls, worst_depth
+
+
+def _short_int(n: int) -> str:
+    """An integer for a message: itself when short, else its length."""
+    return str(n) if abs(n) < 10**20 else f"of {int_digits(n)} digits"
+
+
+def _derivatives(e: sp.Expr, where: str, budget: list[int]) -> tuple[sp.Expr, ...]:
+    """``e`` and its derivatives up to :data:`MAX_ORDER`, each at most :data:`MAX_DERIVATIVE_OPS` operations.
+
+    ``budget`` (one number, the operations the reference may still use, :data:`MAX_TOTAL_OPS` at
+    first) is reduced by this piece's operations.
+    """
+    out = [e]
+    for k in range(1, MAX_ORDER + 1):
+        d = sp.diff(out[-1], T)
+        n = sp.count_ops(d)
+        if n > MAX_DERIVATIVE_OPS:
+            raise ConfigError(f"{where}: too complex: its derivative of order {k} has {n} operations (limit "
+                              f"{MAX_DERIVATIVE_OPS}; the law reads orders up to {MAX_ORDER}); simplify the expression")
+        budget[0] -= n
+        if budget[0] < 0:
+            raise ConfigError(f"{where}: the reference is too complex: its pieces' derivatives have more than "
+                              f"{MAX_TOTAL_OPS} operations together; use fewer or simpler pieces")
+        out.append(d)
+    return tuple(out)
 
 
 # --------------------------------------------------------------------------
@@ -178,16 +255,20 @@ class PiecewiseReference:
         if unknown:
             raise ConfigError(f"reference: unknown axis {unknown[0]!r}; use {', '.join(AXES)}")
         self.name = str(name)
-        self._pieces = {a: self._build_axis(a, pieces.get(a, [(None, 0)])) for a in AXES}
+        budget = [MAX_TOTAL_OPS]
+        self._pieces = {a: self._build_axis(a, pieces.get(a, [(None, 0)]), budget) for a in AXES}
         self._untils = {a: np.array([p.until for p in self._pieces[a][:-1]], dtype=float) for a in AXES}
         self._np = {a: [sp.lambdify(T, list(p.derivs), modules="numpy") for p in ps] for a, ps in self._pieces.items()}
         self._ca = {a: [sp.lambdify(T, list(p.derivs), modules=[_CASADI_MODULE]) for p in ps]
                     for a, ps in self._pieces.items()}
 
     @staticmethod
-    def _build_axis(axis: str, items: Sequence[tuple[Any, Any]]) -> tuple[_Piece, ...]:
+    def _build_axis(axis: str, items: Sequence[tuple[Any, Any]], budget: list[int]) -> tuple[_Piece, ...]:
         if not items:
             raise ConfigError(f"reference.{axis}: needs at least one piece")
+        if len(items) > MAX_PIECES:
+            raise ConfigError(f"reference.{axis}: {len(items)} pieces, at most {MAX_PIECES}; the step evaluates "
+                              "every piece, so split the flight or join pieces")
         out, last = [], -math.inf
         for i, (until, expr) in enumerate(items):
             where = f"reference.{axis}[{i}]"
@@ -207,7 +288,7 @@ class PiecewiseReference:
             if not e.free_symbols <= {T}:
                 raise ConfigError(f"{where}.expr: only the symbol t is allowed, got {sorted(map(str, e.free_symbols))}")
             src = expr if isinstance(expr, str) else str(e)
-            out.append(_Piece(until, e, src, tuple(sp.diff(e, T, k) for k in range(MAX_ORDER + 1))))
+            out.append(_Piece(until, e, src, _derivatives(e, f"{where}.expr", budget)))
         return tuple(out)
 
     # ---- introspection ---------------------------------------------------

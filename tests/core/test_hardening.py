@@ -134,6 +134,7 @@ BAD_GAINS = [
     ("[ftdo]\nL1 = inf\n", r"ftdo\.L1: must be finite, got inf"),
     ("[surface]\nLambda3 = [1.0, -inf, 1.0]\n", r"surface\.Lambda3\[1\]: must be finite"),
     ("[helicopter]\nm = 0\n", r"helicopter\.m: mass must be > 0"),
+    ("[csmc]\nK_psi = " + "9" * 330 + "\n", r"csmc\.K_psi: must be finite, got an integer of 330 digits"),
 ]
 
 
@@ -165,6 +166,10 @@ BAD_SCENARIOS = [
     ("duration = nan\nreference = \"hover\"\n", "duration: must be finite"),
     ("duration = \"abc\"\nreference = \"hover\"\n", "duration: unknown name 'abc'"),
     ("duration = true\nreference = \"hover\"\n", "duration: expected a number"),
+    ("duration = " + "9" * 330 + "\nreference = \"hover\"\n", "duration: must be finite, got an integer of 330"),
+    ("duration = 1\n[reference]\nx = \"((((99**99)**99)**99)**99)\"\n", "powers must not be nested"),
+    ("duration = 1\nreference = \"hover\"\n[initial]\nattitude = [0, 0, \"(99**99)**99\"]\n", "not be nested"),
+    ("duration = 1\n[reference]\nx = \"" + "sin(" * 20 + "t" + ")" * 20 + "\"\n", "nested too deeply"),
     ("reference = \"hover\"\n", "missing required key 'duration'"),
     ("duration = 1\nreference = \"loop-the-loop\"\n", "unknown reference 'loop-the-loop'"),
     ("duration = 1\nreference = 3\n", "reference: expected a builtin name or a table"),
