@@ -347,8 +347,9 @@ class MPCGains(_Validated):
     u_upper: Vec4 = (0.3, 0.2, 0.2, 0.4)
 
 
-#: Upper bound on the NMPC horizon in shooting intervals (the NLP grows with N; 30 by default).
-MAX_MPC_INTERVALS = 2000
+#: Upper bound on the NMPC horizon in shooting intervals (30 by default).  Building the solver grows
+#: faster than N (7 s and 0.2 GB at 200, 40 s and 0.65 GB at 500; 2000 ran out of memory after 5 min).
+MAX_MPC_INTERVALS = 200
 
 
 def mpc_rules(values: Any, prefix: str, error: type[HeliSymError]) -> None:

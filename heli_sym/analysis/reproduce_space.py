@@ -46,13 +46,19 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["BIN_S", "EFFECT_KEYS", "Assumption", "Space", "load_space", "space_from_dict", "flight_plan",
+__all__ = ["BIN_S", "EFFECT_KEYS", "MAX_SEEDS", "MAX_FACTORIAL", "MAX_ASSUMPTIONS", "MAX_OPTIONS", "Assumption", "Space", "load_space", "space_from_dict", "flight_plan",
            "merge_effects"]
 
 #: Width (s) of the bins in which a flight's squared signals are summed; settle times are multiples of it.
 BIN_S = 0.5
 #: Keys an option's effects may have.
 EFFECT_KEYS = ("gains", "initial", "disturbance", "settle_s")
+#: Sizes a space may have at most (a study flies every hypothesis it tries for every seed and controller):
+#: seeds, hypotheses of a full factorial, assumptions, options of one assumption.
+MAX_SEEDS = 64
+MAX_FACTORIAL = 1024
+MAX_ASSUMPTIONS = 16
+MAX_OPTIONS = 32
 _SETTINGS = ("scenario", "duration", "seeds", "max_factorial", "max_passes")
 _QUICK = ("seeds", "duration")
 _ASSUMPTION = ("name", "justification", "default", "quick", "options")
@@ -204,14 +210,19 @@ def _space(data: Any, source: str, quick: bool) -> Space:
     seeds = settings.get("seeds", [0, 1, 2])
     if not isinstance(seeds, list) or not seeds:
         raise ConfigError(f"settings.seeds: expected a non-empty list of integers, got {seeds!r}")
+    if len(seeds) > MAX_SEEDS:
+        raise ConfigError(f"settings.seeds: {len(seeds)} seeds, at most {MAX_SEEDS} (every hypothesis is flown "
+                          "for each); use fewer")
     seeds_t = tuple(integer(s, f"settings.seeds[{i}]", minimum=0) for i, s in enumerate(seeds))
     if len(set(seeds_t)) != len(seeds_t):
         raise ConfigError(f"settings.seeds: repeated seed in {list(seeds_t)}")
-    max_fact = integer(settings.get("max_factorial", 64), "settings.max_factorial", minimum=1)
+    max_fact = integer(settings.get("max_factorial", 64), "settings.max_factorial", minimum=1, maximum=MAX_FACTORIAL)
     max_passes = integer(settings.get("max_passes", 3), "settings.max_passes", minimum=1, maximum=20)
     raw = data.get("assumption")
     if not isinstance(raw, list) or not raw:
         raise ConfigError("assumption: expected at least one [[assumption]] table")
+    if len(raw) > MAX_ASSUMPTIONS:
+        raise ConfigError(f"assumption: {len(raw)} assumptions, at most {MAX_ASSUMPTIONS}")
     assumptions = []
     for i, a in enumerate(raw):
         assumptions.append(_assumption(a, f"assumption[{i}]", scenario))
@@ -238,6 +249,8 @@ def _assumption(a: Any, where: str, scenario: Scenario) -> Assumption:
     opts = a["options"]
     if not isinstance(opts, Mapping) or not opts:
         raise ConfigError(f"{where}.options: expected a table of at least one option")
+    if len(opts) > MAX_OPTIONS:
+        raise ConfigError(f"{where}.options: {len(opts)} options, at most {MAX_OPTIONS}")
     options = {str(k): _effects(v, f"{where}.options.{k}", scenario) for k, v in opts.items()}
     default = a["default"]
     if default not in options:

@@ -24,12 +24,41 @@ from heli_sym.params import load_gains
 from heli_sym.sim.disturbance import disturbance_table, make_disturbance
 from heli_sym.sim.scenario import Scenario, load_scenario
 
-__all__ = ["MAX_TASKS", "MAX_WORKERS", "known_controllers", "prepare", "check_out_dir", "cap_workers",
+__all__ = ["MAX_TASKS", "MAX_WORKERS", "MAX_FLIGHT_S", "known_controllers", "prepare", "check_size", "check_out_dir",
+           "cap_workers",
            "usable_cores"]
 
 #: Largest campaign (tasks) and cluster accepted.
 MAX_TASKS = 100_000
 MAX_WORKERS = 256
+#: Seconds of flight a campaign may ask for at most (runs times their duration): 10^7 s is about
+#: three hours of compiled CSMC flights on one worker, days of NMPC ones.
+MAX_FLIGHT_S = 1e7
+
+
+def check_size(n_tasks: int, duration: float, what: str = "campaign") -> None:
+    """Refuse a campaign of more than :data:`MAX_TASKS` runs or :data:`MAX_FLIGHT_S` seconds of flight.
+
+    Parameters
+    ----------
+    n_tasks : int
+        Runs of the campaign (every controller and grid point).
+    duration : float
+        Seconds flown by each run.
+    what : str, default "campaign"
+        Names the campaign in the message (``"sweep"``).
+
+    Raises
+    ------
+    ConfigError
+        Too many runs or seconds (one line with what to change).
+    """
+    if n_tasks > MAX_TASKS:
+        raise ConfigError(f"{what} of {n_tasks} runs exceeds {MAX_TASKS}; use fewer runs"
+                          + (", values" if what == "sweep" else "") + " or controllers")
+    if n_tasks * duration > MAX_FLIGHT_S:
+        raise ConfigError(f"{what} of {n_tasks} runs of {duration:g} s is {n_tasks * duration:.3g} s of flight, more "
+                          f"than {MAX_FLIGHT_S:g} s; use fewer or shorter runs")
 
 
 def _int(value: Any, what: str, lo: int, hi: int | None = None) -> int:
@@ -174,7 +203,9 @@ def check_out_dir(out_dir: str | Path | None) -> Path | None:
     Parameters
     ----------
     out_dir : str, Path or None
-        Created when missing.
+        The folder; a missing one is not created here (the campaign's files are written
+        there at the end, :func:`heli_sym.campaign.outputs.finish`), its nearest existing
+        parent is checked instead, so a campaign that fails leaves no empty folder behind.
 
     Returns
     -------
@@ -184,14 +215,18 @@ def check_out_dir(out_dir: str | Path | None) -> Path | None:
     Raises
     ------
     ConfigError
-        The folder cannot be created or written.
+        The folder (or the parent it would be created in) is not a folder or cannot be written.
     """
     if out_dir is None:
         return None
     out = Path(out_dir)
+    where = out
+    while not where.exists() and where != where.parent:  # the nearest existing folder on its path
+        where = where.parent
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=out, prefix=".probe.", suffix=".tmp")
+        if not where.is_dir():
+            raise NotADirectoryError(20, "Not a directory")
+        fd, probe = tempfile.mkstemp(dir=where, prefix=".probe.", suffix=".tmp")
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:

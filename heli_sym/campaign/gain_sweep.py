@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
-from heli_sym.campaign.arguments import MAX_TASKS, cap_workers, check_out_dir, prepare
+from heli_sym.campaign.arguments import cap_workers, check_out_dir, check_size, prepare
 from heli_sym.campaign.outputs import finish
 from heli_sym.campaign.parameters import parse_parameter, sweep_values
 from heli_sym.campaign.result import CampaignResult
@@ -100,8 +100,7 @@ def sweep(controller: str | Sequence[str] = "csmc", scenario: Any = "hover", par
         v2 = sweep_values(values2, "values2")
         params.append(p2)
     n_tasks = len(prep["names"]) * len(v1) * max(1, len(v2)) * prep["runs"]
-    if n_tasks > MAX_TASKS:  # before the grid is built (two long value lists multiply)
-        raise ConfigError(f"sweep of {n_tasks} runs exceeds {MAX_TASKS}; use fewer values or runs")
+    check_size(n_tasks, prep["scenario"].duration, "sweep")  # before the grid is built (two long lists multiply)
     if v2:
         grid = [(a, b) for a in v1 for b in v2]
     cap_workers(prep, n_tasks)

@@ -9,13 +9,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
-from heli_sym.campaign.arguments import MAX_TASKS, cap_workers, check_out_dir, prepare
+from heli_sym.campaign.arguments import cap_workers, check_out_dir, check_size, prepare
 from heli_sym.campaign.outputs import finish
 from heli_sym.campaign.result import RUNTIME_COLUMNS, RUNTIME_SUMMARY_KEYS, CampaignResult
 from heli_sym.campaign.runner import execute
 from heli_sym.campaign.summary import collect, format_summary
 from heli_sym.campaign.tasks import make_spec
-from heli_sym.errors import ConfigError
 
 __all__ = ["montecarlo", "default_campaign"]
 
@@ -72,9 +71,8 @@ def montecarlo(controller: str | Sequence[str] = "csmc", scenario: Any = "hover"
         (before any run).  A run that diverges does not raise: it is a row with ``diverged=True``.
     """
     prep = prepare(controller, scenario, runs, seed, workers, scheduler, duration, gains, disturbance, backend)
+    check_size(len(prep["names"]) * prep["runs"], prep["scenario"].duration)
     out = check_out_dir(out_dir)
-    if len(prep["names"]) * prep["runs"] > MAX_TASKS:
-        raise ConfigError(f"campaign of {len(prep['names']) * prep['runs']} runs exceeds {MAX_TASKS}")
     cap_workers(prep, len(prep["names"]) * prep["runs"])
     specs = [make_spec(prep, n, prep["gains"], i, {}, n) for n in prep["names"] for i in range(prep["runs"])]
     rows, info = execute(specs, prep, progress, warmup, "montecarlo")

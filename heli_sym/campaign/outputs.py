@@ -213,6 +213,10 @@ def finish(result: CampaignResult, out: Path | None) -> CampaignResult:
         ``result``, with ``files`` and the JSON-ready ``summary``.
     """
     if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)  # checked before the campaign, created only now
+        except OSError as exc:
+            raise write_error(out, exc) from None
         result.files = write_outputs(result, out)
         result.summary["files"] = [p.name for p in result.files]
     result.summary = jsonable(result.summary)

@@ -262,6 +262,13 @@ BAD = {
     "no assumptions": ("[settings]\nseeds = [0]\n", "at least one [[assumption]]"),
     "malformed": ("[[assumption]\n", "is not valid TOML"),
     "bad seeds": ('[settings]\nseeds = [0, 0]\n', "repeated seed"),
+    "too many seeds": (f'[settings]\nseeds = {list(range(65))}\n', "65 seeds, at most 64"),
+    "huge factorial": ('[settings]\nmax_factorial = 1000000000000\n[[assumption]]\nname="a"\njustification="j"\n'
+                       'default="x"\n[assumption.options]\nx = {}\n', "max_factorial: must be <= 1024"),
+    "too many options": ('[[assumption]]\nname="a"\njustification="j"\ndefault="o0"\n[assumption.options]\n'
+                         + "".join(f"o{i} = {{}}\n" for i in range(33)), "33 options, at most 32"),
+    "too many assumptions": ("".join(f'[[assumption]]\nname="a{i}"\njustification="j"\ndefault="x"\n'
+                                     '[assumption.options]\nx = {}\n' for i in range(17)), "17 assumptions, at most 16"),
 }
 
 

@@ -204,6 +204,8 @@ def test_parameters_parse_and_apply():
     ({"gains": "paper-typo"}, "unknown gain set"),
     ({"disturbance": "storm"}, "unknown disturbance"),
     ({"backend": "gpu"}, "unknown backend"),
+    ({"runs": 100_000, "duration": 3600.0}, r"3\.6e\+08 s of flight, more than 1e\+07 s; use fewer or shorter"),
+    ({"runs": 100_000, "controller": "csmc,smc"}, "200000 runs exceeds 100000; use fewer runs or controllers"),
 ])
 def test_bad_campaign_arguments_fail_before_any_cluster_starts(kwargs, match):
     with pytest.raises(HeliSymError, match=match) as info:
@@ -226,11 +228,12 @@ def test_unwritable_output_folder_fails_before_running(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
-def test_unreachable_scheduler_is_a_one_line_config_error(monkeypatch):
+def test_unreachable_scheduler_is_a_one_line_config_error(monkeypatch, tmp_path):
     monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT_S", 1.0)
     with pytest.raises(ConfigError, match="cannot use the Dask scheduler") as info:
-        montecarlo("csmc", runs=1, duration=0.1, scheduler="tcp://127.0.0.1:9")
+        montecarlo("csmc", runs=1, duration=0.1, scheduler="tcp://127.0.0.1:9", out_dir=tmp_path / "new" / "out")
     assert "\n" not in str(info.value)
+    assert not (tmp_path / "new").exists()  # a campaign that fails creates no (empty) output folder
 
 
 def test_local_cluster_leaves_this_process_environment_alone():

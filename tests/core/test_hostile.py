@@ -364,12 +364,22 @@ def test_report_seed_out_of_range_is_a_usage_error(tmp_path, seed):
 
 def test_the_documented_limits_are_the_enforced_ones():
     from heli_sym._validate import MAX_NAME_LENGTH
-    from heli_sym.campaign.arguments import MAX_TASKS, MAX_WORKERS
+    from heli_sym.campaign.arguments import MAX_FLIGHT_S, MAX_TASKS, MAX_WORKERS
     from heli_sym.conventions import CONVENTIONS
     from heli_sym.sim.scenario import MAX_DURATION
 
     text = " ".join(t for sec, _, t in CONVENTIONS if sec == "Limits on inputs")
     assert fileio.MAX_INPUT_BYTES == 1 << 20 and "1 MiB" in text
     for value in (fileio.MAX_NESTING, MAX_NAME_LENGTH, MAX_DURATION, MAX_GUST_COMPONENTS, MAX_MPC_INTERVALS,
-                  MAX_SWEEP_VALUES, MAX_TASKS, MAX_WORKERS):
+                  MAX_SWEEP_VALUES, MAX_TASKS, MAX_WORKERS, MAX_FLIGHT_S):
         assert f" {value:g} " in text, value
+    from heli_sym.analysis import reproduce_space as rs
+    from heli_sym.sim import reference as ref
+
+    ref_text = " ".join(t for sec, topic, t in CONVENTIONS if topic == "Reference expressions")
+    for value in (ref.MAX_CALL_DEPTH, ref.MAX_DERIVATIVE_OPS, ref.MAX_TOTAL_OPS, ref.MAX_PIECES, ref.MAX_ORDER):
+        assert f" {value} " in ref_text, value
+    assert ref.MAX_EXACT_INT == 2**53 and "2^53" in ref_text
+    space_text = " ".join(t for sec, topic, t in CONVENTIONS if topic == "Reproduction spaces")
+    for value in (rs.MAX_ASSUMPTIONS, rs.MAX_OPTIONS, rs.MAX_SEEDS, rs.MAX_FACTORIAL):
+        assert f" {value} " in space_text, value
