@@ -74,6 +74,8 @@ def probe_scheduler(address: str, timeout: float = CONTACT_TIMEOUT_S) -> dict[st
             host, port = parse_host_port(loc)
         except ValueError as exc:
             raise _fail(address, str(exc)) from None
+        if not 0 < port <= 65535:  # a larger port wraps around in the OS: another port would be reached
+            raise _fail(address, f"port {port} is not a TCP port (1..65535)")
         try:
             socket.create_connection((host, port), timeout=timeout).close()
         except socket.timeout:

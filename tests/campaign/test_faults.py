@@ -103,6 +103,18 @@ def test_a_refused_scheduler_is_reported_by_the_probe_itself():
     assert time.monotonic() - t0 < 5  # not retried until the 30 s timeout
 
 
+@pytest.mark.parametrize("port", [0, 65536, 70000])
+def test_a_port_out_of_range_is_refused_before_any_connection(port, monkeypatch):
+    import socket
+
+    def no(*a, **k):
+        raise AssertionError("connected")  # 70000 would reach port 4464 (the OS keeps 16 bits)
+
+    monkeypatch.setattr(socket, "create_connection", no)
+    with pytest.raises(ConfigError, match=f"port {port} is not a TCP port"):
+        probe_scheduler(f"tcp://127.0.0.1:{port}", timeout=5)
+
+
 def test_montecarlo_on_a_refused_scheduler_is_one_line():
     proc = run_cli("montecarlo", "--runs", "2", "--scheduler", f"127.0.0.1:{free_port()}", timeout=60)
     assert proc.returncode == 2
