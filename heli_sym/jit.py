@@ -96,6 +96,16 @@ def find_compiler() -> str | None:
     return None
 
 
+def _no_compiler() -> str:
+    """Why :func:`find_compiler` found none, in one line: ``$CC``'s value when it is set."""
+    if "CC" in os.environ:
+        if not os.environ["CC"].strip():
+            return "no C compiler found: CC is set empty (unset it to use cc, gcc or clang)"
+        return (f"no C compiler found: CC={os.environ['CC']!r} is not an executable on PATH (CC names the "
+                "compiler alone, without flags; unset CC to use cc, gcc or clang)")
+    return "no C compiler found (cc, gcc or clang, or set CC)"
+
+
 def note(message: str) -> None:
     """Print a one-line note to stderr once per process."""
     if message not in _NOTED:
@@ -117,8 +127,8 @@ def resolve_backend(backend: str) -> str:
         return backend
     if find_compiler() is None:
         if backend == "c":
-            raise HeliSymError("backend 'c' needs a C compiler (cc, gcc or clang, or set CC); use backend 'casadi'")
-        note("no C compiler found (cc/gcc/clang or $CC): using the CasADi virtual machine (slower)")
+            raise HeliSymError(f"backend 'c' needs a C compiler ({_no_compiler()}); use backend 'casadi'")
+        note(f"{_no_compiler()}: using the CasADi virtual machine (slower)")
         return "casadi"
     return "c"
 
@@ -307,8 +317,12 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         proc = subprocess.run([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            first = (proc.stderr.strip().splitlines() or ["(no output)"])[0]
-            raise CompileError(f"compiling {name} failed: {first}")
+            first = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[0]
+            raise CompileError(f"compiling {name} with {compiler} failed (exit {proc.returncode}): {first}; "
+                               "fix the compiler (or CC), or run with --backend casadi")
+        if not tmp_so.is_file():  # e.g. CC=/bin/true: "success" without a library
+            raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
+                               "fix the compiler (or CC), or run with --backend casadi")
         _install(tmp_so, so)
 
 
@@ -473,7 +487,7 @@ def _target(name: str, src: str, compiler: str | None) -> tuple[str, Path]:
     """The compiler to use (:func:`find_compiler` by default) and the cached library of ``src``."""
     compiler = compiler or find_compiler()
     if compiler is None:
-        raise HeliSymError("no C compiler found (cc, gcc or clang, or set CC)")
+        raise HeliSymError(_no_compiler())
     return compiler, source_library_path(name, src, compiler)
 
 

@@ -367,7 +367,19 @@ def test_compiler_that_is_not_on_path_falls_back(monkeypatch, capsys):
     monkeypatch.setattr(jit, "_NOTED", set())
     code, _, err = run(capsys, ["simulate", "--duration", "0.2"])
     assert code == 0
-    assert_one_line(err, "no C compiler found")
+    assert_one_line(err, "no C compiler found: CC='/nonexistent/bin/cc' is not an executable.*virtual machine")
+
+
+@pytest.mark.parametrize("cc, needle", [("false", r"with \S*false failed \(exit 1\): \(no output\); fix the compiler"),
+                                        ("true", r"\S*true exited 0 but wrote no library; fix the compiler")])
+def test_a_broken_compiler_is_named_with_what_to_do(monkeypatch, tmp_path, capsys, cc, needle):
+    monkeypatch.setenv("CC", cc)
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(step, "CHUNK_MEMO", {})
+    code, _, err = run(capsys, ["simulate", "--duration", "0.2", "--backend", "c"])
+    assert code == 1
+    assert_one_line(err, needle + ".*--backend casadi")
+    assert not [p for p in leftovers(tmp_path / "cache") if p.endswith(".so")]
 
 
 def test_broken_compiler_fails_in_one_line_and_caches_nothing(monkeypatch, tmp_path, capsys):
