@@ -318,11 +318,12 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
                               capture_output=True, text=True)
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[0]
+            first = first.replace(f"{tmp}{os.sep}", "")  # the file's name, not its temporary folder
             raise CompileError(f"compiling {name} with {compiler} failed (exit {proc.returncode}): {first}; "
-                               "fix the compiler (or CC), or run with --backend casadi")
+                               "check the compiler (CC) or run with --backend casadi")
         if not tmp_so.is_file():  # e.g. CC=/bin/true: "success" without a library
             raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
-                               "fix the compiler (or CC), or run with --backend casadi")
+                               "check the compiler (CC) or run with --backend casadi")
         _install(tmp_so, so)
 
 

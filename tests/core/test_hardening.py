@@ -370,8 +370,8 @@ def test_compiler_that_is_not_on_path_falls_back(monkeypatch, capsys):
     assert_one_line(err, "no C compiler found: CC='/nonexistent/bin/cc' is not an executable.*virtual machine")
 
 
-@pytest.mark.parametrize("cc, needle", [("false", r"with \S*false failed \(exit 1\): \(no output\); fix the compiler"),
-                                        ("true", r"\S*true exited 0 but wrote no library; fix the compiler")])
+@pytest.mark.parametrize("cc, needle", [("false", r"with \S*false failed \(exit 1\): \(no output\); check the compiler \(CC\)"),
+                                        ("true", r"\S*true exited 0 but wrote no library; check the compiler \(CC\)")])
 def test_a_broken_compiler_is_named_with_what_to_do(monkeypatch, tmp_path, capsys, cc, needle):
     monkeypatch.setenv("CC", cc)
     monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path / "cache"))

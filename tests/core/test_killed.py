@@ -106,7 +106,7 @@ def test_a_rejected_source_is_compiled_once_per_process(tmp_path, monkeypatch):
     monkeypatch.setattr(jit.subprocess, "run", counting)
     src = "this is not C;\n"
     for _ in range(3):
-        with pytest.raises(jit.CompileError, match="compiling broken failed"):
+        with pytest.raises(jit.CompileError, match=r"compiling broken with \S+ failed \(exit 1\): broken\.c:1:1: error"):
             jit.build_source("broken", src)
     assert len(runs) == 1
     with pytest.raises(jit.CompileError):  # the loading path too
