@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import signal
 import sys
 import threading
@@ -42,6 +43,14 @@ def _emit_json(data: Any, target: str | None) -> None:
     text = json.dumps(data, indent=2, sort_keys=True, default=str) + "\n"
     if target == "-":
         sys.stdout.write(text)
+    elif Path(target).is_symlink() or (Path(target).exists() and not Path(target).is_file()):
+        # /dev/stdout (a link to a pipe or a terminal), a device, a link the user made: written through, in
+        # place; renaming a new file over it would replace the link itself (as root, /dev/stdout)
+        try:
+            with open(target, "w", encoding="utf-8") as f:
+                f.write(text)
+        except OSError as exc:
+            raise HeliSymError(f"cannot write {target}: {exc.strerror or exc}") from None
     else:
         atomic_write_text(Path(target), text)
 
@@ -52,6 +61,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
     from heli_sym.report.verdicts import claim_verdict
     from heli_sym.verify.claims import derive
 
+    _check_writable(None if args.check else args.out, args.json)
     der = derive()
     verdicts = [claim_verdict(c.to_dict()) for c in der.claims]
     if args.json is not None:
@@ -106,7 +116,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     from heli_sym.params import load_gains
 
-    _check_writable(args.json)
+    _check_writable(json_file=args.json)
     from heli_sym.sim.scenario import load_scenario
 
     gains = load_gains(args.gains)  # a bad gain file is one line, before any progress line
@@ -130,13 +140,22 @@ def _failing_conditions(gains_arg: str, controller: str) -> list[str]:
     return [c.id for c in preflight_checks(load_gains(gains_arg), controller) if c.status == "fail"]
 
 
-def _check_writable(*targets: str | None) -> None:
-    """Fail before the work when an output cannot be written (usage error)."""
-    for target in targets:
+def _check_writable(folder: str | None = None, json_file: str | None = None) -> None:
+    """Fail before the work when an output cannot be written (usage error).
+
+    ``folder`` is an output folder (made when missing), ``json_file`` a file (``-`` is stdout).
+    """
+    for target, is_file in ((folder, False), (json_file, True)):
         if target in (None, "-"):
             continue
         p = Path(str(target))
-        parent = p if p.suffix == "" else p.parent
+        if str(target) == "" or (is_file and p.is_dir()):
+            raise HeliSymError(f"cannot write {str(target)!r}: a file name is needed (use - for stdout)")
+        if is_file and p.exists():
+            if not os.access(p, os.W_OK):
+                raise HeliSymError(f"cannot write {target}: not writable")
+            continue  # an existing file is replaced; a link, a pipe or a device (/dev/stdout) is written through
+        parent = p.parent if is_file else p
         existing = next((q for q in [parent, *parent.parents] if q.exists()), None)
         if existing is not None and not existing.is_dir():
             raise HeliSymError(f"cannot write {target}: {existing} is not a directory")
@@ -232,7 +251,7 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     from heli_sym.analysis.discretization import discretization_study
     from heli_sym.plots.discretization import discretization_figure
 
-    _check_writable(args.json)
+    _check_writable(args.out, args.json)
     result = discretization_study(quick=args.quick, backend=args.backend)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -297,7 +316,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from heli_sym.analysis.bench import STAGES, bench_document, format_report, missed_targets, run_benchmarks
 
-    _check_writable(args.json)
+    _check_writable(json_file=args.json)
     bar = Progress("heli-sym bench", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     res = run_benchmarks(quick=args.quick, progress=bar)
     bar.close()
@@ -362,15 +381,10 @@ def _emit_campaign(result: Any, args: argparse.Namespace) -> None:
         from heli_sym.campaign import format_summary
 
         print(format_summary(result))
-    if args.json is not None:
-        text = json.dumps(result.summary, indent=2, sort_keys=True) + "\n"
-        if args.json == "-":
-            sys.stdout.write(text)
-        else:
-            try:
-                atomic_write_text(Path(args.json), text)
-            except OSError as exc:
-                raise HeliSymError(f"cannot write {args.json}: {exc.strerror or exc}") from None
+    try:
+        _emit_json(result.summary, args.json)
+    except OSError as exc:
+        raise HeliSymError(f"cannot write {args.json}: {exc.strerror or exc}") from None
 
 
 def _campaign_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -383,6 +397,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     """``heli-sym montecarlo``: exit 1 when a run diverged or failed, else 0."""
     from heli_sym.campaign import montecarlo
 
+    _check_writable(json_file=args.json)
     res = montecarlo(**_campaign_kwargs(args))
     _emit_campaign(res, args)
     return 1 if res.n_diverged or res.n_errors else 0
@@ -392,6 +407,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``heli-sym sweep``: divergence at grid points is a result (exit 0); exit 1 only for failed runs."""
     from heli_sym.campaign import sweep
 
+    _check_writable(json_file=args.json)
     res = sweep(param=args.param, values=args.values, param2=args.param2, values2=args.values2,
                 **_campaign_kwargs(args))
     _emit_campaign(res, args)

@@ -465,3 +465,46 @@ def test_backends_agree_on_a_1s_hover(tmp_path, capsys, controller):
         assert abs(nc[k] - nv[k]) <= 1e-9 * max(1.0, abs(nv[k])), k
     for name in ("x", "u", "memory", "x_final"):
         assert np.max(np.abs(ac[name] - av[name])) <= 1e-9, name
+
+
+# ----------------------------------------------------------------------------------------
+# outputs that cannot be written are refused before the work
+# ----------------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [
+    ["montecarlo", "--runs", "2", "--duration", "0.1", "--workers", "1", "--json", "{file}/x.json"],
+    ["sweep", "--param", "csmc.K_psi", "--values", "1,2", "--duration", "0.1", "--workers", "1",
+     "--json", "{file}/x.json"],
+    ["discretization", "--quick", "--out", "{file}"],
+    ["derive", "--out", "{file}"],
+    ["derive", "--out", "{tmp}/d", "--json", "{file}/x.json"],
+    ["simulate", "--duration", "0.1", "--json", ""],
+    ["simulate", "--duration", "0.1", "--json", "{tmp}"],
+])
+def test_an_output_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys, monkeypatch, argv):
+    import time
+
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    started = []
+    monkeypatch.setattr("heli_sym.campaign.runner.execute", lambda *a, **k: started.append(1))
+    monkeypatch.setattr("heli_sym.analysis.discretization.discretization_study", lambda **k: started.append(1))
+    monkeypatch.setattr("heli_sym.verify.claims.derive", lambda: started.append(1))
+    argv = [a.format(file=blocker, tmp=tmp_path) for a in argv]
+    t0 = time.monotonic()
+    code, _, err = run(capsys, argv)
+    assert code == 2 and not started, err
+    assert_one_line(err, "cannot write")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # nothing made
+
+
+def test_json_through_a_link_or_to_a_device_is_written_in_place(tmp_path, capsys):
+    """A link (e.g. /dev/stdout) is written through, never replaced by a new file renamed over it."""
+    real = tmp_path / "real.json"
+    real.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", str(link)])
+    assert code == 0, err
+    assert link.is_symlink() and json.loads(real.read_text())["rms_error"]
+    code, _, _ = run(capsys, ["simulate", "--duration", "0.1", "--json", "/dev/null"])
+    assert code == 0 and Path("/dev/null").is_char_device()
