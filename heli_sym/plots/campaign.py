@@ -85,6 +85,10 @@ def _ok_values(rows: list[dict[str, Any]], controller: str, metric: str) -> np.n
 def _runs_panel(ax: Any, names: Sequence[str], data: list[np.ndarray], xlabel: str) -> None:
     """Every run a dot, one row per controller, its mean a black tick and its range in % at the right."""
     keep = [(i, n, d) for i, (n, d) in enumerate(zip(names, data)) if d.size]
+    ax.set_xlabel(xlabel)
+    if not keep:
+        _nothing_finished(ax)
+        return
     for row, (i, n, d) in enumerate(keep):
         st = controller_style(n, i)
         # the runs spread over the row's height in run order: every dot visible, the same picture every time
@@ -97,7 +101,13 @@ def _runs_panel(ax: Any, names: Sequence[str], data: list[np.ndarray], xlabel: s
                     textcoords="offset points", va="center", fontsize=8)
     ax.set_yticks(range(len(keep)), [n for _, n, _ in keep])
     ax.set_ylim(len(keep) - 0.5, -0.5)  # the first controller on top, as in the tables
-    ax.set_xlabel(xlabel)
+
+
+def _nothing_finished(ax: Any) -> None:
+    """An empty panel that says why: no run of any controller finished."""
+    ax.text(0.5, 0.5, "no run finished", transform=ax.transAxes, ha="center", va="center", color="0.35")
+    ax.set_xticks([])
+    ax.set_yticks([])
 
 
 def montecarlo_figures(summary: Mapping[str, Any], rows: list[dict[str, Any]],
@@ -142,6 +152,8 @@ def montecarlo_figures(summary: Mapping[str, Any], rows: list[dict[str, Any]],
                     keep = [(n, d) for n, d in zip(names, data) if d.size]
                     if keep:
                         ax.boxplot([d for _, d in keep], tick_labels=[n for n, _ in keep])
+                    else:
+                        _nothing_finished(ax)
                     ax.set_ylabel(f"{group.replace('_', ' ')} {e} [{_unit(e)}]")
                 ax.set_title(e)
                 ax.grid(alpha=0.3)

@@ -70,3 +70,16 @@ def test_every_run_is_a_dot_in_its_controllers_row_with_the_mean_and_range():
     means = [ln.get_xdata()[0] for ln in ax.lines]
     assert means == [sum(0.1 + 0.01 * k for k in range(6)) / 6, 2.0]
     assert [t.get_text() for t in ax.texts] == ["40 %", "0 %"]  # (0.15 - 0.10) / 0.125; no spread
+
+
+def test_a_campaign_where_no_run_finished_draws_empty_panels_without_warnings():
+    import warnings
+
+    rows = [dict(r, status="diverged") for r in _rows()]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # matplotlib's singular-limits warning is an error here
+        figs = montecarlo_figures(SUMMARY, rows, ENTRIES)
+        for fig in figs.values():
+            fig.canvas.draw()
+    for fig in figs.values():
+        assert all([t.get_text() for t in ax.texts] == ["no run finished"] for ax in fig.axes)
