@@ -179,7 +179,9 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
     meanwhile is raised once it is whole) and every worker awaited; with one, the
     contact is bounded by :func:`~heli_sym.campaign.contact.open_client`
     (:data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` per contact, :data:`SCHEDULER_TIMEOUT_S`
-    for the first worker).  The client, then the cluster, are closed in at most 10 s each.
+    for the first worker), and dask's loggers are muted while the client is open (a
+    scheduler lost mid-campaign logged 35 lines of tracebacks; its runs are error rows).
+    The client, then the cluster, are closed in at most 10 s each.
 
     Parameters
     ----------
@@ -210,7 +212,11 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
                 stack.callback(mute)  # pushed last: runs before the closes
                 client.wait_for_workers(workers)
         else:
+            mute = _muted_teardown(stack)
             client = stack.enter_context(open_client(scheduler, CONTACT_TIMEOUT_S, SCHEDULER_TIMEOUT_S))
+            # a scheduler lost mid-campaign: the client logs its reconnection attempts with tracebacks, while
+            # each run it took becomes an error row of the summary (one place, one line each)
+            mute()
         yield client
 
 

@@ -338,3 +338,13 @@ def test_throughput_report_prints_the_ratio_against_the_target():
                             "task_wall_s_mean": 0.2, "compiled_once_per_worker": True} for w in (1, 2)}}
     text = format_throughput(fake)
     assert "1.80x" in text and f">= {TARGET_SPEEDUP:g}x" in text and "met" in text
+
+
+def test_dask_logs_are_muted_while_a_client_of_a_given_scheduler_is_open(scheduler):
+    import logging
+
+    lg = logging.getLogger("distributed.client")
+    before = lg.level
+    with runner.cluster_client(1, scheduler):
+        assert lg.level > logging.CRITICAL and logging.getLogger("distributed").level > logging.CRITICAL
+    assert lg.level == before  # restored
