@@ -15,10 +15,12 @@ import threading
 import time
 from typing import Any, TextIO
 
-__all__ = ["DELAY_S", "Progress"]
+__all__ = ["DELAY_S", "TICK_S", "Progress", "Ticker"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
 DELAY_S = 2.0
+#: Seconds between the plain lines of a :class:`Ticker`.
+TICK_S = 5.0
 
 
 class Progress:
@@ -167,3 +169,63 @@ class Progress:
             self.bar = None
         if text:
             self._line(text)
+
+
+class Ticker:
+    """A count of items (runs, flights) as a plain line every :data:`TICK_S` seconds, off a terminal.
+
+    For work that a tqdm bar shows on a terminal: off one, the count would be silent
+    until the end.  Each line is ``<label>: [done/total, elapsed s] <unit> done`` (the
+    format of :class:`Progress`), from a daemon thread; :meth:`close` stops it.  Use it
+    as a context manager.
+
+    Parameters
+    ----------
+    label : str
+        Prefix of every line, e.g. ``"heli-sym montecarlo"``.
+    total : int
+        Items to do.
+    unit : str, default "items"
+        What they are (``"runs"``).
+    every : float, optional
+        Seconds between lines (the first after as long); default :data:`TICK_S`.
+    stream : file, optional
+        Where to write (default ``sys.stderr``).
+    """
+
+    def __init__(self, label: str, total: int, unit: str = "items", every: float | None = None,
+                 stream: TextIO | None = None) -> None:
+        self.label, self.total, self.unit = label, int(total), unit
+        self.every = float(TICK_S if every is None else every)
+        self.stream = stream if stream is not None else sys.stderr
+        self.done = 0
+        #: What the lines say after the count; None: ``"<unit> done"`` (set it for a stage before the items).
+        self.stage: str | None = None
+        self.t0 = time.perf_counter()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="heli-sym-ticker", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.every):
+            try:
+                self.stream.write(f"{self.label}: [{self.done}/{self.total}, {time.perf_counter() - self.t0:.1f} s] "
+                                  f"{self.stage or self.unit + ' done'}\n")
+                self.stream.flush()
+            except (ValueError, OSError):  # the stream was closed under us: progress is best-effort
+                return
+
+    def update(self, n: int = 1) -> None:
+        """``n`` more items are done."""
+        self.done += int(n)
+
+    def close(self) -> None:
+        """Stop the lines (none is written after this returns)."""
+        self._stop.set()
+        self._thread.join()
+
+    def __enter__(self) -> "Ticker":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -64,7 +64,8 @@ def sweep(controller: str | Sequence[str] = "csmc", scenario: Any = "hover", par
     out_dir : str or Path, optional
         Folder for the outputs (line plot for one gain, heat maps for two).
     progress : bool, optional
-        Progress bar; default only on a terminal.
+        Progress over the runs; default: a bar on a terminal, else a plain line every few
+        seconds (:func:`heli_sym.campaign.runner.execute`); False: nothing.
     gains : GainSet, str or path, optional
         Base gain set the swept values are applied to; ``"default"`` when omitted.
     disturbance : {"paper", "none"}, dict or None

@@ -48,7 +48,8 @@ def montecarlo(controller: str | Sequence[str] = "csmc", scenario: Any = "hover"
     out_dir : str or Path, optional
         Folder for the CSV/Parquet/JSON/PNG outputs; nothing is written without it.
     progress : bool, optional
-        Progress bar over the runs; default: only when stderr is a terminal.
+        Progress over the runs; default: a bar on a terminal, else a plain line every few
+        seconds (:func:`heli_sym.campaign.runner.execute`); False: nothing.
     gains : GainSet, str or path, optional
         Gain set for every run; ``"default"`` when omitted.
     disturbance : {"paper", "none"}, dict or None

@@ -29,6 +29,7 @@ from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
+from heli_sym.progress import Ticker
 
 __all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
            "cluster_client", "local_cluster", "warm_workers", "warm_here"]
@@ -95,7 +96,8 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
     prep : dict
         :func:`heli_sym.campaign.arguments.prepare`'s result (``workers``, ``scheduler``).
     progress : bool or None
-        Progress bar over the runs; None: only when stderr is a terminal.
+        Progress bar over the runs; None: a bar on a terminal, else a plain line every
+        :data:`~heli_sym.progress.TICK_S` seconds (:class:`~heli_sym.progress.Ticker`); False: nothing.
     warmup : bool
         Run :func:`warm_workers` before the runs.
     label : str
@@ -121,7 +123,7 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
 
     info: dict[str, Any] = {"timing": {}, "warmup": []}
     t_start = time.perf_counter()
-    with cluster_client(prep["workers"], prep["scheduler"]) as client:
+    with ExitStack() as stack, cluster_client(prep["workers"], prep["scheduler"]) as client:
         info["scheduler"] = "LocalCluster" if prep["scheduler"] is None else prep["scheduler"]
         pids: dict[str, int] = client.run(os.getpid)
         addrs = sorted(pids)
@@ -132,10 +134,18 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
                 info["workers"][a]["ready_s"] = ready[a]
         info["timing"]["startup_s"] = time.perf_counter() - t_start
 
+        show = sys.stderr.isatty() if progress is None else bool(progress)
+        # off a terminal: a plain line every few seconds from the warm-up on (never silent for long)
+        ticker = stack.enter_context(Ticker(f"heli-sym {label}", len(specs), "runs")) \
+            if progress is None and not show else None
         t0 = time.perf_counter()
         if warmup:
+            if ticker is not None:
+                ticker.stage = "warm-up: the compiled simulation built once, loaded on every worker"
             info["warmup"] = warm_workers(client, specs, addrs)
         info["timing"]["warmup_s"] = time.perf_counter() - t0
+        if ticker is not None:
+            ticker.stage = None
 
         t0 = time.perf_counter()
         groups = batches(specs, len(addrs))
@@ -144,8 +154,7 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
                    for g in groups]
         index = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(specs)
-        show = sys.stderr.isatty() if progress is None else bool(progress)
-        bar = None
+        bar: Any = ticker
         if show:
             from tqdm import tqdm
 
@@ -161,7 +170,7 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
                         rows[i] = failed_row(specs[i], exc)
                 if bar is not None:
                     bar.update(len(group))
-                    if any(rows[i]["status"] != "ok" for i in group):
+                    if show and any(rows[i]["status"] != "ok" for i in group):
                         bar.set_postfix_str(f"{sum(1 for r in rows if r and r['status'] != 'ok')} not ok")
         finally:
             if bar is not None:

@@ -348,3 +348,14 @@ def test_dask_logs_are_muted_while_a_client_of_a_given_scheduler_is_open(schedul
     with runner.cluster_client(1, scheduler):
         assert lg.level > logging.CRITICAL and logging.getLogger("distributed").level > logging.CRITICAL
     assert lg.level == before  # restored
+
+
+def test_off_a_terminal_a_campaign_writes_a_count_line_every_few_seconds(scheduler, monkeypatch, capsys):
+    from heli_sym import progress
+
+    monkeypatch.setattr(progress, "TICK_S", 0.05)
+    montecarlo("csmc", "hover", runs=4, seed=0, scheduler=scheduler, duration=1.0)  # progress=None: not a tty
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("heli-sym montecarlo: [")]
+    assert lines and all(ln.endswith("runs done") or "warm-up" in ln for ln in lines)
+    assert montecarlo("csmc", "hover", runs=2, seed=0, scheduler=scheduler, duration=0.5, progress=False) \
+        and "heli-sym montecarlo" not in capsys.readouterr().err  # progress=False: nothing

@@ -34,3 +34,31 @@ def test_a_stream_closed_before_the_delayed_first_line_is_silently_dropped():
     finally:
         threading.excepthook = old
     assert errors == [] and bar.quiet is True
+
+
+def test_a_ticker_writes_the_count_every_period_and_nothing_after_close():
+    from heli_sym.progress import Ticker
+
+    out = io.StringIO()
+    with Ticker("heli-sym job", 10, "runs", every=0.05, stream=out) as t:
+        t.update(3)
+        time.sleep(0.3)
+        t.update(2)
+        time.sleep(0.2)
+    n = len(out.getvalue().splitlines())
+    time.sleep(0.2)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == n >= 3  # periodic, and silent once closed
+    assert lines[0].startswith("heli-sym job: [3/10, ") and lines[0].endswith(" s] runs done")
+    assert lines[-1].startswith("heli-sym job: [5/10, ")
+
+
+def test_a_ticker_on_a_closed_stream_stops_quietly():
+    from heli_sym.progress import Ticker
+
+    out = io.StringIO()
+    t = Ticker("job", 1, every=0.02, stream=out)
+    out.close()
+    time.sleep(0.1)
+    t.close()  # the thread ended on its own, without raising
+    assert not t._thread.is_alive()
