@@ -83,6 +83,7 @@ from heli_sym import __version__, jit
 from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_space
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
 from heli_sym.errors import ConfigError, SimulationError
+from heli_sym.progress import Ticker
 
 __all__ = ["DIVERGED_PENALTY", "WITHIN", "CACHE_VERSION", "COLUMNS", "reproduce", "fly", "cells_distance",
            "flight_cache_dir", "format_study"]
@@ -170,6 +171,7 @@ class _Flights:
         from heli_sym.params import default_gains
 
         self.space, self.workers, self.scheduler, self.progress, self.use_cache = space, workers, scheduler, progress, cache
+        self.tick = False  # plain count lines off a terminal (:class:`heli_sym.progress.Ticker`)
         self.backend = jit.resolve_backend(backend)
         heli = default_gains().helicopter
         self.ctrl = {n: get_controller(n, heli) for n in PAPER_CONTROLLERS}
@@ -268,10 +270,12 @@ class _Flights:
                                           if missing else ""), file=sys.stderr)
         if not missing:
             return
-        from tqdm import tqdm
+        if self.progress:
+            from tqdm import tqdm
 
-        bar = tqdm(total=len(missing), desc="reproduce", unit="flight", leave=False, file=sys.stderr,
-                   disable=not self.progress)
+            bar: Any = tqdm(total=len(missing), desc="reproduce", unit="flight", leave=False, file=sys.stderr)
+        else:  # off a terminal: the count every few seconds (None when progress was turned off)
+            bar = Ticker("heli-sym reproduce", len(missing), "flights") if self.tick else _NoBar()
         try:
             if client is None:
                 self.in_process += len(missing)
@@ -292,6 +296,16 @@ class _Flights:
         rec = self._load(key)
         assert rec is not None, "flight not run"  # run() precedes every record()
         return rec
+
+
+class _NoBar:
+    """No progress: the bar's interface, doing nothing."""
+
+    def update(self, n: int = 1) -> None:
+        """Nothing."""
+
+    def close(self) -> None:
+        """Nothing."""
 
 
 # --------------------------------------------------------------------------- distance
@@ -505,7 +519,8 @@ def reproduce(space: Any = None, quick: bool = False, workers: int = 2, schedule
     cache : bool, default True
         Read and write the flight cache.
     progress : bool, optional
-        Progress bar on stderr; default only on a terminal.
+        Progress on stderr; default: a bar on a terminal, else the count of flights every few
+        seconds (:class:`heli_sym.progress.Ticker`); False: nothing.
 
     Returns
     -------
@@ -530,6 +545,7 @@ def reproduce(space: Any = None, quick: bool = False, workers: int = 2, schedule
     if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
         raise ConfigError(f"scheduler: expected an address such as 'tcp://host:8786', got {scheduler!r}")
     flights = _Flights(sp, backend, workers, scheduler, show, cache)
+    flights.tick = progress is None and not show
     study = _Study(sp, flights, pap)
     try:
         default = study.evaluate([sp.default], "default")[0]
