@@ -293,9 +293,11 @@ def cmd_codegen(args: argparse.Namespace) -> int:
             return 1
         print(f"{args.out}/ is up to date ({', '.join(names)})")
         return 0
+    folders = {n: Path(args.out) / codegen.export_folder(n, args.real) for n in names}
+    files = {folders[n] / f: data for n in names for f, data in codegen.render(n, real=args.real).items()}
+    codegen.write_files(files)  # every controller's folder as one set: all written or none changed
     for n in names:
-        paths = codegen.export(n, args.out, real=args.real)
-        print(f"wrote {len(paths)} files to {Path(args.out) / codegen.export_folder(n, args.real)}/")
+        print(f"wrote {sum(p.parent == folders[n] for p in files)} files to {folders[n]}/")
     return 0
 
 

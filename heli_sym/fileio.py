@@ -6,7 +6,10 @@ it is a regular file of bounded size (:func:`read_user_file`, :func:`load_user_t
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
+import secrets
 import stat
 import sys
 import tempfile
@@ -57,7 +60,9 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
     """Write several files as one set: every one to a temporary file first, then all renamed.
 
     When any write fails (a full disk), no file of the set changes, the temporary
-    files are removed and the error names the user's file.
+    files are removed and the error names the user's file.  A target that is a folder
+    fails before any rename, and a rename that fails after others (the set half
+    replaced) puts the old files back from hard links taken just before.
 
     Parameters
     ----------
@@ -70,11 +75,14 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
         With ``filename`` the target that could not be written.
     """
     staged: list[tuple[str, Path]] = []
+    made: list[Path] = []  # folders this call created, removed again when the set is not written
     try:
         for path, data in files.items():
             path = Path(path)
             try:
+                missing = [q for q in (path.parent, *path.parent.parents) if not q.exists()]
                 path.parent.mkdir(parents=True, exist_ok=True)
+                made.extend(missing)
                 fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
                 staged.append((tmp, path))
                 umask = os.umask(0)
@@ -84,11 +92,47 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
                     fh.write(data)
             except OSError as exc:
                 raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
-        for tmp, path in staged:
-            try:
-                os.replace(tmp, path)
-            except OSError as exc:
-                raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        for _, path in staged:  # a folder (or a device) where a file goes fails before any rename
+            if path.exists() and not path.is_file():
+                raise OSError(errno.EISDIR if path.is_dir() else errno.EEXIST, "not a regular file", str(path))
+        # the old files, hard-linked aside, so a rename that fails half-way puts the old set back
+        backups: list[tuple[Path, Path | None, bool]] = []
+        try:
+            for tmp, path in staged:
+                existed, old = path.is_file(), None
+                if existed:
+                    old = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.old")
+                    try:
+                        os.link(path, old)
+                    except OSError:  # no hard links here: that one file cannot be put back
+                        old = None
+                try:
+                    os.replace(tmp, path)
+                except OSError as exc:
+                    if old is not None:
+                        old.unlink()
+                    raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+                backups.append((path, old, existed))
+        except OSError:
+            for path, old, existed in reversed(backups):
+                with contextlib.suppress(OSError):
+                    if old is not None:
+                        os.replace(old, path)
+                    elif not existed:
+                        path.unlink()
+            raise
+        for _, old, _ in backups:
+            if old is not None:
+                with contextlib.suppress(OSError):
+                    old.unlink()
+    except OSError:
+        for tmp, _ in staged:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        for folder in sorted(set(made), key=lambda q: len(q.parts), reverse=True):  # deepest first
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only when empty
+        raise
     finally:
         for tmp, _ in staged:
             try:

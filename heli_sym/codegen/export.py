@@ -19,9 +19,10 @@ from heli_sym.codegen.mpc import render_mpc
 from heli_sym.control.registry import CONTROLLERS
 from heli_sym.conventions import MPC_CONTROLLERS
 from heli_sym.errors import ConfigError
-from heli_sym.fileio import atomic_write_bytes
+from heli_sym.fileio import atomic_write_set
 
-__all__ = ["MPC_NAMES", "canonical_name", "check", "controller_names", "export", "export_folder", "render"]
+__all__ = ["MPC_NAMES", "canonical_name", "check", "controller_names", "export", "export_folder", "render",
+           "write_files"]
 
 #: The NMPC baseline's names: both export the one solver (``mpc-of`` only adds
 #: the disturbance estimate d_hat as an input, which the same Function takes).
@@ -170,14 +171,35 @@ def export(controller: str = "csmc", out_dir: str | Path = "codegen", gains: Any
     """
     files = render(controller, gains, options, real)
     folder = Path(out_dir) / export_folder(controller, real)
-    out = []
-    for fname, data in files.items():
-        path = folder / fname
-        if not (path.is_file() and path.read_bytes() == data):
-            atomic_write_bytes(path, data)
-            path.chmod(0o644)
-        out.append(path)
-    return out
+    return write_files({folder / fname: data for fname, data in files.items()})
+
+
+def write_files(files: dict[Path, bytes]) -> list[Path]:
+    """Write the files that differ from what is on disk, as one set (:func:`heli_sym.fileio.atomic_write_set`).
+
+    An export that cannot be written whole (a folder where a file goes, a full disk)
+    changes nothing; unchanged files are not touched (their times stay).
+
+    Parameters
+    ----------
+    files : dict of Path to bytes
+        Target path: content (the exports of one or several controllers).
+
+    Returns
+    -------
+    list of Path
+        Every target, in the order given.
+
+    Raises
+    ------
+    OSError
+        With ``filename`` the target that could not be written.
+    """
+    changed = {p: d for p, d in files.items() if not (p.is_file() and p.read_bytes() == d)}
+    atomic_write_set(changed)
+    for p in changed:
+        p.chmod(0o644)
+    return list(files)
 
 
 def check(controller: str = "csmc", out_dir: str | Path = "codegen", gains: Any = None,

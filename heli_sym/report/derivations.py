@@ -28,7 +28,7 @@ import sympy as sp
 from heli_sym.model import printed
 from heli_sym.model.derivation import simplify_trig, symbolic_zero
 from heli_sym.verify.claims import Derivation
-from heli_sym.fileio import atomic_write_text
+from heli_sym.fileio import atomic_write_set
 from heli_sym.model.plant import (
     SYMPY,
     derived_Pi_sympy,
@@ -547,12 +547,9 @@ def write(derivation: Derivation, out_dir: str | Path) -> list[Path]:
         The files written, sorted by name.
     """
     out_dir = Path(out_dir)
-    paths = []
-    for name, text in render(derivation).items():
-        path = out_dir / name
-        atomic_write_text(path, text)
-        paths.append(path)
-    return paths
+    files = {out_dir / name: text.encode("utf-8") for name, text in render(derivation).items()}
+    atomic_write_set(files)  # one set: a file that cannot be written leaves the previous set as it was
+    return sorted(files)
 
 
 def stale(derivation: Derivation, out_dir: str | Path) -> list[str]:

@@ -116,3 +116,35 @@ def test_atomic_write_names_the_users_file_on_enospc(tmp_path, monkeypatch):
     monkeypatch.setattr(fileio.os, "replace", real)
     assert exc.value.filename == str(target) and ".tmp" not in str(exc.value)
     assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["keep.json"]
+
+
+def test_a_set_with_a_folder_where_a_file_goes_changes_nothing(tmp_path):
+    a, b = tmp_path / "a.npz", tmp_path / "a.json"
+    a.write_bytes(b"old a")
+    b.mkdir()
+    with pytest.raises(OSError) as exc:
+        fileio.atomic_write_set({a: b"new a", b: b"new b"})
+    assert exc.value.filename == str(b) and exc.value.errno == errno.EISDIR
+    assert a.read_bytes() == b"old a" and b.is_dir()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.npz"]  # no temporary file
+
+
+def test_a_rename_that_fails_half_way_puts_the_old_set_back(tmp_path, monkeypatch):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    a.write_bytes(b"old a")
+    b.write_bytes(b"old b")  # c is new
+    real = fileio.os.replace
+    calls = []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if Path(dst) == c and len([d for d in calls if Path(d) == c]) == 1:
+            raise OSError(errno.EIO, "Input/output error")
+        return real(src, dst)
+
+    monkeypatch.setattr(fileio.os, "replace", replace)
+    with pytest.raises(OSError) as exc:
+        fileio.atomic_write_set({a: b"new a", b: b"new b", c: b"new c"})
+    assert exc.value.filename == str(c)
+    assert (a.read_bytes(), b.read_bytes(), c.exists()) == (b"old a", b"old b", False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no backup or temporary left

@@ -508,3 +508,18 @@ def test_json_through_a_link_or_to_a_device_is_written_in_place(tmp_path, capsys
     assert link.is_symlink() and json.loads(real.read_text())["rms_error"]
     code, _, _ = run(capsys, ["simulate", "--duration", "0.1", "--json", "/dev/null"])
     assert code == 0 and Path("/dev/null").is_char_device()
+
+
+@pytest.mark.parametrize("argv, blocked", [
+    (["simulate", "--duration", "0.1", "--out", "{out}"], "hover_csmc.json"),
+    (["codegen", "--controller", "csmc,smc", "--out", "{out}"], "smc/smc.c"),
+    (["derive", "--out", "{out}"], "README.md"),
+])
+def test_a_set_of_outputs_is_written_whole_or_not_at_all(tmp_path, capsys, argv, blocked):
+    out = tmp_path / "out"
+    (out / blocked).mkdir(parents=True)  # a folder where one of the files goes
+    before = leftovers(out)
+    code, _, err = run(capsys, [a.format(out=out) for a in argv])
+    assert code in (1, 2)
+    assert_one_line(err, "cannot write|not a regular file|Is a directory")
+    assert leftovers(out) == before  # not one file of the set
