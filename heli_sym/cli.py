@@ -216,7 +216,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     from heli_sym.analysis.compare import default_controllers
 
-    controllers = None if args.controller in (None, "all") else [c.strip() for c in args.controller.split(",")]
+    controllers = None if args.controller is None or args.controller.strip().lower() == "all" \
+        else [c.strip() for c in args.controller.split(",")]
     names = default_controllers() if controllers is None else controllers
     _check_writable(args.out if args.plot else None, args.json)
     from heli_sym.params import load_gains
@@ -582,7 +583,10 @@ def _sigterm_unwinds():
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # named by the subcommand, whose --help lists its options
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        sub.choices[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         with _sigterm_unwinds():

@@ -129,6 +129,8 @@ def compare(scenario: str | Scenario = "maneuver", controllers: list[str] | tupl
     names = default_controllers() if controllers is None else [str(c).lower() for c in controllers]
     if not names:
         raise ConfigError("compare: no controllers selected")
+    if any(not n.strip() for n in names):
+        raise ConfigError(f"compare: empty controller name in {','.join(names)!r}; name them, e.g. csmc,smc, or all")
     if len(set(names)) != len(names):
         raise ConfigError(f"compare: controller list has repeats: {', '.join(names)}")
     known = default_controllers()

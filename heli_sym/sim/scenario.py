@@ -105,7 +105,7 @@ class Scenario:
             raise ConfigError(f"description: expected a string, got {type(self.description).__name__}")
         d = _number(self.duration, "duration")
         if not 0.0 < d <= MAX_DURATION:
-            raise ConfigError(f"duration: must be in (0, {MAX_DURATION:g}] s, got {d:g}")
+            raise ConfigError(f"duration: must be in (0, {MAX_DURATION:g}] s, got {d!r}")
         if isinstance(self.x0, (str, bytes)) or not hasattr(self.x0, "__len__") or len(self.x0) != 12:
             raise ConfigError(f"x0: expected 12 numbers [P, V, Theta, Omega], got {self.x0!r}")
         x0 = tuple(_number(v, f"x0[{i}]") for i, v in enumerate(self.x0))

@@ -523,3 +523,24 @@ def test_a_set_of_outputs_is_written_whole_or_not_at_all(tmp_path, capsys, argv,
     assert code in (1, 2)
     assert_one_line(err, "cannot write|not a regular file|Is a directory")
     assert leftovers(out) == before  # not one file of the set
+
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["simulate", "--bogus"], r"unrecognized arguments: --bogus \(see 'heli-sym simulate --help'\)"),
+    (["compare", "--controller", ",", "--duration", "0.1"], "empty controller name"),
+    (["simulate", "--duration", "3600.0001"], r"must be in \(0, 3600\] s, got 3600\.0001"),
+])
+def test_small_usage_errors_say_exactly_what(capsys, argv, pattern):
+    code, _, err = run(capsys, argv)
+    assert code == 2
+    assert_one_line(err, pattern)
+
+
+def test_compare_takes_all_in_any_case(capsys, monkeypatch):
+    from heli_sym.analysis import compare as cmp
+
+    seen = {}
+    monkeypatch.setattr(cmp, "compare", lambda **k: seen.update(k) or (_ for _ in ()).throw(SystemExit(0)))
+    run(capsys, ["compare", "--controller", "ALL", "--duration", "0.1"])
+    assert seen.get("controllers", "missing") is None  # every controller, as with 'all'
