@@ -248,7 +248,7 @@ def load_user_toml(path: str | os.PathLike[str], what: str) -> dict[str, Any]:
     """
     raw = read_user_file(path, what)
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a leading byte-order mark (Windows editors) is not TOML: dropped
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{what} {path} is not valid TOML: not UTF-8 text (byte {exc.start})") from None
     try:

@@ -544,3 +544,9 @@ def test_compare_takes_all_in_any_case(capsys, monkeypatch):
     monkeypatch.setattr(cmp, "compare", lambda **k: seen.update(k) or (_ for _ in ()).throw(SystemExit(0)))
     run(capsys, ["compare", "--controller", "ALL", "--duration", "0.1"])
     assert seen.get("controllers", "missing") is None  # every controller, as with 'all'
+
+
+def test_a_gain_file_saved_with_a_byte_order_mark_loads(tmp_path, capsys):
+    path = write(tmp_path, "g.toml", b"\xef\xbb\xbf[csmc]\nK_psi = 2.0\n")
+    code, _, err = run(capsys, ["verify", "--gains", path])
+    assert "Invalid statement" not in err and code in (0, 1)  # read as TOML (a verdict, not a parse error)
