@@ -514,6 +514,17 @@ def _fmt(v: Any, unit: str = "", digits: int = 3) -> str:
     return f"{v:.{digits}g}{unit}"
 
 
+def _target_value(v: Any, target: float, unit: str = "") -> str:
+    """``v`` for its target's row: with more digits when three would show the target itself.
+
+    1.7992 printed as "1.8x" beside "target >= 1.8x   MISS" reads as a pass.
+    """
+    shown = _fmt(v, unit)
+    if isinstance(v, (int, float)) and v != target and shown == _fmt(target, unit):
+        shown = _fmt(v, unit, 6)
+    return shown
+
+
 def _format_mpc(mp: dict[str, Any] | None) -> list[str]:
     """Report lines of the NMPC measurement (:func:`_mpc`)."""
     if not mp:
@@ -626,7 +637,8 @@ def format_report(res: dict[str, Any]) -> str:
     for t in res["targets"]:
         v = t["value"]
         unit = "x" if t["key"].startswith("loop") or t["key"].endswith("speedup") else ""
-        lines.append(f"  {t['what']:<42} {_fmt(v, unit):>9}   target {t['op']} {t['target']:g}{unit}   "
+        shown = _target_value(v, t["target"], unit)
+        lines.append(f"  {t['what']:<42} {shown:>9}   target {t['op']} {t['target']:g}{unit}   "
                      f"{t['verdict']}")
     return "\n".join(_wrapped(line) for line in "\n".join(lines).split("\n"))
 

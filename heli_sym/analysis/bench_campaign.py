@@ -284,7 +284,9 @@ def format_throughput(result: dict[str, Any]) -> str:
                      f"{'met' if setup <= result.get('setup_target', SETUP_TARGET_S) else 'NOT met'})")
     sp = result["speedup"]
     each = f", pairs {_fmt_list(result['speedups'])}" if result.get("speedups") else ""
-    lines.append(f"  speed-up 2 vs 1 worker: {sp:.2f}x{each} (target >= {result['target']:g}x: "
+    shown = f"{sp:.2f}" if sp is None or f"{sp:.2f}" != f"{result['target']:.2f}" or sp == result["target"] \
+        else f"{sp:.4f}"  # 1.7992 is not "1.80x ... NOT met"
+    lines.append(f"  speed-up 2 vs 1 worker: {shown}x{each} (target >= {result['target']:g}x: "
                  f"{'met' if result['meets_target'] else 'NOT met'})" if sp else "  speed-up: not measured")
     return "\n".join(lines)
 

@@ -17,3 +17,9 @@ def test_short_lines_and_table_rows_are_left_as_they_are():
     row = f"  {'NMPC RTI step, C / CasADi VM (median)':<42} {'0.416':>9}   target <= 0.45   PASS"
     assert bench._wrapped(row) == row
     assert bench._wrapped("") == ""
+
+
+def test_a_value_that_rounds_to_its_target_shows_more_digits():
+    assert bench._target_value(1.7991542989501803, 1.8, "x") == "1.79915x"  # a miss, not "1.8x"
+    assert bench._target_value(1.8, 1.8, "x") == "1.8x" and bench._target_value(2.5, 1.8, "x") == "2.5x"
+    assert bench._target_value(None, 1.8) == "None"

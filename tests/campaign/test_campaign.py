@@ -338,6 +338,8 @@ def test_throughput_report_prints_the_ratio_against_the_target():
                             "task_wall_s_mean": 0.2, "compiled_once_per_worker": True} for w in (1, 2)}}
     text = format_throughput(fake)
     assert "1.80x" in text and f">= {TARGET_SPEEDUP:g}x" in text and "met" in text
+    near = format_throughput({**fake, "speedup": 1.7992, "meets_target": False})
+    assert "1.7992x" in near and "NOT met" in near  # not "1.80x" beside a miss
 
 
 def test_dask_logs_are_muted_while_a_client_of_a_given_scheduler_is_open(scheduler):
