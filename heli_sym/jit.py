@@ -386,10 +386,10 @@ def read_cached(path: Path, what: str = "cached") -> bytes | None:
     """
     try:
         data = path.read_bytes()
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # no entry; or the cache folder is a file (noted on writing)
         return None
     except OSError as exc:
-        note(f"{what} {path} cannot be read ({exc.strerror or exc}): rebuilding it")
+        note(f"{what} {path} cannot be read ({exc.strerror or exc}): computing it afresh")
         return None
     recorded = _recorded(path) or ""
     if hashlib.sha256(data).hexdigest() != recorded:

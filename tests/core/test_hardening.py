@@ -550,3 +550,13 @@ def test_a_gain_file_saved_with_a_byte_order_mark_loads(tmp_path, capsys):
     path = write(tmp_path, "g.toml", b"\xef\xbb\xbf[csmc]\nK_psi = 2.0\n")
     code, _, err = run(capsys, ["verify", "--gains", path])
     assert "Invalid statement" not in err and code in (0, 1)  # read as TOML (a verdict, not a parse error)
+
+
+def test_a_cache_folder_that_is_a_file_is_one_note(tmp_path, capsys, monkeypatch):
+    blocker = tmp_path / "cache"
+    blocker.write_text("")
+    monkeypatch.setenv("HELI_SYM_CACHE", str(blocker))
+    monkeypatch.setattr(jit, "_NOTED", set())
+    code, _, err = run(capsys, ["simulate", "--duration", "0.1"])
+    assert code == 0
+    assert_one_line(err, "compile cache not writable.*set HELI_SYM_CACHE to a writable folder")
