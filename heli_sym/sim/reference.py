@@ -125,13 +125,16 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ConfigError(f"{where}: expected an expression string or a number, got {type(text).__name__}")
     if not isinstance(text, str):
+        if isinstance(text, int) and abs(text) > MAX_EXACT_INT:
+            raise ConfigError(f"{where}: the integer {_short_int(text)} is beyond 2^53; write it as a float")
         if not math.isfinite(text):
             raise ConfigError(f"{where}: number must be finite, got {text}")
         return sp.Integer(text) if isinstance(text, int) else sp.Float(text)
     if len(text) > _MAX_LEN or not text.strip():
         raise ConfigError(f"{where}: expression must be 1..{_MAX_LEN} characters long")
+    text = text.strip().replace("^", "**")  # ^ is a power (as sympy's convert_xor reads it), with its precedence
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        tree = ast.parse(text, mode="eval")
     except SyntaxError:
         raise ConfigError(f"{where}: cannot parse {text!r}; write e.g. '10*sin(pi/4*(t - 2))' (explicit *)") from None
     called = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
@@ -147,13 +150,6 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
         elif isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 bad = f"constant {node.value!r} is not a real number"
-        elif isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Pow, ast.BitXor)):
-            # guard against e.g. 9**9**9 or ((99**99)**99)**99 (exact integers of millions of digits)
-            sub = [n for side in (node.left, node.right) for n in ast.walk(side)]
-            nested = any(isinstance(n, ast.BinOp) and isinstance(n.op, (ast.Pow, ast.BitXor)) for n in sub)
-            if nested or any(isinstance(n, ast.Constant) and isinstance(n.value, (int, float))
-                             and abs(n.value) > 100 for n in ast.walk(node.right)):
-                bad = "powers must not be nested (write (t**2)**3 as t**6) and exponents must be numbers up to 100"
         elif not isinstance(node, (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Load) + _OPS):
             bad = f"{type(node).__name__} is not allowed; use numbers, {names} and + - * / **"
         if bad:
@@ -163,12 +159,13 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
         raise ConfigError(f"{where}: expression nested too deeply ({calls} calls inside one another, limit "
                           f"{MAX_CALL_DEPTH}; tree depth {depth}, limit {MAX_TREE_DEPTH}): write it out flatter "
                           f"(in {text[:60]!r}{'...' if len(text) > 60 else ''})")
+    _constant_value(tree.body, f"{where}: ", f" (in {text[:60]!r}{'...' if len(text) > 60 else ''})")
     for node in ast.walk(tree):
         if isinstance(node, ast.Constant) and isinstance(node.value, int) and abs(node.value) > MAX_EXACT_INT:
             raise ConfigError(f"{where}: the integer {_short_int(node.value)} is beyond 2^53; write it as a "
                               f"float (e.g. 1e20) (in {text[:60]!r}{'...' if len(text) > 60 else ''})")
     local = {"t": T, "pi": sp.pi} | {name: f for name, (f, _) in FUNCTIONS.items()}
-    expr = sp.sympify(parse_expr(text.strip(), local_dict=local,
+    expr = sp.sympify(parse_expr(text, local_dict=local,
                                  transformations=standard_transformations + (convert_xor,)))
     if expr.has(sp.I, sp.zoo, sp.oo, -sp.oo, sp.nan) or not expr.free_symbols <= {T}:
         raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
@@ -180,6 +177,53 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
         if not math.isfinite(float(a)):
             raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
     return expr
+
+
+_FLOAT_OPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b, ast.Mult: lambda a, b: a * b,
+              ast.Div: lambda a, b: a / b}
+_FLOAT_FUNCTIONS = {name: getattr(math, name) for name in FUNCTIONS}
+
+
+def _constant_value(node: ast.AST, where: str, tail: str) -> float | None:
+    """The value of ``node`` in floats when it holds no ``t`` (else None), refusing what sympy cannot hold.
+
+    Every part without ``t`` is evaluated here first, in plain floats: an exponent must come to
+    at most 100 in size, and every value must stay finite and within 1e300.  Sympy builds exact
+    numbers (``99**(99*99*99*99)``: 190 million digits) and evaluates constants to high precision
+    (``sin(exp(exp(100)))``), either of which ran for minutes.
+    """
+    if isinstance(node, ast.Constant):
+        if isinstance(node.value, int) and abs(node.value) > MAX_EXACT_INT:
+            raise ConfigError(f"{where}the integer {_short_int(node.value)} is beyond 2^53; write it as a float "
+                              f"(e.g. 1e20){tail}")
+        return float(node.value)
+    if isinstance(node, ast.Name):
+        return math.pi if node.id == "pi" else None
+    if isinstance(node, ast.UnaryOp):
+        v = _constant_value(node.operand, where, tail)
+        return None if v is None else (-v if isinstance(node.op, ast.USub) else v)
+    if isinstance(node, ast.Call):
+        v = _constant_value(node.args[0], where, tail)
+        return None if v is None else _checked(lambda: _FLOAT_FUNCTIONS[node.func.id](v), where, tail)
+    if isinstance(node, ast.BinOp):
+        a, b = _constant_value(node.left, where, tail), _constant_value(node.right, where, tail)
+        if isinstance(node.op, ast.Pow):
+            if b is not None and abs(b) > 100:
+                raise ConfigError(f"{where}an exponent must be at most 100 in size, got {b:.6g}{tail}")
+            return None if a is None or b is None else _checked(lambda: math.pow(a, b), where, tail)
+        return None if a is None or b is None else _checked(lambda: _FLOAT_OPS[type(node.op)](a, b), where, tail)
+    return None
+
+
+def _checked(f: Any, where: str, tail: str) -> float:
+    """``f()``, a finite float within 1e300, else a ConfigError."""
+    try:
+        v = float(f())
+    except (OverflowError, ZeroDivisionError, ValueError) as exc:
+        raise ConfigError(f"{where}a constant part is not a finite real number ({exc}){tail}") from None
+    if not abs(v) <= 1e300:
+        raise ConfigError(f"{where}a constant part is beyond 1e300 or not finite{tail}")
+    return v
 
 
 def _depths(node: ast.AST) -> tuple[int, int]:

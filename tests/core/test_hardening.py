@@ -167,8 +167,8 @@ BAD_SCENARIOS = [
     ("duration = \"abc\"\nreference = \"hover\"\n", "duration: unknown name 'abc'"),
     ("duration = true\nreference = \"hover\"\n", "duration: expected a number"),
     ("duration = " + "9" * 330 + "\nreference = \"hover\"\n", "duration: must be finite, got an integer of 330"),
-    ("duration = 1\n[reference]\nx = \"((((99**99)**99)**99)**99)\"\n", "powers must not be nested"),
-    ("duration = 1\nreference = \"hover\"\n[initial]\nattitude = [0, 0, \"(99**99)**99\"]\n", "not be nested"),
+    ("duration = 1\n[reference]\nx = \"((((99**99)**99)**99)**99)\"\n", "constant part is not a finite real"),
+    ("duration = 1\nreference = \"hover\"\n[initial]\nattitude = [0, 0, \"99**(99*99*99*99)\"]\n", "exponent must be"),
     ("duration = 1\n[reference]\nx = \"" + "sin(" * 20 + "t" + ")" * 20 + "\"\n", "nested too deeply"),
     ("reference = \"hover\"\n", "missing required key 'duration'"),
     ("duration = 1\nreference = \"loop-the-loop\"\n", "unknown reference 'loop-the-loop'"),
@@ -557,6 +557,7 @@ def test_a_cache_folder_that_is_a_file_is_one_note(tmp_path, capsys, monkeypatch
     blocker.write_text("")
     monkeypatch.setenv("HELI_SYM_CACHE", str(blocker))
     monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(step, "CHUNK_MEMO", {})  # compiled afresh: the cache is looked at
     code, _, err = run(capsys, ["simulate", "--duration", "0.1"])
     assert code == 0
     assert_one_line(err, "compile cache not writable.*set HELI_SYM_CACHE to a writable folder")

@@ -184,8 +184,11 @@ BAD_SPECS = [
     ({"x": [{"expr": "1/0"}]}, r"reference\.x\[0\].*finite"),
     ({"psi": [{"expr": "sqrt(-1)"}]}, r"reference\.psi\[0\].*finite"),
     ({"x": [{"expr": "9**9**9"}]}, r"reference\.x\[0\].*exponent"),
-    ({"x": [{"expr": "((99**99)**99)**99"}]}, r"reference\.x\[0\].*powers must not be nested"),
-    ({"x": [{"expr": "(t**2)**3"}]}, r"reference\.x\[0\].*t\*\*6"),
+    ({"x": [{"expr": "((99**99)**99)**99"}]}, r"reference\.x\[0\].*constant part is not a finite real"),
+    ({"x": [{"expr": "99**(99*99*99*99)"}]}, r"reference\.x\[0\].*exponent must be at most 100 in size, got 9\.6"),
+    ({"x": [{"expr": "sin(exp(exp(100)))*t"}]}, r"reference\.x\[0\].*constant part is not a finite real"),
+    ({"x": [{"expr": "sin(10.0**(99*99*99*99))*t"}]}, r"reference\.x\[0\].*exponent must be at most 100"),
+    ({"z": [{"expr": 10**400}]}, r"reference\.z\[0\].*integer of 401 digits is beyond 2\^53"),
     ({"x": [{"expr": "sin(sin(sin(sin(sin(t)))))"}]}, r"reference\.x\[0\].*nested too deeply \(5 calls"),
     ({"x": [{"expr": "9" * 30 + "*t"}]}, r"reference\.x\[0\].*integer of 30 digits is beyond 2\^53"),
     ({"x": [{"expr": "99**9*t"}]}, r"reference\.x\[0\].*exact number beyond 2\^53 \(913517247483640899\)"),
@@ -230,3 +233,14 @@ def test_bad_call_arguments():
         MAN.evaluate(np.zeros((2, 2)))
     with pytest.raises(ConfigError):
         MAN.casadi(ca.SX.sym("t", 2))
+
+
+@pytest.mark.parametrize("text, want", [("t^2 + t^3", "t**2 + t**3"), ("3*t^2 - 2*t^3", "3*t**2 - 2*t**3"),
+                                        ("(t**2+1)**2", "(t**2 + 1)**2"), ("t^2*200", "200*t**2"),
+                                        ("sin(t**2)**2", "sin(t**2)**2"), ("(1 - exp(-t**2))**2", "(1 - exp(-t**2))**2")])
+def test_powers_of_t_in_either_spelling_parse_as_written(text, want):
+    import sympy as sp
+
+    from heli_sym.sim.reference import T, parse_expression
+
+    assert sp.simplify(parse_expression(text, "x") - sp.sympify(want, locals={"t": T})) == 0
