@@ -151,10 +151,10 @@ def _check_writable(folder: str | None = None, json_file: str | None = None) -> 
         p = Path(str(target))
         if str(target) == "" or (is_file and p.is_dir()):
             raise HeliSymError(f"cannot write {str(target)!r}: a file name is needed (use - for stdout)")
-        if is_file and p.exists():
-            if not os.access(p, os.W_OK):
+        if is_file and (p.is_symlink() or (p.exists() and not p.is_file())):
+            if not os.access(p, os.W_OK):  # a link, a pipe or a device (/dev/stdout) is written through
                 raise HeliSymError(f"cannot write {target}: not writable")
-            continue  # an existing file is replaced; a link, a pipe or a device (/dev/stdout) is written through
+            continue  # (an existing regular file is replaced by a rename: its folder is checked below)
         parent = p.parent if is_file else p
         existing = next((q for q in [parent, *parent.parents] if q.exists()), None)
         if existing is not None and not existing.is_dir():

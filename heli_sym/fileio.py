@@ -108,12 +108,14 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
                         old = None
                 try:
                     os.replace(tmp, path)
-                except OSError as exc:
+                except BaseException as exc:
                     if old is not None:
                         old.unlink()
-                    raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+                    if isinstance(exc, OSError):
+                        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+                    raise
                 backups.append((path, old, existed))
-        except OSError:
+        except BaseException:  # a failed rename, or a Ctrl-C / SIGTERM between two: the old set back
             for path, old, existed in reversed(backups):
                 with contextlib.suppress(OSError):
                     if old is not None:
@@ -125,7 +127,7 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
             if old is not None:
                 with contextlib.suppress(OSError):
                     old.unlink()
-    except OSError:
+    except BaseException:
         for tmp, _ in staged:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)

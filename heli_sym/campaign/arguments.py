@@ -221,9 +221,9 @@ def check_out_dir(out_dir: str | Path | None) -> Path | None:
         return None
     out = Path(out_dir)
     where = out
-    while not where.exists() and where != where.parent:  # the nearest existing folder on its path
-        where = where.parent
     try:
+        while not where.exists() and where != where.parent:  # the nearest existing folder on its path
+            where = where.parent
         if not where.is_dir():
             raise NotADirectoryError(20, "Not a directory")
         fd, probe = tempfile.mkstemp(dir=where, prefix=".probe.", suffix=".tmp")

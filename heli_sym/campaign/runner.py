@@ -22,6 +22,7 @@ import signal
 import sys
 import threading
 import time
+import uuid
 from contextlib import ExitStack, contextmanager
 from typing import Any, Callable, Iterator
 
@@ -123,7 +124,8 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
 
     info: dict[str, Any] = {"timing": {}, "warmup": []}
     t_start = time.perf_counter()
-    with ExitStack() as stack, cluster_client(prep["workers"], prep["scheduler"]) as client:
+    token = uuid.uuid4().hex[:8]  # in every task key: two campaigns on one shared scheduler never share results
+    with cluster_client(prep["workers"], prep["scheduler"]) as client, ExitStack() as stack:
         info["scheduler"] = "LocalCluster" if prep["scheduler"] is None else prep["scheduler"]
         pids: dict[str, int] = client.run(os.getpid)
         addrs = sorted(pids)
@@ -150,7 +152,7 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         t0 = time.perf_counter()
         groups = batches(specs, len(addrs))
         info["timing"]["tasks"] = len(groups)
-        futures = [client.submit(run_batch, [specs[i] for i in g], pure=False, key=f"{label}-runs-{g[0]}-{g[-1]}")
+        futures = [client.submit(run_batch, [specs[i] for i in g], pure=False, key=f"{label}-runs-{token}-{g[0]}-{g[-1]}")
                    for g in groups]
         index = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(specs)
@@ -432,7 +434,8 @@ def warm_workers(client: Any, specs: list[dict[str, Any]], addrs: list[str]) -> 
     firsts: dict[str, dict[str, Any]] = {}
     for s in specs:
         firsts.setdefault(s["build_key"], s)
-    builds = [client.submit(warm_task, {**f, "return_artefact": True}, pure=False, key=f"warm-build-{i}")
+    token = uuid.uuid4().hex[:8]  # keys of their own on a shared scheduler
+    builds = [client.submit(warm_task, {**f, "return_artefact": True}, pure=False, key=f"warm-build-{token}-{i}")
               for i, f in enumerate(firsts.values())]
     records: list[dict[str, Any]] = []
     shipped: dict[str, dict[str, Any]] = {}

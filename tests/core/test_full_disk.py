@@ -148,3 +148,23 @@ def test_a_rename_that_fails_half_way_puts_the_old_set_back(tmp_path, monkeypatc
     assert exc.value.filename == str(c)
     assert (a.read_bytes(), b.read_bytes(), c.exists()) == (b"old a", b"old b", False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no backup or temporary left
+
+
+def test_an_interrupt_between_two_renames_puts_the_old_set_back(tmp_path, monkeypatch):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.write_bytes(b"old a")
+    b.write_bytes(b"old b")
+    real = fileio.os.replace
+    calls = []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if Path(dst) == b and len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(src, dst)
+
+    monkeypatch.setattr(fileio.os, "replace", replace)
+    with pytest.raises(KeyboardInterrupt):
+        fileio.atomic_write_set({a: b"new a", b: b"new b"})
+    assert (a.read_bytes(), b.read_bytes()) == (b"old a", b"old b")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no backup or temporary left

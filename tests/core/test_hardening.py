@@ -561,3 +561,21 @@ def test_a_cache_folder_that_is_a_file_is_one_note(tmp_path, capsys, monkeypatch
     code, _, err = run(capsys, ["simulate", "--duration", "0.1"])
     assert code == 0
     assert_one_line(err, "compile cache not writable.*set HELI_SYM_CACHE to a writable folder")
+
+
+
+def test_an_existing_json_file_in_a_folder_that_takes_no_files_is_refused_before_the_work(tmp_path, capsys):
+    import os
+
+    if os.geteuid() == 0:
+        pytest.skip("root writes anywhere: a read-only folder cannot be made here")
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    (folder / "m.json").write_text("{}")
+    folder.chmod(0o555)
+    try:
+        code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", str(folder / "m.json")])
+    finally:
+        folder.chmod(0o755)
+    assert code == 2
+    assert_one_line(err, "is not writable")

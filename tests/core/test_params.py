@@ -92,3 +92,14 @@ def test_validation_coerces_ints_and_rejects_direct_bad_construction():
     with pytest.raises(ParameterError):
         HelicopterParams(J=(1.0, -1.0, 1.0))
     assert GainSet() == paper_printed()  # the plain constructor is the printed set
+
+
+
+def test_an_mpc_horizon_of_exactly_the_limit_in_floats_is_accepted():
+    from heli_sym.params import MAX_MPC_INTERVALS, gains_from_dict
+
+    h = 0.9
+    dt = h / MAX_MPC_INTERVALS * (1 - 1e-16)  # horizon_s / dt is 200.00000000000003 in floats
+    assert h / dt > MAX_MPC_INTERVALS
+    gs = gains_from_dict({"mpc": {"horizon_s": h, "dt": 0.0045}})
+    assert gs.mpc.dt == 0.0045
