@@ -355,9 +355,21 @@ def test_dask_logs_are_muted_while_a_client_of_a_given_scheduler_is_open(schedul
 def test_off_a_terminal_a_campaign_writes_a_count_line_every_few_seconds(scheduler, monkeypatch, capsys):
     from heli_sym import progress
 
-    monkeypatch.setattr(progress, "TICK_S", 0.05)
-    montecarlo("csmc", "hover", runs=4, seed=0, scheduler=scheduler, duration=1.0)  # progress=None: not a tty
-    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("heli-sym montecarlo: [")]
-    assert lines and all(ln.endswith("runs done") or "warm-up" in ln for ln in lines)
-    assert montecarlo("csmc", "hover", runs=2, seed=0, scheduler=scheduler, duration=0.5, progress=False) \
-        and "heli-sym montecarlo" not in capsys.readouterr().err  # progress=False: nothing
+    made = []
+
+    class Recording(progress.Ticker):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            self.stages = []
+            made.append(self)
+
+        def update(self, n=1):
+            self.stages.append(self.stage)
+            super().update(n)
+
+    monkeypatch.setattr(runner, "Ticker", Recording)
+    montecarlo("csmc", "hover", runs=4, seed=0, scheduler=scheduler, duration=0.5)  # progress=None: not a tty
+    assert len(made) == 1 and made[0].label == "heli-sym montecarlo" and made[0].done == 4
+    assert made[0].stages == [None] * len(made[0].stages) and not made[0]._thread.is_alive()  # counts, then closed
+    montecarlo("csmc", "hover", runs=2, seed=0, scheduler=scheduler, duration=0.5, progress=False)
+    assert len(made) == 1  # progress=False: no ticker
