@@ -23,6 +23,11 @@ DELAY_S = 2.0
 TICK_S = 5.0
 
 
+def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:
+    """One plain progress line: ``<label>: [done/total, elapsed s] <text>``."""
+    return f"{label}: [{done}/{total}, {time.perf_counter() - t0:.1f} s] {text}\n"
+
+
 class Progress:
     """Progress of ``total`` stages.
 
@@ -87,8 +92,7 @@ class Progress:
 
     def _write(self, text: str) -> None:
         try:
-            self.stream.write(f"{self.label}: [{self.done}/{self.total}, {time.perf_counter() - self.t0:.1f} s] "
-                              f"{text}\n")
+            self.stream.write(_line_text(self.label, self.done, self.total, self.t0, text))
             self.stream.flush()
         except (ValueError, OSError):  # the stream was closed (or its pipe) under us: progress is best-effort
             self.quiet = True
@@ -209,8 +213,8 @@ class Ticker:
     def _run(self) -> None:
         while not self._stop.wait(self.every):
             try:
-                self.stream.write(f"{self.label}: [{self.done}/{self.total}, {time.perf_counter() - self.t0:.1f} s] "
-                                  f"{self.stage or self.unit + ' done'}\n")
+                self.stream.write(_line_text(self.label, self.done, self.total, self.t0,
+                                             self.stage or f"{self.unit} done"))
                 self.stream.flush()
             except (ValueError, OSError):  # the stream was closed under us: progress is best-effort
                 return

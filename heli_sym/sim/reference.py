@@ -160,10 +160,6 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
                           f"{MAX_CALL_DEPTH}; tree depth {depth}, limit {MAX_TREE_DEPTH}): write it out flatter "
                           f"(in {text[:60]!r}{'...' if len(text) > 60 else ''})")
     _constant_value(tree.body, f"{where}: ", f" (in {text[:60]!r}{'...' if len(text) > 60 else ''})")
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Constant) and isinstance(node.value, int) and abs(node.value) > MAX_EXACT_INT:
-            raise ConfigError(f"{where}: the integer {_short_int(node.value)} is beyond 2^53; write it as a "
-                              f"float (e.g. 1e20) (in {text[:60]!r}{'...' if len(text) > 60 else ''})")
     local = {"t": T, "pi": sp.pi} | {name: f for name, (f, _) in FUNCTIONS.items()}
     expr = sp.sympify(parse_expr(text, local_dict=local,
                                  transformations=standard_transformations + (convert_xor,)))

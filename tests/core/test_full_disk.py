@@ -129,7 +129,9 @@ def test_a_set_with_a_folder_where_a_file_goes_changes_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.npz"]  # no temporary file
 
 
-def test_a_rename_that_fails_half_way_puts_the_old_set_back(tmp_path, monkeypatch):
+@pytest.mark.parametrize("fault", [OSError(errno.EIO, "Input/output error"), KeyboardInterrupt()])
+def test_a_rename_that_fails_half_way_puts_the_old_set_back(tmp_path, monkeypatch, fault):
+    """A failed rename, or a Ctrl-C between two, after the first file was replaced: the old set stays."""
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     a.write_bytes(b"old a")
     b.write_bytes(b"old b")  # c is new
@@ -138,33 +140,14 @@ def test_a_rename_that_fails_half_way_puts_the_old_set_back(tmp_path, monkeypatc
 
     def replace(src, dst):
         calls.append(dst)
-        if Path(dst) == c and len([d for d in calls if Path(d) == c]) == 1:
-            raise OSError(errno.EIO, "Input/output error")
+        if len(calls) == 3:  # a and b replaced, c's rename fails
+            raise fault
         return real(src, dst)
 
     monkeypatch.setattr(fileio.os, "replace", replace)
-    with pytest.raises(OSError) as exc:
+    with pytest.raises(type(fault)) as exc:
         fileio.atomic_write_set({a: b"new a", b: b"new b", c: b"new c"})
-    assert exc.value.filename == str(c)
+    if isinstance(fault, OSError):
+        assert exc.value.filename == str(c)
     assert (a.read_bytes(), b.read_bytes(), c.exists()) == (b"old a", b"old b", False)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no backup or temporary left
-
-
-def test_an_interrupt_between_two_renames_puts_the_old_set_back(tmp_path, monkeypatch):
-    a, b = tmp_path / "a", tmp_path / "b"
-    a.write_bytes(b"old a")
-    b.write_bytes(b"old b")
-    real = fileio.os.replace
-    calls = []
-
-    def replace(src, dst):
-        calls.append(dst)
-        if Path(dst) == b and len(calls) == 2:
-            raise KeyboardInterrupt
-        return real(src, dst)
-
-    monkeypatch.setattr(fileio.os, "replace", replace)
-    with pytest.raises(KeyboardInterrupt):
-        fileio.atomic_write_set({a: b"new a", b: b"new b"})
-    assert (a.read_bytes(), b.read_bytes()) == (b"old a", b"old b")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no backup or temporary left

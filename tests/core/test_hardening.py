@@ -564,18 +564,14 @@ def test_a_cache_folder_that_is_a_file_is_one_note(tmp_path, capsys, monkeypatch
 
 
 
-def test_an_existing_json_file_in_a_folder_that_takes_no_files_is_refused_before_the_work(tmp_path, capsys):
-    import os
-
-    if os.geteuid() == 0:
-        pytest.skip("root writes anywhere: a read-only folder cannot be made here")
+def test_an_existing_json_file_in_a_folder_that_takes_no_files_is_refused_before_the_work(tmp_path, capsys,
+                                                                                           monkeypatch):
     folder = tmp_path / "ro"
     folder.mkdir()
-    (folder / "m.json").write_text("{}")
-    folder.chmod(0o555)
-    try:
-        code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", str(folder / "m.json")])
-    finally:
-        folder.chmod(0o755)
+    (folder / "m.json").write_text("{}")  # writable itself, but it is replaced by a rename in its folder
+    real = cli._can_create_in
+    monkeypatch.setattr(cli, "_can_create_in", lambda f: f != folder and real(f))  # root defeats chmod
+    code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", str(folder / "m.json")])
     assert code == 2
-    assert_one_line(err, "is not writable")
+    assert_one_line(err, f"{folder} is not writable")
+
