@@ -59,7 +59,10 @@ def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
     that falls behind (a busy machine) is balanced by the scheduler handing the
     queued tasks to the other.  An NMPC run (``controller`` in
     :data:`~heli_sym.control.registry.MPC_CONTROLLERS`) takes seconds, so it is a
-    task of its own.
+    task of its own.  A task that fails whole (its worker died more often than Dask's
+    ``distributed.scheduler.allowed-failures`` lets it retry) has its runs flown again
+    one to a task by :func:`execute`, so a run that keeps killing its worker fails
+    alone, as it did before batching.
 
     Parameters
     ----------
@@ -112,7 +115,8 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         ``scheduler``, ``workers`` (address: ``{"pid"}``, and ``ready_s``: seconds from the
         process's creation to the end of its preload, :func:`heli_sym.campaign.ready.startup_seconds`), ``warmup`` (records of
         :func:`heli_sym.campaign.tasks.warm_task`) and ``timing`` (``startup_s``,
-        ``warmup_s``, ``runs_s``, ``total_s``; ``tasks``: the Dask tasks of the runs, :func:`batches`).
+        ``warmup_s``, ``runs_s``, ``total_s``; ``tasks``: the Dask tasks of the runs, :func:`batches`;
+        ``tasks_alone``: runs flown again one to a task after their batch's task failed).
 
     Raises
     ------
@@ -152,8 +156,9 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         t0 = time.perf_counter()
         groups = batches(specs, len(addrs))
         info["timing"]["tasks"] = len(groups)
-        futures = [client.submit(run_batch, [specs[i] for i in g], pure=False, key=f"{label}-runs-{token}-{g[0]}-{g[-1]}")
-                   for g in groups]
+        info["timing"]["tasks_alone"] = 0
+        futures = [client.submit(run_batch, [specs[i] for i in g], pure=False,
+                                 key=f"{label}-runs-{token}-{g[0]}-{g[-1]}") for g in groups]
         index = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(specs)
         bar: Any = ticker
@@ -162,12 +167,21 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
 
             bar = tqdm(total=len(specs), desc=label, unit="run", leave=False, file=sys.stderr)
         try:
-            for fut in as_completed(futures):
+            done = as_completed(futures)
+            for fut in done:
                 group = index[fut.key]
                 try:
                     for i, row in zip(group, fut.result(), strict=True):
                         rows[i] = row
                 except Exception as exc:  # noqa: BLE001 - e.g. a worker died: its runs are error rows
+                    if len(group) > 1:  # one run may keep killing its workers: fly them one to a task, so only it fails
+                        for i in group:
+                            alone = client.submit(run_batch, [specs[i]], pure=False,
+                                                  key=f"{label}-runs-{token}-alone-{i}-{i}")
+                            index[alone.key] = [i]
+                            done.add(alone)
+                        info["timing"]["tasks_alone"] += len(group)
+                        continue
                     for i in group:
                         rows[i] = failed_row(specs[i], exc)
                 if bar is not None:

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from distributed.diagnostics.plugin import WorkerPlugin
 
 from heli_sym.campaign.contact import probe_scheduler
 from heli_sym.errors import ConfigError
@@ -316,3 +317,50 @@ def test_the_teardown_mutes_dask_loggers_between_the_closes_and_restores_them():
         assert client.level == logging.WARNING
     finally:
         client.setLevel(old_client)
+
+
+class _KillOnSeed(WorkerPlugin):
+    """A worker plugin (so a restarted worker has it too): the run of ``seed`` ends its worker process."""
+
+    name = "kill-on-seed"
+
+    def __init__(self, seed: int):
+        self.seed = seed
+
+    def setup(self, worker) -> None:
+        from heli_sym.campaign import tasks
+
+        real, seed = tasks.run_task, self.seed
+
+        def run_task(spec):
+            if spec["seed"] == seed:
+                os._exit(1)  # a run that crashes its worker, every time
+            return real(spec)
+
+        tasks.run_task = run_task
+
+
+def test_a_run_that_keeps_killing_its_worker_fails_alone_not_with_its_batch():
+    """A batch lost with its workers (no Dask retry: allowed-failures 0) is flown again one run to a task."""
+    import dask
+    from distributed import Client
+
+    from heli_sym.campaign import montecarlo
+    from heli_sym.campaign.runner import batches, local_cluster
+
+    runs = 16
+    groups = batches([{"controller": "csmc"}] * runs, 2)
+    assert [4, 5] in groups  # run 5 (seed 3 + 5) shares its task with run 4
+    # one task at a time per worker (no task queued behind the killer on its worker, which
+    # would die with it): only the killer's own tasks can fail
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                          "distributed.scheduler.worker-saturation": 1.0}):
+        with local_cluster(2) as cluster, Client(cluster) as client:
+            client.wait_for_workers(2)
+            client.register_plugin(_KillOnSeed(3 + 5))
+            res = montecarlo("csmc", "hover", runs=runs, seed=3, scheduler=cluster.scheduler_address,
+                             duration=0.5, backend="casadi", progress=False)
+    assert [r["run"] for r in res.rows] == list(range(runs))
+    bad = {r["run"]: r["message"] for r in res.rows if r["status"] != "ok"}
+    assert list(bad) == [5], bad  # run 4, its batch-mate, was flown again alone and finished
+    assert res.summary["timing"]["tasks_alone"] == 2
