@@ -10,6 +10,7 @@ import contextlib
 import errno
 import os
 import secrets
+import shutil
 import stat
 import sys
 import tempfile
@@ -62,7 +63,8 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
     When any write fails (a full disk), no file of the set changes, the temporary
     files are removed and the error names the user's file.  A target that is a folder
     fails before any rename, and a rename that fails after others (the set half
-    replaced) puts the old files back from hard links taken just before.
+    replaced) puts the old files back from second names taken before the first
+    rename (hard links; copies where links are refused: :func:`_set_aside`).
 
     Parameters
     ----------
@@ -95,35 +97,29 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
         for _, path in staged:  # a folder (or a device) where a file goes fails before any rename
             if path.exists() and not path.is_file():
                 raise OSError(errno.EISDIR if path.is_dir() else errno.EEXIST, "not a regular file", str(path))
-        # the old files, hard-linked aside, so a rename that fails half-way puts the old set back
-        backups: list[tuple[Path, Path | None, bool]] = []
+        # the old files set aside first (none renamed yet), so a rename that fails half-way puts the old set back
+        backups: list[tuple[str, Path, Path | None]] = []
         try:
             for tmp, path in staged:
-                existed, old = path.is_file(), None
-                if existed:
-                    old = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.old")
-                    try:
-                        os.link(path, old)
-                    except OSError:  # no hard links here: that one file cannot be put back
-                        old = None
+                backups.append((tmp, path, _set_aside(path)))
+            for tmp, path in staged:
                 try:
                     os.replace(tmp, path)
-                except BaseException as exc:
-                    if old is not None:
-                        old.unlink()
-                    if isinstance(exc, OSError):
-                        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
-                    raise
-                backups.append((path, old, existed))
+                except OSError as exc:
+                    raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         except BaseException:  # a failed rename, or a Ctrl-C / SIGTERM between two: the old set back
-            for path, old, existed in reversed(backups):
+            for tmp, path, old in backups:
+                renamed = not os.path.lexists(tmp)
                 with contextlib.suppress(OSError):
                     if old is not None:
-                        os.replace(old, path)
-                    elif not existed:
+                        if renamed:
+                            os.replace(old, path)
+                        else:
+                            old.unlink()
+                    elif renamed:
                         path.unlink()
             raise
-        for _, old, _ in backups:
+        for _, _, old in backups:
             if old is not None:
                 with contextlib.suppress(OSError):
                     old.unlink()
@@ -141,6 +137,36 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
                 os.unlink(tmp)
             except FileNotFoundError:
                 pass
+
+
+def _set_aside(path: Path) -> Path | None:
+    """A second name beside ``path`` for what is there now (None: nothing is), to put it back.
+
+    A hard link of the entry itself (a symbolic link stays a link), or a copy where
+    the file system refuses hard links (vfat, ``fs.protected_hardlinks``).
+
+    Raises
+    ------
+    OSError
+        Neither could be made (the set is then not written), naming ``path``.
+    """
+    if not os.path.lexists(path):
+        return None
+    old = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.old")
+    try:
+        os.link(path, old, follow_symlinks=False)
+    except OSError:
+        try:
+            if path.is_symlink():
+                os.symlink(os.readlink(path), old)
+            else:
+                shutil.copy2(path, old)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                old.unlink()
+            raise OSError(exc.errno, f"cannot keep the previous file to restore it ({exc.strerror or exc})",
+                          str(path)) from None
+    return old
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -5,27 +5,25 @@
 and makes its summary JSON-ready.  The set is ``<kind>_runs.csv``,
 ``<kind>_table.csv``, ``<kind>_runs.parquet`` (with pyarrow, or fastparquet
 and pandas), the figures of :mod:`heli_sym.plots.campaign` as PNG and
-``<kind>_summary.json``; everything is rendered in memory, then staged in a
-temporary folder beside ``out_dir`` and moved in (:func:`swap_in`), so a
-campaign that fails or is interrupted leaves the previous set intact and a
-folder never mixes the files of two campaigns.
+``<kind>_summary.json``; everything is rendered in memory, then written as one
+set (:func:`swap_in`), so a campaign that fails or is interrupted leaves the
+previous set intact (and no new folder), and a folder never mixes the files of
+two campaigns.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from heli_sym.campaign.result import ROW_METRICS, CampaignResult
 from heli_sym.campaign.summary import jsonable
-from heli_sym.errors import HeliSymError, write_error
-from heli_sym.fileio import atomic_write_bytes
+from heli_sym.errors import write_error
+from heli_sym.fileio import atomic_write_set
 from heli_sym.plots.campaign import figure_files, montecarlo_figures, sweep_figures
 
 __all__ = ["csv_bytes", "parquet_bytes", "write_outputs", "swap_in", "finish"]
@@ -89,7 +87,7 @@ def write_outputs(result: CampaignResult, out: Path) -> list[Path]:
     ----------
     result : CampaignResult
     out : Path
-        Existing, writable folder.
+        Output folder, created when missing.
 
     Returns
     -------
@@ -140,21 +138,22 @@ def _previous_set(out: Path) -> set[str]:
 
 
 def swap_in(out: Path, blobs: dict[str, bytes], names: list[str]) -> list[Path]:
-    """Write ``blobs`` as one set: all staged in a temporary folder beside ``out``, then moved in.
+    """Write ``blobs`` into ``out`` as one set (:func:`heli_sym.fileio.atomic_write_set`).
 
-    Nothing in ``out`` changes until every file is written in full, so a campaign that
-    fails while writing (a full disk, an interrupt) leaves the previous set as it was.
-    The files of a previous campaign set in ``out`` that the new set does not have are
-    removed after the move, so the folder holds one campaign only; other files stay.
+    Nothing in ``out`` changes unless every file is written in full and renamed in, so a
+    campaign that fails while writing (a full disk, an interrupt) leaves the previous set
+    as it was, and ``out`` is created only for a set written whole.  The files of a
+    previous campaign set in ``out`` that the new set does not have are removed after
+    the set is in, so the folder holds one campaign only; other files stay.
 
     Parameters
     ----------
     out : Path
-        Existing, writable folder.
+        Output folder, created when missing.
     blobs : dict of str to bytes
         File name: content.
     names : list of str
-        The names in the order they are moved in (the summary last).
+        The names in the order they are renamed in (the summary last).
 
     Returns
     -------
@@ -164,37 +163,17 @@ def swap_in(out: Path, blobs: dict[str, bytes], names: list[str]) -> list[Path]:
     Raises
     ------
     HeliSymError
-        A file cannot be staged (naming ``out``'s file) or moved in.
+        A file cannot be written (naming ``out``'s file, or ``out``).
     """
-    old = _previous_set(out) - set(names)
+    old = _previous_set(out) - set(names) if out.is_dir() else set()
     try:
-        stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.staging-"))
-    except OSError:  # the parent does not take files: stage inside ``out`` (same file system)
-        try:
-            stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging-"))
-        except OSError as exc:
-            raise write_error(out, exc) from None
-    try:
-        for name in names:
-            try:
-                atomic_write_bytes(stage / name, blobs[name])
-            except OSError as exc:
-                raise write_error(out / name, exc) from None
-        written = []
-        for name in names:
-            try:
-                os.replace(stage / name, out / name)
-            except OSError as exc:
-                raise write_error(out / name, exc) from None
-            written.append(out / name)
-        for name in sorted(old):
-            try:
-                (out / name).unlink()
-            except OSError:
-                pass
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return written
+        atomic_write_set({out / name: blobs[name] for name in names})
+    except OSError as exc:
+        raise write_error(exc.filename or out, exc) from None
+    for name in sorted(old):
+        with contextlib.suppress(OSError):
+            (out / name).unlink()
+    return [out / name for name in names]
 
 
 def finish(result: CampaignResult, out: Path | None) -> CampaignResult:
@@ -212,11 +191,7 @@ def finish(result: CampaignResult, out: Path | None) -> CampaignResult:
     CampaignResult
         ``result``, with ``files`` and the JSON-ready ``summary``.
     """
-    if out is not None:
-        try:
-            out.mkdir(parents=True, exist_ok=True)  # checked before the campaign, created only now
-        except OSError as exc:
-            raise write_error(out, exc) from None
+    if out is not None:  # checked before the campaign, created only with the files
         result.files = write_outputs(result, out)
         result.summary["files"] = [p.name for p in result.files]
     result.summary = jsonable(result.summary)

@@ -151,3 +151,51 @@ def test_a_rename_that_fails_half_way_puts_the_old_set_back(tmp_path, monkeypatc
         assert exc.value.filename == str(c)
     assert (a.read_bytes(), b.read_bytes(), c.exists()) == (b"old a", b"old b", False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no backup or temporary left
+
+
+@pytest.mark.parametrize("links", ["refused", "allowed"])
+def test_a_half_replaced_set_is_put_back_without_hard_links_and_links_stay_links(tmp_path, monkeypatch, links):
+    """Where hard links are refused (vfat), the old files are copied aside; a symbolic link comes back as one."""
+    target = tmp_path / "elsewhere.json"
+    target.write_bytes(b"old b")
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    a.write_bytes(b"old a")
+    b.symlink_to(target)  # the user's b is a link to a file kept elsewhere
+    real_replace = fileio.os.replace
+    calls = []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 3:
+            raise OSError(errno.EIO, "Input/output error")
+        return real_replace(src, dst)
+
+    def link(*args, **kwargs):
+        raise OSError(errno.EPERM, "Operation not permitted")
+
+    monkeypatch.setattr(fileio.os, "replace", replace)
+    if links == "refused":
+        monkeypatch.setattr(fileio.os, "link", link)
+    with pytest.raises(OSError):
+        fileio.atomic_write_set({a: b"new a", b: b"new b", c: b"new c"})
+    assert a.read_bytes() == b"old a" and b.is_symlink() and b.resolve() == target
+    assert target.read_bytes() == b"old b" and not c.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b", "elsewhere.json"]
+
+
+def test_a_set_whose_old_file_cannot_be_kept_is_not_written(tmp_path, monkeypatch):
+    """No hard link and no copy of an old file: the set is refused before any rename."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.write_bytes(b"old a")
+    b.write_bytes(b"old b")
+
+    def refuse(*args, **kwargs):
+        raise OSError(errno.EPERM, "Operation not permitted")
+
+    monkeypatch.setattr(fileio.os, "link", refuse)
+    monkeypatch.setattr(fileio.shutil, "copy2", refuse)
+    with pytest.raises(OSError) as exc:
+        fileio.atomic_write_set({a: b"new a", b: b"new b"})
+    assert exc.value.filename == str(a) and "previous file" in exc.value.strerror
+    assert (a.read_bytes(), b.read_bytes()) == (b"old a", b"old b")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
