@@ -78,3 +78,42 @@ def decode_png(path) -> tuple[int, int]:
 def png_size():
     """:func:`decode_png` as a fixture (tests import no helpers from conftest)."""
     return decode_png
+
+
+@pytest.fixture
+def full_disk_at(monkeypatch):
+    """``full_disk_at(n)``: the ``n``-th file :mod:`heli_sym.fileio` opens for writing hits a full disk.
+
+    Returns the list of descriptors opened so far (its length counts the files).
+    """
+    import errno
+
+    from heli_sym import fileio
+
+    real = fileio.os.fdopen
+
+    class Full:
+        def __init__(self, fh):
+            self.fh = fh
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.fh.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    def arm(n: int) -> list:
+        opened: list = []
+
+        def fdopen(fd, mode):
+            opened.append(fd)
+            fh = real(fd, mode)
+            return Full(fh) if len(opened) == n else fh
+
+        monkeypatch.setattr(fileio.os, "fdopen", fdopen)
+        return opened
+
+    return arm

@@ -216,44 +216,14 @@ def _snapshot(out: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(out.iterdir())}
 
 
-def _full_disk_at(monkeypatch, n: int) -> list:
-    """The ``n``-th file a set writes (:func:`heli_sym.fileio.atomic_write_set`) hits a full disk."""
-    import errno
-
-    from heli_sym import fileio
-
-    real, opened = fileio.os.fdopen, []
-
-    class Full:
-        def __init__(self, fh):
-            self.fh = fh
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            self.fh.close()
-
-        def write(self, data):
-            raise OSError(errno.ENOSPC, "No space left on device")
-
-    def fdopen(fd, mode):
-        opened.append(fd)
-        fh = real(fd, mode)
-        return Full(fh) if len(opened) == n else fh
-
-    monkeypatch.setattr(fileio.os, "fdopen", fdopen)
-    return opened
-
-
-def test_a_set_that_fails_while_writing_leaves_the_previous_set_intact(first_set, monkeypatch):
+def test_a_set_that_fails_while_writing_leaves_the_previous_set_intact(first_set, full_disk_at):
     from heli_sym.campaign import outputs
     from heli_sym.errors import OutputError
 
     res, out = first_set
     before = _snapshot(out)
     assert "montecarlo_runs.csv" in before and "montecarlo_summary.json" in before
-    opened = _full_disk_at(monkeypatch, 3)  # the runs CSV and the table are already written by then
+    opened = full_disk_at(3)  # the runs CSV and the table are already written by then
     res.rows[0] = {**res.rows[0], "seed": 99}  # a new set differs from the old one
     with pytest.raises(OutputError, match=r"cannot write .*montecarlo_.*No space left"):
         outputs.write_outputs(res, out)
@@ -261,13 +231,13 @@ def test_a_set_that_fails_while_writing_leaves_the_previous_set_intact(first_set
     assert len(opened) == 3
 
 
-def test_a_set_that_fails_while_writing_leaves_no_new_folder(first_set, monkeypatch, tmp_path):
+def test_a_set_that_fails_while_writing_leaves_no_new_folder(first_set, full_disk_at, tmp_path):
     from heli_sym.campaign import outputs
     from heli_sym.errors import OutputError
 
     res, _ = first_set
     out = tmp_path / "new" / "campaign"
-    _full_disk_at(monkeypatch, 2)
+    full_disk_at(2)
     with pytest.raises(OutputError):
         outputs.finish(res, out)
     assert list(tmp_path.iterdir()) == []  # neither folder was left behind

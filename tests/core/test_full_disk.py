@@ -69,32 +69,11 @@ def test_montecarlo_and_report_on_a_full_disk(tmp_path):
     assert res["stray"] == []
 
 
-def test_a_set_failing_on_its_second_file_changes_none(tmp_path, monkeypatch):
+def test_a_set_failing_on_its_second_file_changes_none(tmp_path, full_disk_at):
     a, b = tmp_path / "a.npz", tmp_path / "a.json"
     a.write_bytes(b"old a")
     b.write_bytes(b"old b")
-    real = fileio.os.fdopen
-    opened = []
-
-    class Full:
-        def __init__(self, fh):
-            self.fh = fh
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            self.fh.close()
-
-        def write(self, data):
-            raise OSError(errno.ENOSPC, "No space left on device")
-
-    def fdopen(fd, mode):
-        opened.append(fd)
-        fh = real(fd, mode)
-        return Full(fh) if len(opened) == 2 else fh
-
-    monkeypatch.setattr(fileio.os, "fdopen", fdopen)
+    full_disk_at(2)
     with pytest.raises(OSError) as exc:
         fileio.atomic_write_set({a: b"new a", b: b"new b"})
     assert exc.value.errno == errno.ENOSPC and exc.value.filename == str(b)
