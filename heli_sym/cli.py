@@ -583,10 +583,13 @@ def _sigterm_unwinds():
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
     args, extra = parser.parse_known_args(argv)
-    if extra:  # named by the subcommand, whose --help lists its options
+    if extra:  # named by the parser they were given to, whose --help lists its options
         sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-        sub.choices[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
+        before = argv[:argv.index(args.command)] if args.command in argv else argv
+        owner = parser if any(a in before for a in extra) else sub.choices[args.command]
+        owner.error(f"unrecognized arguments: {' '.join(extra)}")
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         with _sigterm_unwinds():

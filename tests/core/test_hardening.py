@@ -528,6 +528,8 @@ def test_a_set_of_outputs_is_written_whole_or_not_at_all(tmp_path, capsys, argv,
 
 @pytest.mark.parametrize("argv, pattern", [
     (["simulate", "--bogus"], r"unrecognized arguments: --bogus \(see 'heli-sym simulate --help'\)"),
+    (["--bogus", "codegen"], r"unrecognized arguments: --bogus \(see 'heli-sym --help'\)"),
+    (["--bogus", "simulate", "--also"], r"unrecognized arguments: --bogus --also \(see 'heli-sym --help'\)"),
     (["compare", "--controller", ",", "--duration", "0.1"], "empty controller name"),
     (["simulate", "--duration", "3600.0001"], r"must be in \(0, 3600\] s, got 3600\.0001"),
 ])
