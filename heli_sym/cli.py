@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError
-from heli_sym.fileio import atomic_write_text
+from heli_sym.fileio import atomic_write_text, folder_problem
 from heli_sym.progress import DELAY_S, Progress
 
 __all__ = ["main"]
@@ -155,23 +155,9 @@ def _check_writable(folder: str | None = None, json_file: str | None = None) -> 
             if not os.access(p, os.W_OK):  # a link, a pipe or a device (/dev/stdout) is written through
                 raise HeliSymError(f"cannot write {target}: not writable")
             continue  # (an existing regular file is replaced by a rename: its folder is checked below)
-        parent = p.parent if is_file else p
-        existing = next((q for q in [parent, *parent.parents] if q.exists()), None)
-        if existing is not None and not existing.is_dir():
-            raise HeliSymError(f"cannot write {target}: {existing} is not a directory")
-        if existing is not None and not _can_create_in(existing):
-            raise HeliSymError(f"cannot write {target}: {existing} is not writable")
-
-
-def _can_create_in(folder: Path) -> bool:
-    """Whether a file can be created in ``folder`` (probed: root, /proc and read-only mounts defeat os.access)."""
-    import tempfile
-
-    try:
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".heli-sym-probe-"):
-            return True
-    except OSError:
-        return False
+        problem = folder_problem(p.parent if is_file else p)
+        if problem is not None:
+            raise HeliSymError(f"cannot write {target}: {problem}")
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:

@@ -24,7 +24,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
+__all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
            "load_user_toml", "safe_filename"]
 
 
@@ -178,6 +178,36 @@ def atomic_write_text(path: Path, text: str) -> None:
 MAX_INPUT_BYTES = 1 << 20
 #: Deepest nesting of arrays and tables accepted in a user TOML file.
 MAX_NESTING = 16
+
+
+def folder_problem(folder: str | os.PathLike[str]) -> str | None:
+    """Why files cannot be written into ``folder`` (made when missing), or None when they can.
+
+    The nearest existing folder on its path is probed by creating (and removing) a
+    temporary file in it: ``os.access`` is defeated by root, ``/proc`` and read-only
+    mounts.  Nothing is created that stays, so a command checked this way and then
+    failing leaves no empty folder behind.
+
+    Parameters
+    ----------
+    folder : path-like
+        The folder files will be written into.
+
+    Returns
+    -------
+    str or None
+        E.g. ``"/x is not a directory"`` or ``"/x is not writable (Permission denied)"``.
+    """
+    where = Path(folder)
+    try:
+        while not where.exists() and where != where.parent:  # the nearest existing folder on its path
+            where = where.parent
+        if not where.is_dir():
+            return f"{where} is not a directory"
+        with tempfile.NamedTemporaryFile(dir=where, prefix=".heli-sym-probe-"):
+            return None
+    except OSError as exc:
+        return f"{where} is not writable ({exc.strerror or exc})"
 
 
 def read_user_file(path: str | os.PathLike[str], what: str, limit: int = MAX_INPUT_BYTES) -> bytes:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -20,6 +19,7 @@ import numpy as np
 from heli_sym import jit
 from heli_sym.control.registry import all_names
 from heli_sym.errors import ConfigError
+from heli_sym.fileio import folder_problem
 from heli_sym.params import load_gains
 from heli_sym.sim.disturbance import disturbance_table, make_disturbance
 from heli_sym.sim.scenario import Scenario, load_scenario
@@ -220,15 +220,7 @@ def check_out_dir(out_dir: str | Path | None) -> Path | None:
     if out_dir is None:
         return None
     out = Path(out_dir)
-    where = out
-    try:
-        while not where.exists() and where != where.parent:  # the nearest existing folder on its path
-            where = where.parent
-        if not where.is_dir():
-            raise NotADirectoryError(20, "Not a directory")
-        fd, probe = tempfile.mkstemp(dir=where, prefix=".probe.", suffix=".tmp")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise ConfigError(f"cannot write to output folder {str(out)!r}: {exc.strerror or exc}") from None
+    problem = folder_problem(out)
+    if problem is not None:
+        raise ConfigError(f"cannot write to output folder {str(out)!r}: {problem}")
     return out

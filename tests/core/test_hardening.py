@@ -571,8 +571,16 @@ def test_an_existing_json_file_in_a_folder_that_takes_no_files_is_refused_before
     folder = tmp_path / "ro"
     folder.mkdir()
     (folder / "m.json").write_text("{}")  # writable itself, but it is replaced by a rename in its folder
-    real = cli._can_create_in
-    monkeypatch.setattr(cli, "_can_create_in", lambda f: f != folder and real(f))  # root defeats chmod
+    from heli_sym import fileio
+
+    real = fileio.tempfile.NamedTemporaryFile
+
+    def probe(*args, dir=None, **kwargs):  # root defeats chmod: the folder refuses new files
+        if Path(dir) == folder:
+            raise PermissionError(13, "Permission denied")
+        return real(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(fileio.tempfile, "NamedTemporaryFile", probe)
     code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", str(folder / "m.json")])
     assert code == 2
     assert_one_line(err, f"{folder} is not writable")
