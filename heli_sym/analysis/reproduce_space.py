@@ -35,6 +35,8 @@ from os import PathLike
 from typing import Any, Mapping
 
 from heli_sym._validate import check_keys, integer, number, vector
+from heli_sym.campaign.arguments import MAX_FLIGHT_S
+from heli_sym.conventions import PAPER_CONTROLLERS
 from heli_sym.fileio import load_user_toml
 from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.params import gains_from_dict
@@ -122,6 +124,17 @@ class Space:
     def size(self) -> int:
         """Number of hypotheses of the full factorial."""
         return math.prod(len(a.options) for a in self.assumptions)
+
+    def max_hypotheses(self) -> int:
+        """Most distinct hypotheses a study of this space can fly (each is flown once, then reused).
+
+        The search (the full factorial, or the default and ``max_passes`` passes over every
+        option), the neighbourhood of the best (every option) and the attribution (two per
+        assumption), never more than the full factorial.
+        """
+        options = sum(len(a.options) for a in self.assumptions)
+        search = self.size() if self.size() <= self.max_factorial else 1 + self.max_passes * options
+        return min(self.size(), search + options + 2 * len(self.assumptions))
 
     def factorial(self) -> list[dict[str, str]]:
         """Every hypothesis, in the order of the options in the file."""
@@ -231,7 +244,12 @@ def _space(data: Any, source: str, quick: bool) -> Space:
     if dup is not None:
         raise ConfigError(f"assumption: name {dup!r} appears twice")
     space = Space(source, scenario, seeds_t, tuple(assumptions), max_fact, max_passes)
-    return space.quick() if quick else space
+    space = space.quick() if quick else space
+    flights = space.max_hypotheses() * len(seeds_t) * len(PAPER_CONTROLLERS)
+    if flights * scenario.duration > MAX_FLIGHT_S:
+        raise ConfigError(f"the study could fly {flights} flights of {scenario.duration:g} s, more than "
+                          f"{MAX_FLIGHT_S:g} s of flight; use fewer seeds, options or passes, or a shorter duration")
+    return space
 
 
 def _assumption(a: Any, where: str, scenario: Scenario) -> Assumption:

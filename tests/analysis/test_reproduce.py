@@ -267,6 +267,11 @@ BAD = {
                        'default="x"\n[assumption.options]\nx = {}\n', "max_factorial: must be <= 1024"),
     "too many options": ('[[assumption]]\nname="a"\njustification="j"\ndefault="o0"\n[assumption.options]\n'
                          + "".join(f"o{i} = {{}}\n" for i in range(33)), "33 options, at most 32"),
+    "too much flight": (f'[settings]\nseeds = {list(range(64))}\nduration = 3600.0\n'
+                        + "".join(f'[[assumption]]\nname="a{i}"\njustification="j"\ndefault="o0"\n[assumption.options]\n'
+                                  + "".join(f"o{k} = {{}}\n" for k in range(4)) for i in range(4)),
+                        # 73 hypotheses (1 + 3 passes x 16 options, 16 neighbours, 8 attributions) x 64 seeds x 3
+                        "could fly 14016 flights of 3600 s, more than 1e+07 s of flight"),
     "too many assumptions": ("".join(f'[[assumption]]\nname="a{i}"\njustification="j"\ndefault="x"\n'
                                      '[assumption.options]\nx = {}\n' for i in range(17)), "17 assumptions, at most 16"),
 }

@@ -383,3 +383,4 @@ def test_the_documented_limits_are_the_enforced_ones():
     space_text = " ".join(t for sec, topic, t in CONVENTIONS if topic == "Reproduction spaces")
     for value in (rs.MAX_ASSUMPTIONS, rs.MAX_OPTIONS, rs.MAX_SEEDS, rs.MAX_FACTORIAL):
         assert f" {value} " in space_text, value
+    assert f" {rs.MAX_FLIGHT_S:g} s of flight" in space_text
