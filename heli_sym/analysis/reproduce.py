@@ -24,8 +24,11 @@ Search
 
 Flights
     Each distinct flight (controller, gains that controller uses, initial state,
-    disturbance, seed, duration) runs once, as a task on dask.distributed through
-    the campaign machinery (:func:`heli_sym.campaign.runner.cluster_client`): a
+    disturbance, seed, duration) runs once, a few to a task on dask.distributed
+    (:func:`fly_batch`) through the campaign machinery
+    (:func:`heli_sym.campaign.runner.cluster_client`, ``batches``,
+    ``batch_results``; a flight lost even when flown alone ends the study with
+    one line, the finished flights cached): a
     LocalCluster by default, started on the first batch that has flights to fly
     and kept for the whole study, of ``workers`` processes capped to that batch's
     flights and the usable cores (as :func:`heli_sym.campaign.arguments.cap_workers`
@@ -73,6 +76,7 @@ import json
 import math
 import sys
 import time
+import uuid
 from contextlib import ExitStack
 from importlib import resources
 from typing import Any, Mapping
@@ -85,7 +89,7 @@ from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
 from heli_sym.errors import ConfigError, SimulationError
 from heli_sym.progress import Ticker
 
-__all__ = ["DIVERGED_PENALTY", "WITHIN", "CACHE_VERSION", "COLUMNS", "reproduce", "fly", "cells_distance",
+__all__ = ["DIVERGED_PENALTY", "WITHIN", "CACHE_VERSION", "COLUMNS", "reproduce", "fly", "fly_batch", "cells_distance",
            "flight_cache_dir", "format_study"]
 
 #: |log10 ratio| counted for a cell whose flight diverged.
@@ -160,6 +164,22 @@ def _code_hash() -> str:
             h.update(f.name.encode() + b"\0" + f.read_bytes())
         _CODE_HASH.append(h.hexdigest())
     return _CODE_HASH[0]
+
+
+def fly_batch(specs: list[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """:func:`fly` each spec in turn: one Dask task for a few flights (:func:`heli_sym.campaign.runner.batches`).
+
+    Parameters
+    ----------
+    specs : list of mapping
+        Specs of :func:`fly`.
+
+    Returns
+    -------
+    list of dict
+        Their records, in order.
+    """
+    return [fly(s) for s in specs]
 
 
 class _Flights:
@@ -283,12 +303,20 @@ class _Flights:
                     self._store(k, fly(s))
                     bar.update(1)
             else:
-                from distributed import as_completed as dask_completed
+                from heli_sym.campaign.runner import batch_results, batches
 
-                futs = {client.submit(fly, s, pure=False, key=f"reproduce-{k[:16]}"): k for k, s in missing.items()}
-                for f in dask_completed(list(futs)):
-                    self._store(futs[f], f.result())
-                    bar.update(1)
+                keys, todo = list(missing), list(missing.values())
+                groups = batches(todo, max(1, len(client.scheduler_info()["workers"])))
+                for group, outcome in batch_results(client, fly_batch, todo, groups, f"reproduce-{uuid.uuid4().hex[:8]}"):
+                    if isinstance(outcome, Exception):  # a worker that keeps dying, a lost scheduler
+                        s = todo[group[0]]
+                        raise SimulationError(
+                            f"the {s['controller']} flight of seed {s['seed']} was lost ({type(outcome).__name__}: "
+                            f"{str(outcome).splitlines()[0] if str(outcome) else 'no message'}); the flights that "
+                            "finished are cached: run the command again to go on") from None
+                    for i, rec in zip(group, outcome, strict=True):
+                        self._store(keys[i], rec)
+                    bar.update(len(group))
         finally:
             bar.close()
 

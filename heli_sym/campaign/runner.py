@@ -32,7 +32,7 @@ from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
 from heli_sym.progress import Ticker
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
+__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches", "batch_results",
            "cluster_client", "local_cluster", "warm_workers", "warm_here"]
 
 #: Seconds to wait for a given scheduler and its first worker.
@@ -89,6 +89,61 @@ def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
     return out
 
 
+def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: list[Any], groups: list[list[int]],
+                  key: str, counts: dict[str, int] | None = None) -> Iterator[tuple[list[int], Any]]:
+    """Submit each group of ``specs`` as one task ``func(its specs)``; yield each group's outcome as it ends.
+
+    A task that fails whole (its worker died more often than Dask's
+    ``distributed.scheduler.allowed-failures`` lets it retry, or the scheduler was lost)
+    has its specs submitted again one to a task, so a run that keeps killing its worker
+    fails alone, not with its batch-mates.
+
+    Parameters
+    ----------
+    client : distributed.Client
+    func : callable
+        Takes a list of specs, returns their results in order (runs on a worker).
+    specs : list
+        Every spec.
+    groups : list of list of int
+        Indices of ``specs`` per task (:func:`batches`).
+    key : str
+        Prefix of the task keys (unique to the caller's campaign: a shared scheduler keeps
+        results by key); a task's key ends with ``-<first>-<last>`` index.
+    counts : dict, optional
+        ``counts["tasks_alone"]`` is increased by the specs flown again one to a task.
+
+    Yields
+    ------
+    group : list of int
+        The indices of the task's specs.
+    outcome : list or Exception
+        Their results in order, or what the task raised (a group of one spec, or any group
+        once the scheduler is lost).
+    """
+    from distributed import as_completed
+
+    futures = [client.submit(func, [specs[i] for i in g], pure=False, key=f"{key}-{g[0]}-{g[-1]}") for g in groups]
+    index = {f.key: g for f, g in zip(futures, groups)}
+    done = as_completed(futures)
+    for fut in done:
+        group = index[fut.key]
+        try:
+            outcome: Any = fut.result()
+        except Exception as exc:  # noqa: BLE001 - e.g. a worker died, the scheduler was lost
+            if len(group) > 1 and client.status == "running":  # (not to a lost scheduler)
+                # one run may keep killing its workers: fly them one to a task, so only it fails
+                for i in group:
+                    alone = client.submit(func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
+                    index[alone.key] = [i]
+                    done.add(alone)
+                if counts is not None:
+                    counts["tasks_alone"] = counts.get("tasks_alone", 0) + len(group)
+                continue
+            outcome = exc
+        yield group, outcome
+
+
 def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | None, warmup: bool,
             label: str) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Run every spec, a few to a task (:func:`batches`); returns the rows (in spec order) and runtime information.
@@ -124,7 +179,6 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         The given scheduler cannot be reached, does not answer within
         :data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` or has no worker in :data:`SCHEDULER_TIMEOUT_S`.
     """
-    from distributed import as_completed
 
     info: dict[str, Any] = {"timing": {}, "warmup": []}
     t_start = time.perf_counter()
@@ -157,9 +211,6 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         groups = batches(specs, len(addrs))
         info["timing"]["tasks"] = len(groups)
         info["timing"]["tasks_alone"] = 0
-        futures = [client.submit(run_batch, [specs[i] for i in g], pure=False,
-                                 key=f"{label}-runs-{token}-{g[0]}-{g[-1]}") for g in groups]
-        index = {f.key: g for f, g in zip(futures, groups)}
         rows: list[dict[str, Any] | None] = [None] * len(specs)
         bar: Any = ticker
         if show:
@@ -167,23 +218,14 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
 
             bar = tqdm(total=len(specs), desc=label, unit="run", leave=False, file=sys.stderr)
         try:
-            done = as_completed(futures)
-            for fut in done:
-                group = index[fut.key]
-                try:
-                    for i, row in zip(group, fut.result(), strict=True):
-                        rows[i] = row
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker died: its runs are error rows
-                    if len(group) > 1:  # one run may keep killing its workers: fly them one to a task, so only it fails
-                        for i in group:
-                            alone = client.submit(run_batch, [specs[i]], pure=False,
-                                                  key=f"{label}-runs-{token}-alone-{i}-{i}")
-                            index[alone.key] = [i]
-                            done.add(alone)
-                        info["timing"]["tasks_alone"] += len(group)
-                        continue
+            for group, outcome in batch_results(client, run_batch, specs, groups, f"{label}-runs-{token}",
+                                                info["timing"]):
+                if isinstance(outcome, Exception):  # its runs are error rows
                     for i in group:
-                        rows[i] = failed_row(specs[i], exc)
+                        rows[i] = failed_row(specs[i], outcome)
+                else:
+                    for i, row in zip(group, outcome, strict=True):
+                        rows[i] = row
                 if bar is not None:
                     bar.update(len(group))
                     if show and any(rows[i]["status"] != "ok" for i in group):

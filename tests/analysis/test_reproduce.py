@@ -297,3 +297,49 @@ def test_missing_space_file_and_bad_workers(tmp_path, capsys):
     assert "No such file" in capsys.readouterr().err
     assert main(["reproduce", "--workers", "0", "--out", str(tmp_path / "o")]) == 2
     assert "--workers" in capsys.readouterr().err
+
+
+def _kill_smc_plugin():
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class KillOnSMC(WorkerPlugin):
+        """Every SMC flight ends its worker process (restarted workers get the plugin too)."""
+
+        name = "kill-on-smc"
+
+        def setup(self, worker) -> None:
+            import os as _os
+
+            from heli_sym.analysis import reproduce as _rp
+
+            real = _rp.fly
+
+            def fly(spec):
+                if spec["controller"] == "smc":
+                    _os._exit(1)
+                return real(spec)
+
+            _rp.fly = fly
+
+    return KillOnSMC()
+
+
+def test_a_flight_that_keeps_killing_its_worker_ends_the_study_with_one_line(study, tmp_path, monkeypatch, capsys):
+    """The study cannot be judged without it: one line naming the flight, exit 1; the other flights are cached."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    cache = tmp_path / "cache"
+    monkeypatch.setattr(rp, "flight_cache_dir", lambda: cache)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                          "distributed.scheduler.worker-saturation": 1.0}):
+        with LocalCluster(n_workers=1, processes=True, threads_per_worker=1, dashboard_address=":0") as cluster, \
+                Client(cluster) as client:
+            client.register_plugin(_kill_smc_plugin())
+            code = main(["reproduce", "--space", str(study["space"]), "--scheduler", cluster.scheduler_address,
+                         "--backend", "casadi", "--out", str(tmp_path / "out")])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("heli-sym: error")]
+    assert code == 1 and len(err) == 1, err
+    assert "the smc flight of seed" in err[0] and "KilledWorker" in err[0] and "run the command again" in err[0]
+    assert not (tmp_path / "out").exists()
+    assert len(list(cache.glob("*.json"))) >= 1  # the flights that finished stay cached

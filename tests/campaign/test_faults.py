@@ -365,3 +365,56 @@ def test_a_run_that_keeps_killing_its_worker_fails_alone_not_with_its_batch():
     bad = {r["run"]: r["message"] for r in res.rows if r["status"] != "ok"}
     assert list(bad) == [5], bad  # run 4, its batch-mate, was flown again alone and finished
     assert res.summary["timing"]["tasks_alone"] == 2
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_a_scheduler_lost_mid_campaign_leaves_every_unflown_run_an_error_row(tmp_path):
+    """A scheduler killed while batches are queued: each run is one row, the unflown ones errors naming the loss."""
+    import csv
+
+    from distributed import Client
+
+    def finished_tasks(dask_scheduler=None):  # local: pickled by value for the scheduler's process
+        return sum(1 for ts in dask_scheduler.tasks.values() if ts.state == "memory")
+
+    port = _free_port()
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--port", str(port),
+                              "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    work = None
+    try:
+        addr = f"127.0.0.1:{port}"
+        work = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nworkers", "2",
+                                 "--nthreads", "1", "--no-dashboard"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        with Client(addr, timeout=30) as watcher:
+            watcher.wait_for_workers(2, timeout=60)
+            runs, out = 160, tmp_path / "mc"
+            cmd = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", str(runs),
+                                    "--duration", "20", "--backend", "casadi", "--scheduler", addr,
+                                    "--out", str(out)],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and cmd.poll() is None:
+                if watcher.run_on_scheduler(finished_tasks) >= 2:  # some batches done, most still queued
+                    break
+                time.sleep(0.05)
+            sched.kill()
+        stdout, stderr = cmd.communicate(timeout=120)
+    finally:
+        for p in (sched, work):
+            if p is not None:
+                p.kill()
+                p.wait(30)
+    assert cmd.returncode == 1, stderr
+    assert "Traceback" not in stderr and "distributed." not in stderr, stderr
+    rows = list(csv.DictReader((out / "montecarlo_runs.csv").open()))
+    assert sorted(int(r["run"]) for r in rows) == list(range(runs))  # every run once, none dropped
+    bad = [r for r in rows if r["status"] != "ok"]
+    assert 0 < len(bad) < runs and all("scheduler" in r["message"] for r in bad), {r["message"] for r in bad}
