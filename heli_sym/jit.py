@@ -33,6 +33,7 @@ import casadi as ca
 
 from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.errors import HeliSymError
+from heli_sym.progress import Ticker
 
 __all__ = [
     "BACKENDS",
@@ -314,8 +315,9 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
         tmp_so = Path(tmp) / so.name
-        proc = subprocess.run([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
-                              capture_output=True, text=True)
+        proc = _run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
+                             f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} "
+                             "(cached for next time)")
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[0]
             first = first.replace(f"{tmp}{os.sep}", "")  # the file's name, not its temporary folder
@@ -325,6 +327,26 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
             raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
                                "check the compiler (CC) or run with --backend casadi")
         _install(tmp_so, so)
+
+
+def _run_compiler(cmd: list[str], what: str) -> subprocess.CompletedProcess:
+    """Run the compiler; a build in the main thread says ``what`` on stderr every few seconds while it lasts.
+
+    A large source (the NMPC solver: 16 s and more) would otherwise leave a command
+    silent (:class:`heli_sym.progress.Ticker`: the first line after
+    :data:`~heli_sym.progress.TICK_S` seconds, so a short build says nothing).  Builds in
+    other threads (the report's background queue, a campaign's workers) belong to work
+    whose own progress is shown.
+    """
+    ticker = None
+    if threading.current_thread() is threading.main_thread():
+        ticker = Ticker("heli-sym", 1, "builds")
+        ticker.stage = what
+    try:
+        return subprocess.run(cmd, capture_output=True, text=True)
+    finally:
+        if ticker is not None:
+            ticker.close()
 
 
 def _install(tmp_file: Path, dest: Path) -> None:

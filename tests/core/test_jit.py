@@ -68,3 +68,35 @@ def test_build_source_without_a_compiler_is_one_error(monkeypatch):
     monkeypatch.setattr(jit, "find_compiler", lambda: None)
     with pytest.raises(jit.HeliSymError, match="no C compiler found"):
         jit.build_source("f", "int x;")
+
+
+@pytest.mark.needs_cc
+@pytest.mark.parametrize("where", ["main thread", "other thread"])
+def test_a_long_build_says_so_every_few_seconds_from_the_main_thread(private_cache, monkeypatch, capsys, where,
+                                                                     tmp_path):
+    """A slow compiler: lines name the build while it lasts (main thread only: other threads' work shows its own)."""
+    import shutil
+    import threading
+
+    from heli_sym import progress
+
+    slow = tmp_path / "slowcc"
+    slow.write_text(f"#!/bin/sh\nsleep 0.5\nexec {shutil.which(jit.find_compiler())} \"$@\"\n")
+    slow.chmod(0o755)
+    monkeypatch.setattr(progress, "TICK_S", 0.1)
+    x = ca.SX.sym("x", 2)
+    f = ca.Function(f"jit_probe_slow_{where[0]}", [x], [5 * x])
+    src = jit.generate_source(f)
+    if where == "main thread":
+        jit.build_source(f.name(), src, compiler=str(slow))
+    else:
+        th = threading.Thread(target=jit.build_source, args=(f.name(), src), kwargs={"compiler": str(slow)})
+        th.start()
+        th.join(30)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if f.name() in ln]
+    if where == "main thread":
+        assert len(lines) >= 2 and all("compiling" in ln and "with slowcc" in ln for ln in lines), lines
+        assert lines[0].startswith("heli-sym: [0/1, ") and "MB of C" in lines[0]
+    else:
+        assert lines == []
+    assert jit.entry_state(jit.source_library_path(f.name(), src, str(slow))) == "ok"
