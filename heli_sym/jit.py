@@ -7,7 +7,10 @@ without compiling again.  The cache lives in ``$HELI_SYM_CACHE`` or the
 user's cache directory (``$XDG_CACHE_HOME/heli-sym`` or ``~/.cache/heli-sym``).
 
 When no C compiler is found the caller falls back to CasADi's virtual machine
-(:func:`resolve_backend`) with one line saying why.
+(:func:`resolve_backend`) with one line saying why.  When the cache folder cannot
+take a library, it is built in a temporary folder of this process instead (removed
+at exit; the C backend asked for stays C), and only if that fails too does a caller
+with a fallback get the virtual machine; one line says which.
 
 The same folder and the same rule of trust hold other derived artefacts (e.g. the
 serialised CasADi Functions of :func:`heli_sym.model.derivation.derive_terms`):
@@ -17,6 +20,7 @@ checksum file last, :func:`read_cached` returns its bytes only when they match.
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
 import re
@@ -567,10 +571,32 @@ def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | 
             why = f"compile cache not writable ({exc})"
         else:
             why = f"compile cache not usable ({exc.filename or so.parent}: {exc.strerror or exc})"
+    try:  # the same library, built where this process alone uses it (the C backend asked for stays C)
+        private = _uncached_folder() / so.name
+        _ensure_built(name, compiler, private, src)
+        loaded = ca.external(name, str(private))
+    except (_CacheUnwritable, OSError, RuntimeError):
         if fallback is None:
             raise HeliSymError(f"{why}; set HELI_SYM_CACHE to a writable folder") from None
         note(f"{why}: using the CasADi virtual machine (slower); set HELI_SYM_CACHE to a writable folder")
         return fallback, None
+    note(f"{why}: compiled into a temporary folder, not kept (every run compiles again); "
+         "set HELI_SYM_CACHE to a writable folder")
+    return loaded, private
+
+
+#: This process's folder for the libraries an unusable cache could not take (:func:`_uncached_folder`).
+_UNCACHED: list[Path] = []
+
+
+def _uncached_folder() -> Path:
+    """A temporary folder of this process for libraries built outside the cache, removed at exit."""
+    with _BUILDING_GUARD:
+        if not _UNCACHED:
+            folder = Path(tempfile.mkdtemp(prefix="heli-sym-uncached-"))
+            atexit.register(shutil.rmtree, folder, True)
+            _UNCACHED.append(folder)
+        return _UNCACHED[0]
 
 
 def backend_of(fn: ca.Function) -> str:

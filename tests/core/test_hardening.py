@@ -390,7 +390,9 @@ def test_broken_compiler_fails_in_one_line_and_caches_nothing(monkeypatch, tmp_p
     code, _, err = run(capsys, ["simulate", "--duration", "0.2", "--backend", "c"])
     assert code == 1
     assert_one_line(err, "compiling loop_csmc.* failed")
-    assert leftovers(cache) == []  # no half-written library, no temporary folder
+    # no half-written library, no temporary folder (the derived terms, computed before the build and
+    # checksummed, are a whole record when this test runs first in its process)
+    assert [p for p in leftovers(cache) if not p.startswith("derived_terms_")] == []
 
 
 def test_missing_compiler_bench_reports_it_in_one_line(no_compiler, capsys):

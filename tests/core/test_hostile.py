@@ -13,6 +13,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -47,7 +48,7 @@ from heli_sym import jit
 x = ca.SX.sym("x", 3)
 fn = ca.Function("hostile_tiny", [x], [ca.sin(x) * 2 + x[0]])
 out = jit.compile_function(fn)
-print(float(out([0.1, 0.2, 0.3])[1]), type(out).__name__, jit.is_cached(fn))
+print(float(out([0.1, 0.2, 0.3])[1]), jit.backend_of(out), jit.is_cached(fn))
 """
 
 
@@ -100,16 +101,41 @@ def test_an_entry_without_checksum_is_rebuilt_not_loaded(tmp_path):
 
 
 @needs_cc
-def test_an_unwritable_cache_falls_back_to_the_vm_with_one_line(tmp_path):
+def test_an_unwritable_cache_compiles_into_a_temporary_folder_with_one_line(tmp_path):
+    """The C backend stays C: the library is built in a temporary folder of the process, removed at exit."""
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
+    before = set(Path(tempfile.gettempdir()).glob("heli-sym-uncached-*"))
     proc = run_tiny(blocker / "cache")  # root can write anywhere, but not below a regular file
     assert proc.returncode == 0, proc.stderr
     line = one_line_error(proc)
-    assert "not writable" in line and "virtual machine" in line and "HELI_SYM_CACHE" in line
+    assert "not writable" in line and "temporary folder" in line and "HELI_SYM_CACHE" in line
     value, kind, cached = proc.stdout.split()
-    assert kind == "Function" and cached == "False"
+    assert kind == "c" and cached == "False"
     assert abs(float(value) - (2 * math.sin(0.2) + 0.1)) < 1e-12
+    assert set(Path(tempfile.gettempdir()).glob("heli-sym-uncached-*")) == before  # removed at exit
+
+
+@needs_cc
+def test_an_unwritable_cache_and_temporary_folder_fall_back_to_the_vm_with_one_line(tmp_path, monkeypatch, capsys):
+    import casadi as ca
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("HELI_SYM_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(jit, "_NOTED", set())
+
+    def no_temporary_folder():
+        raise OSError(30, "Read-only file system", "/tmp")
+
+    monkeypatch.setattr(jit, "_uncached_folder", no_temporary_folder)
+    x = ca.SX.sym("x", 3)
+    fn = ca.Function("hostile_tiny_vm", [x], [ca.sin(x) * 2 + x[0]])
+    out = jit.compile_function(fn)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not writable" in err[0] and "virtual machine" in err[0], err
+    assert jit.backend_of(out) == "casadi"
+    assert abs(float(out([0.1, 0.2, 0.3])[1]) - (2 * math.sin(0.2) + 0.1)) < 1e-12
 
 
 @needs_cc
