@@ -42,6 +42,9 @@ from heli_sym.progress import Ticker
 __all__ = [
     "BACKENDS",
     "CFLAGS",
+    "COMPILE_TIMEOUT_S",
+    "COMPILE_TIMEOUT_S_PER_MB",
+    "compile_timeout",
     "compile_to_library",
     "CompileError",
     "cache_dir",
@@ -303,6 +306,21 @@ def sweep_stale(folder: Path) -> list[Path]:
     return removed
 
 
+#: Seconds a compile may take at least, and more per MB of C source (:func:`compile_timeout`).
+COMPILE_TIMEOUT_S = 300.0
+COMPILE_TIMEOUT_S_PER_MB = 120.0
+
+
+def compile_timeout(source_bytes: int) -> float:
+    """Seconds after which a compile of ``source_bytes`` of C is given up as hung.
+
+    Generous: the NMPC solver of 30 intervals (0.7 MB) compiles in about 16 s here, one of
+    200 intervals (about 12 MB) in minutes; a compiler that hangs (a wrapper waiting on
+    something) would otherwise hang the command.
+    """
+    return COMPILE_TIMEOUT_S + COMPILE_TIMEOUT_S_PER_MB * source_bytes / 1e6
+
+
 class _CacheUnwritable(Exception):
     """The cache folder cannot hold a new entry (the caller falls back to the VM)."""
 
@@ -321,7 +339,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         tmp_so = Path(tmp) / so.name
         proc = _run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
                              f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} "
-                             "(cached for next time)")
+                             "(cached for next time)", compile_timeout(len(src)))
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[0]
             first = first.replace(f"{tmp}{os.sep}", "")  # the file's name, not its temporary folder
@@ -333,8 +351,8 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         _install(tmp_so, so)
 
 
-def _run_compiler(cmd: list[str], what: str) -> subprocess.CompletedProcess:
-    """Run the compiler; a build in the main thread says ``what`` on stderr every few seconds while it lasts.
+def _run_compiler(cmd: list[str], what: str, timeout: float) -> subprocess.CompletedProcess:
+    """Run the compiler for at most ``timeout`` s; a build in the main thread says ``what`` every few seconds.
 
     A large source (the NMPC solver: 16 s and more) would otherwise leave a command
     silent (:class:`heli_sym.progress.Ticker`: the first line after
@@ -347,7 +365,10 @@ def _run_compiler(cmd: list[str], what: str) -> subprocess.CompletedProcess:
         ticker = Ticker("heli-sym", 1, "builds")
         ticker.stage = what
     try:
-        return subprocess.run(cmd, capture_output=True, text=True)
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:  # (the compiler is killed by subprocess.run)
+        raise CompileError(f"{what.split(' (')[0]}: the compiler did not finish in {timeout:.4g} s "
+                           f"({' '.join(cmd[:1])}); check the compiler (CC) or run with --backend casadi") from None
     finally:
         if ticker is not None:
             ticker.close()

@@ -100,3 +100,23 @@ def test_a_long_build_says_so_every_few_seconds_from_the_main_thread(private_cac
     else:
         assert lines == []
     assert jit.entry_state(jit.source_library_path(f.name(), src, str(slow))) == "ok"
+
+
+@pytest.mark.needs_cc
+def test_a_compiler_that_hangs_is_given_up_in_one_line(private_cache, monkeypatch, tmp_path):
+    """A compiler that never returns: killed after its time, one CompileError, nothing cached."""
+    import time
+
+    hang = tmp_path / "hangcc"
+    hang.write_text("#!/bin/sh\nexec sleep 60\n")
+    hang.chmod(0o755)
+    monkeypatch.setattr(jit, "COMPILE_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(jit, "COMPILE_TIMEOUT_S_PER_MB", 0.0)
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("jit_probe_hang", [x], [7 * x])
+    src = jit.generate_source(f)
+    t0 = time.monotonic()
+    with pytest.raises(jit.CompileError, match=r"compiling jit_probe_hang: the compiler did not finish in 0.5 s"):
+        jit.build_source(f.name(), src, compiler=str(hang))
+    assert time.monotonic() - t0 < 30  # not the compiler's 60 s
+    assert [p.name for p in private_cache.iterdir() if "jit_probe_hang" in p.name or p.name.startswith(".build")] == []
