@@ -21,11 +21,13 @@ checksum file last, :func:`read_cached` returns its bytes only when they match.
 from __future__ import annotations
 
 import atexit
+import errno
 import hashlib
 import os
 import re
 import shutil
 import socket
+import stat
 import subprocess
 import sys
 import tempfile
@@ -46,6 +48,7 @@ __all__ = [
     "COMPILE_TIMEOUT_S_PER_MB",
     "compile_timeout",
     "compile_to_library",
+    "read_entry",
     "CompileError",
     "cache_dir",
     "find_compiler",
@@ -198,12 +201,27 @@ def source_library_path(name: str, source: str, compiler: str | None = None) -> 
     return cache_dir() / f"{name}_{source_hash(source, compiler)[:20]}.so"
 
 
+def read_entry(path: Path) -> bytes:
+    """The bytes of the cache file ``path``, which must be a regular file.
+
+    Opened without blocking and checked on the open descriptor, so a FIFO or a device
+    where an entry belongs (a damaged cache) is an ``OSError``, never a read that waits
+    forever.
+
+    Raises
+    ------
+    OSError
+        Missing, unreadable, or not a regular file (``EINVAL``, naming ``path``).
+    """
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise OSError(errno.EINVAL, "not a regular file", str(path))
+        return fh.read()
+
+
 def _digest(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    return hashlib.sha256(read_entry(path)).hexdigest()
 
 
 def checksum_path(so: Path) -> Path:
@@ -233,8 +251,8 @@ def entry_state(so: Path) -> str:
 def _recorded(path: Path) -> str | None:
     """The SHA-256 recorded beside a cache entry, or None when its checksum file cannot be read."""
     try:
-        return checksum_path(path).read_text().strip()
-    except OSError:
+        return read_entry(checksum_path(path)).decode("ascii").strip()
+    except (OSError, UnicodeDecodeError):
         return None
 
 
@@ -382,6 +400,10 @@ def _install(tmp_file: Path, dest: Path) -> None:
     """
     tmp_sum = tmp_file.with_name(tmp_file.name + ".sha256")
     tmp_sum.write_text(_digest(tmp_file) + "\n")
+    for target in (dest, checksum_path(dest)):  # a folder where an entry goes (a damaged cache): ours, cleared
+        if target.is_dir() and not target.is_symlink():
+            note(f"cache entry {target} is a folder: replacing it")
+            shutil.rmtree(target)
     os.replace(tmp_file, dest)
     os.replace(tmp_sum, checksum_path(dest))
 
@@ -432,7 +454,7 @@ def read_cached(path: Path, what: str = "cached") -> bytes | None:
     bytes or None
     """
     try:
-        data = path.read_bytes()
+        data = read_entry(path)
     except (FileNotFoundError, NotADirectoryError):  # no entry; or the cache folder is a file (noted on writing)
         return None
     except OSError as exc:
@@ -591,7 +613,7 @@ def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | 
         if isinstance(exc, _CacheUnwritable):
             why = f"compile cache not writable ({exc})"
         else:
-            why = f"compile cache not usable ({exc.filename or so.parent}: {exc.strerror or exc})"
+            why = f"compile cache not usable ({so}: {exc.strerror or exc})"  # (never a temporary name)
     try:  # the same library, built where this process alone uses it (the C backend asked for stays C)
         private = _uncached_folder() / so.name
         _ensure_built(name, compiler, private, src)

@@ -304,7 +304,7 @@ def chunk_function(controller: Controller, scenario: Scenario, terms: tuple[str,
         if backend == "c":
             fn, so = jit.compile_source(*chunk_source(step, chunk), fallback=fn)
         if backend == "c" and so is not None:  # nothing to ship when the cache fell back to the VM
-            ARTEFACTS[key] = {"name": fn.name(), "file": so.name, "sha256": _sha256(so.read_bytes()),
+            ARTEFACTS[key] = {"name": fn.name(), "file": so.name, "sha256": _sha256(jit.read_entry(so)),
                               "key": _key_digest(key)}
         CHUNK_MEMO[key] = fn
     return CHUNK_MEMO[key]
@@ -332,7 +332,7 @@ def chunk_artefact(controller: Controller, scenario: Scenario, terms: tuple[str,
         return None
     out: dict[str, Any] = dict(art)
     if with_data:
-        out["data"] = (jit.cache_dir() / art["file"]).read_bytes()
+        out["data"] = jit.read_entry(jit.cache_dir() / art["file"])
     return out
 
 
@@ -370,7 +370,10 @@ def load_chunk_artefact(controller: Controller, scenario: Scenario, terms: tuple
     path = jit.cache_dir() / file
     data = artefact.get("data")
     if path.exists():
-        if _sha256(path.read_bytes()) != artefact.get("sha256"):
+        try:
+            if _sha256(jit.read_entry(path)) != artefact.get("sha256"):
+                return False
+        except OSError:  # a folder or a FIFO where the library belongs: build it instead
             return False
     elif isinstance(data, bytes) and _sha256(data) == artefact.get("sha256"):
         if not jit.write_cached(path, data):  # atomic, its checksum file last: never half-written in the cache

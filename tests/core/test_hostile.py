@@ -90,6 +90,36 @@ def test_a_damaged_cache_entry_is_rebuilt_with_one_line(tmp_path, damage):
 
 
 @needs_cc
+@pytest.mark.parametrize("which", ["library", "checksum"])
+@pytest.mark.parametrize("kind", ["fifo", "folder"])
+def test_a_fifo_or_folder_where_a_cache_entry_goes_is_replaced_not_waited_on(tmp_path, which, kind):
+    """A FIFO in the cache blocked every reader forever; a folder made every later run fall back for good."""
+    first = run_tiny(tmp_path)
+    assert first.returncode == 0, first.stderr
+    so = the_entry(tmp_path)
+    target = so if which == "library" else jit.checksum_path(so)
+    target.unlink()
+    if kind == "fifo":
+        os.mkfifo(target)
+    else:
+        (target / "inside").mkdir(parents=True)
+    again = run_tiny(tmp_path)  # timeout=60 in run_tiny: a blocked open fails the test
+    assert again.returncode == 0 and "Traceback" not in again.stderr, again.stderr
+    assert again.stdout == first.stdout  # compiled, the same value
+    assert jit.entry_state(so) == "ok" and so.is_file() and jit.checksum_path(so).is_file()  # repaired
+    third = run_tiny(tmp_path)
+    assert third.returncode == 0 and third.stderr == ""
+
+
+def test_read_entry_refuses_what_is_not_a_regular_file_without_blocking(tmp_path):
+    fifo = tmp_path / "entry"
+    os.mkfifo(fifo)
+    with pytest.raises(OSError, match="not a regular file"):
+        jit.read_entry(fifo)
+    assert jit.read_cached(fifo) is None
+
+
+@needs_cc
 def test_an_entry_without_checksum_is_rebuilt_not_loaded(tmp_path):
     assert run_tiny(tmp_path).returncode == 0
     so = the_entry(tmp_path)
