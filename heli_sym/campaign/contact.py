@@ -8,13 +8,15 @@ refused port is retried until the timeout ends (21 s to report).
 (a refused or unreachable port is reported at once), then the Dask connect,
 handshake and an ``identity`` request, all inside one ``asyncio.wait_for``;
 the peer must answer as a Dask scheduler.  :func:`open_client` probes, then
-opens the :class:`distributed.Client`.
+opens the :class:`distributed.Client`, given up too after the same timeout (a
+scheduler that freezes right after the probe).
 """
 
 from __future__ import annotations
 
 import asyncio
 import socket
+import threading
 import time
 from typing import Any
 
@@ -100,6 +102,34 @@ def probe_scheduler(address: str, timeout: float = CONTACT_TIMEOUT_S) -> dict[st
     return reply
 
 
+def _bounded(make: Any, address: str, timeout: float, what: str) -> Any:
+    """``make()`` in a thread, given up after ``timeout`` s (a ConfigError), its own errors one too.
+
+    The probe's answer does not promise the next connection one: a scheduler that
+    freezes (or a proxy in front of it that stops forwarding) right after it would hang
+    ``Client()`` in its handshake for good.
+    """
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            box["value"] = make()
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = exc
+
+    th = threading.Thread(target=run, name="heli-sym-contact", daemon=True)
+    th.start()
+    th.join(timeout + 1.0)
+    if th.is_alive():
+        raise _fail(address, f"it answered the first contact, then did not answer {what} in {timeout:g} s")
+    exc = box.get("error")
+    if isinstance(exc, (OSError, TimeoutError, ValueError)):
+        raise _fail(address, str(exc) or type(exc).__name__) from None
+    if exc is not None:
+        raise exc
+    return box["value"]
+
+
 def open_client(address: str, timeout: float, workers_timeout: float) -> Any:
     """A :class:`distributed.Client` of ``address`` after :func:`probe_scheduler`, with one worker at least.
 
@@ -125,10 +155,8 @@ def open_client(address: str, timeout: float, workers_timeout: float) -> Any:
     from distributed import Client
 
     probe_scheduler(address, timeout)
-    try:
-        client = Client(address, timeout=f"{timeout:g}s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise _fail(address, str(exc) or type(exc).__name__) from None
+    client = _bounded(lambda: Client(address, timeout=f"{timeout:g}s"), address, timeout,
+                      "the client's connection")
     try:
         client.wait_for_workers(1, timeout=workers_timeout)
     except (OSError, TimeoutError, ValueError) as exc:

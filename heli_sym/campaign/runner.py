@@ -32,7 +32,8 @@ from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
 from heli_sym.progress import Ticker
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches", "batch_results",
+__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "WATCH_S", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
+           "batch_results", "scheduler_workers",
            "cluster_client", "local_cluster", "warm_workers", "warm_here"]
 
 #: Seconds to wait for a given scheduler and its first worker.
@@ -40,6 +41,9 @@ SCHEDULER_TIMEOUT_S = 20.0
 #: Bytes of freed memory glibc keeps at the top of a LocalCluster worker's heap (``MALLOC_TOP_PAD_``;
 #: :func:`local_cluster`).
 WORKER_TOP_PAD = 64 * 2**20
+#: Seconds without a finished task after which the scheduler is asked whether it is still there
+#: (:func:`batch_results`: a frozen scheduler, or one without workers, would be waited on forever).
+WATCH_S = 10.0
 #: Runs in one task at most (:func:`batches`).
 MAX_BATCH = 8
 #: Tasks per worker at least, runs permitting (:func:`batches`).
@@ -96,7 +100,11 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
     A task that fails whole (its worker died more often than Dask's
     ``distributed.scheduler.allowed-failures`` lets it retry, or the scheduler was lost)
     has its specs submitted again one to a task, so a run that keeps killing its worker
-    fails alone, not with its batch-mates.
+    fails alone, not with its batch-mates.  When no task ends for :data:`WATCH_S` s the
+    scheduler is asked how many workers it has (:func:`scheduler_workers`); one that
+    does not answer in :data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` s (frozen),
+    or has had no worker for :data:`SCHEDULER_TIMEOUT_S` s, ends the wait: every task
+    still pending is yielded with a ``TimeoutError`` saying which.
 
     Parameters
     ----------
@@ -121,27 +129,68 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
         Their results in order, or what the task raised (a group of one spec, or any group
         once the scheduler is lost).
     """
-    from distributed import as_completed
+    from distributed import wait
 
     futures = [client.submit(func, [specs[i] for i in g], pure=False, key=f"{key}-{g[0]}-{g[-1]}") for g in groups]
     index = {f.key: g for f, g in zip(futures, groups)}
-    done = as_completed(futures)
-    for fut in done:
-        group = index[fut.key]
+    pending = set(futures)
+    no_worker_since: float | None = None
+    while pending:
         try:
-            outcome: Any = fut.result()
-        except Exception as exc:  # noqa: BLE001 - e.g. a worker died, the scheduler was lost
-            if len(group) > 1 and client.status == "running":  # (not to a lost scheduler)
-                # one run may keep killing its workers: fly them one to a task, so only it fails
-                for i in group:
-                    alone = client.submit(func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
-                    index[alone.key] = [i]
-                    done.add(alone)
-                if counts is not None:
-                    counts["tasks_alone"] = counts.get("tasks_alone", 0) + len(group)
-                continue
-            outcome = exc
-        yield group, outcome
+            finished, pending = wait(pending, timeout=WATCH_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # nothing ended for a while: is the scheduler still there, with workers?
+            workers = scheduler_workers(client, CONTACT_TIMEOUT_S)
+            now = time.monotonic()
+            no_worker_since = (no_worker_since or now) if workers == 0 else None
+            if workers is None or (no_worker_since is not None and now - no_worker_since > SCHEDULER_TIMEOUT_S):
+                why = (f"the scheduler stopped answering (nothing in {CONTACT_TIMEOUT_S:g} s)" if workers is None
+                       else f"the scheduler has had no worker for {SCHEDULER_TIMEOUT_S:g} s")
+                for fut in sorted(pending, key=lambda f: index[f.key][0]):
+                    yield index[fut.key], TimeoutError(why)
+                return
+            continue
+        except Exception as exc:  # noqa: BLE001 - a cancelled future (the scheduler lost): handled one by one below
+            finished = {f for f in pending if f.done()}
+            pending -= finished
+            if not finished:  # nothing to read the failure from: every task still pending fails with it
+                for fut in sorted(pending, key=lambda f: index[f.key][0]):
+                    yield index[fut.key], exc
+                return
+        for fut in sorted(finished, key=lambda f: index[f.key][0]):
+            group = index[fut.key]
+            try:
+                outcome: Any = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. a worker died, the scheduler was lost
+                if len(group) > 1 and client.status == "running":  # (not to a lost scheduler)
+                    # one run may keep killing its workers: fly them one to a task, so only it fails
+                    for i in group:
+                        alone = client.submit(func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
+                        index[alone.key] = [i]
+                        pending.add(alone)
+                    if counts is not None:
+                        counts["tasks_alone"] = counts.get("tasks_alone", 0) + len(group)
+                    continue
+                outcome = exc
+            yield group, outcome
+
+
+def scheduler_workers(client: Any, timeout: float) -> int | None:
+    """How many workers the client's scheduler has, or None when it does not answer in ``timeout`` s.
+
+    Parameters
+    ----------
+    client : distributed.Client
+    timeout : float
+
+    Returns
+    -------
+    int or None
+    """
+    try:
+        info = client.sync(client.scheduler.identity, callback_timeout=timeout)
+    except Exception:  # noqa: BLE001 - a timeout, a closed connection: it does not answer
+        return None
+    return len(info.get("workers", {})) if isinstance(info, dict) else None
 
 
 def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | None, warmup: bool,

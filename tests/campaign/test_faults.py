@@ -6,6 +6,7 @@ a worker process killed mid-run, SIGINT to the command's process group.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -56,10 +57,13 @@ class Listener:
                 conn, _ = self.sock.accept()
             except OSError:
                 return
-            self.accepted.append(conn)
-            if self.reply is not None:
-                conn.sendall(self.reply)
-                conn.close()
+            self._handle(conn)
+
+    def _handle(self, conn: socket.socket) -> None:
+        self.accepted.append(conn)
+        if self.reply is not None:
+            conn.sendall(self.reply)
+            conn.close()
 
     def close(self) -> None:
         self.sock.close()
@@ -142,7 +146,7 @@ def test_a_silent_peer_times_out_in_the_probe(silent):
 def test_a_real_scheduler_passes_the_probe():
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cluster:
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=":0") as cluster:
         reply = probe_scheduler(cluster.scheduler_address, timeout=10)
     assert reply["type"] == "Scheduler"
 
@@ -373,16 +377,9 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.slow
-def test_a_scheduler_lost_mid_campaign_leaves_every_unflown_run_an_error_row(tmp_path):
-    """A scheduler killed while batches are queued: each run is one row, the unflown ones errors naming the loss."""
-    import csv
-
-    from distributed import Client
-
-    def finished_tasks(dask_scheduler=None):  # local: pickled by value for the scheduler's process
-        return sum(1 for ts in dask_scheduler.tasks.values() if ts.state == "memory")
-
+@contextlib.contextmanager
+def _external_cluster():
+    """A ``dask scheduler`` process and two ``dask worker`` processes; yields (address, scheduler process)."""
     port = _free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--port", str(port),
@@ -393,28 +390,129 @@ def test_a_scheduler_lost_mid_campaign_leaves_every_unflown_run_an_error_row(tmp
         work = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr, "--nworkers", "2",
                                  "--nthreads", "1", "--no-dashboard"],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-        with Client(addr, timeout=30) as watcher:
-            watcher.wait_for_workers(2, timeout=60)
-            runs, out = 160, tmp_path / "mc"
-            cmd = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", str(runs),
-                                    "--duration", "20", "--backend", "casadi", "--scheduler", addr,
-                                    "--out", str(out)],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
-            deadline = time.monotonic() + 120
-            while time.monotonic() < deadline and cmd.poll() is None:
-                if watcher.run_on_scheduler(finished_tasks) >= 2:  # some batches done, most still queued
-                    break
-                time.sleep(0.05)
-            sched.kill()
-        stdout, stderr = cmd.communicate(timeout=120)
+        from distributed import Client
+
+        deadline = time.monotonic() + 60
+        while True:  # the scheduler listening, both workers joined
+            try:
+                with Client(addr, timeout=5) as c:
+                    c.wait_for_workers(2, timeout=60)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        yield addr, sched
     finally:
         for p in (sched, work):
             if p is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(p.pid, signal.SIGCONT)
                 p.kill()
                 p.wait(30)
+
+
+def _when_some_batches_are_done(addr: str, proc: subprocess.Popen | threading.Thread) -> None:
+    from distributed import Client
+
+    def finished_tasks(dask_scheduler=None):  # local: pickled by value for the scheduler's process
+        return sum(1 for ts in dask_scheduler.tasks.values() if ts.state == "memory")
+
+    with Client(addr, timeout=30) as watcher:
+        deadline = time.monotonic() + 120
+        alive = proc.is_alive if isinstance(proc, threading.Thread) else (lambda: proc.poll() is None)
+        while time.monotonic() < deadline and alive():
+            if watcher.run_on_scheduler(finished_tasks) >= 2:  # some batches done, most still queued
+                return
+            time.sleep(0.05)
+
+
+@pytest.mark.slow
+def test_a_scheduler_lost_mid_campaign_leaves_every_unflown_run_an_error_row(tmp_path):
+    """A scheduler killed while batches are queued: each run is one row, the unflown ones errors naming the loss."""
+    import csv
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    runs, out = 160, tmp_path / "mc"
+    with _external_cluster() as (addr, sched):
+        cmd = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", str(runs),
+                                "--duration", "20", "--backend", "casadi", "--scheduler", addr, "--out", str(out)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+        _when_some_batches_are_done(addr, cmd)
+        sched.kill()
+        stdout, stderr = cmd.communicate(timeout=120)
     assert cmd.returncode == 1, stderr
     assert "Traceback" not in stderr and "distributed." not in stderr, stderr
     rows = list(csv.DictReader((out / "montecarlo_runs.csv").open()))
     assert sorted(int(r["run"]) for r in rows) == list(range(runs))  # every run once, none dropped
     bad = [r for r in rows if r["status"] != "ok"]
     assert 0 < len(bad) < runs and all("scheduler" in r["message"] for r in bad), {r["message"] for r in bad}
+
+
+@pytest.mark.slow
+def test_a_scheduler_that_freezes_mid_campaign_is_given_up_not_waited_on(monkeypatch):
+    """SIGSTOP on the scheduler: the campaign asks it after a quiet while, gets no answer, ends with error rows."""
+    from heli_sym.campaign import montecarlo, runner
+
+    monkeypatch.setattr(runner, "WATCH_S", 1.0)
+    monkeypatch.setattr(runner, "CONTACT_TIMEOUT_S", 2.0)
+    runs = 160
+    with _external_cluster() as (addr, sched):
+        box: dict = {}
+
+        def campaign() -> None:
+            try:
+                box["res"] = montecarlo("csmc", "hover", runs=runs, seed=0, scheduler=addr, duration=20.0,
+                                        backend="casadi", progress=False)
+            except BaseException as exc:  # noqa: BLE001 - reported by the assertion below
+                box["exc"] = exc
+
+        th = threading.Thread(target=campaign, daemon=True)
+        th.start()
+        _when_some_batches_are_done(addr, th)
+        os.kill(sched.pid, signal.SIGSTOP)
+        th.join(90)
+        assert not th.is_alive(), "the campaign waited on a frozen scheduler"
+    assert "exc" not in box, box.get("exc")
+    rows = box["res"].rows
+    assert sorted(r["run"] for r in rows) == list(range(runs))
+    bad = [r for r in rows if r["status"] != "ok"]
+    assert 0 < len(bad) < runs and all("stopped answering" in r["message"] for r in bad), {r["message"] for r in bad}
+
+
+class _Proxy(Listener):
+    """Forwards the first ``n`` TCP connections to ``target`` (host, port); later ones are accepted, then silent."""
+
+    def __init__(self, target: tuple[str, int], n: int):
+        self.target, self.n = target, n
+        super().__init__()
+
+    @staticmethod
+    def _pipe(a: socket.socket, b: socket.socket) -> None:
+        with contextlib.suppress(OSError):
+            while data := a.recv(65536):
+                b.sendall(data)
+
+    def _handle(self, conn: socket.socket) -> None:
+        if self.n <= 0:
+            return super()._handle(conn)  # accepted, never answered
+        self.n -= 1
+        up = socket.create_connection(self.target)
+        for a, b in ((conn, up), (up, conn)):
+            threading.Thread(target=self._pipe, args=(a, b), daemon=True).start()
+
+
+def test_a_scheduler_that_answers_the_probe_then_goes_silent_is_one_error_in_time():
+    """The probe's connections go through, the Client's does not: given up after the timeout, not waited on."""
+    from distributed import LocalCluster
+
+    from heli_sym.campaign.contact import open_client
+
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=":0") as cluster:
+        host, port = cluster.scheduler_address.removeprefix("tcp://").rsplit(":", 1)
+        proxy = _Proxy((host, int(port)), n=2)  # the probe's TCP connect and its Dask identity request
+        t0 = time.monotonic()
+        with pytest.raises(ConfigError, match="answered the first contact, then did not answer the client's"):
+            open_client(f"tcp://127.0.0.1:{proxy.port}", timeout=1.0, workers_timeout=1.0)
+        assert time.monotonic() - t0 < 10
+        proxy.close()
