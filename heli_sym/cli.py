@@ -140,6 +140,13 @@ def _failing_conditions(gains_arg: str, controller: str) -> list[str]:
     return [c.id for c in preflight_checks(load_gains(gains_arg), controller) if c.status == "fail"]
 
 
+def _shown_command() -> str:
+    """This command line as text a document can hold: shell-quoted, bytes that are not UTF-8 as ``\\xNN``."""
+    import shlex
+
+    return shlex.join(["heli-sym", *(os.fsencode(a).decode("utf-8", "backslashreplace") for a in sys.argv[1:])])
+
+
 def _check_writable(folder: str | None = None, json_file: str | None = None) -> None:
     """Fail before the work when an output cannot be written (usage error).
 
@@ -293,7 +300,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from heli_sym.report.build import build_report
 
     summary = build_report(out_dir=args.out, seed=args.seed, quick=args.quick, quiet=args.quiet,
-                           cache=not args.no_cache, command_line=" ".join(["heli-sym", *sys.argv[1:]]))
+                           cache=not args.no_cache, command_line=_shown_command())
     counts = summary["summary"]
     print(f"wrote {summary['html']}: heli-sym {counts['heli-sym']['fail']} failing checks, "
           f"{summary['n_section_errors']} section errors; the paper: {counts['paper']['fails']} fails, "

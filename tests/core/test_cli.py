@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 
@@ -92,3 +93,16 @@ def test_mpc_section_of_a_gain_file_is_verified(tmp_path, capsys):
     assert status["mpc.weights.R"] == "fail" and status["mpc.horizon.time_constant"] == "fail"
     assert status["hurwitz.position.x"] == "pass"  # the rest of the default set is untouched
     assert data["gains"]["mpc"]["R"] == [0.0, 1.0, 1.0, 1.0]
+
+
+def test_the_report_s_command_line_holds_any_path_as_utf_8(monkeypatch):
+    """A path of non-UTF-8 bytes (surrogates in argv) made the report's HTML unwritable (UnicodeEncodeError)."""
+    import os
+
+    from heli_sym import cli
+
+    raw = os.fsdecode(b"/tmp/r\xff\xfe y")
+    monkeypatch.setattr(sys, "argv", ["heli-sym", "report", "--out", raw])
+    shown = cli._shown_command()
+    shown.encode("utf-8")  # no surrogate left
+    assert shown == "heli-sym report --out '/tmp/r\\xff\\xfe y'"
