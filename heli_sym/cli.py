@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from heli_sym.control.registry import all_names
-from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError
+from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError, write_error
 from heli_sym.fileio import atomic_write_text, folder_problem
 from heli_sym.progress import DELAY_S, Progress
 
@@ -49,8 +49,8 @@ def _emit_json(data: Any, target: str | None) -> None:
         try:
             with open(target, "w", encoding="utf-8") as f:
                 f.write(text)
-        except OSError as exc:
-            raise HeliSymError(f"cannot write {target}: {exc.strerror or exc}") from None
+        except OSError as exc:  # a full device (/dev/full) fails the run (exit 1), a bad path is usage (2)
+            raise write_error(target, exc) from None
     else:
         atomic_write_text(Path(target), text)
 
@@ -158,6 +158,12 @@ def _check_writable(folder: str | None = None, json_file: str | None = None) -> 
         p = Path(str(target))
         if str(target) == "" or (is_file and p.is_dir()):
             raise HeliSymError(f"cannot write {str(target)!r}: a file name is needed (use - for stdout)")
+        if is_file and p.is_symlink() and not p.exists():  # a link to a file yet to be made: written through
+            home = Path(os.path.realpath(p)).parent
+            problem = folder_problem(home) if home.is_dir() else f"{home} does not exist"
+            if problem is not None:
+                raise HeliSymError(f"cannot write {target}: it links to {os.readlink(p)!r}, and {problem}")
+            continue
         if is_file and (p.is_symlink() or (p.exists() and not p.is_file())):
             if not os.access(p, os.W_OK):  # a link, a pipe or a device (/dev/stdout) is written through
                 raise HeliSymError(f"cannot write {target}: not writable")
@@ -380,7 +386,7 @@ def _emit_campaign(result: Any, args: argparse.Namespace) -> None:
     try:
         _emit_json(result.summary, args.json)
     except OSError as exc:
-        raise HeliSymError(f"cannot write {args.json}: {exc.strerror or exc}") from None
+        raise write_error(args.json, exc) from None
 
 
 def _campaign_kwargs(args: argparse.Namespace) -> dict[str, Any]:

@@ -199,11 +199,18 @@ def folder_problem(folder: str | os.PathLike[str]) -> str | None:
         E.g. ``"/x is not a directory"`` or ``"/x is not writable (Permission denied)"``.
     """
     where = Path(folder)
+    missing: list[str] = []
     try:
         while not where.exists() and where != where.parent:  # the nearest existing folder on its path
+            if os.path.lexists(where):  # a symbolic link to nothing: mkdir would fail on it after the work
+                return f"{where} is a symbolic link to a missing {os.readlink(where)!r}"
+            missing.append(where.name)
             where = where.parent
         if not where.is_dir():
             return f"{where} is not a directory"
+        longest = max((len(os.fsencode(n)) for n in missing), default=0)
+        if longest > os.pathconf(where, "PC_NAME_MAX"):
+            return f"a folder name on that path is longer than {os.pathconf(where, 'PC_NAME_MAX')} bytes"
         with tempfile.NamedTemporaryFile(dir=where, prefix=".heli-sym-probe-"):
             return None
     except OSError as exc:

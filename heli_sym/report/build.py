@@ -61,6 +61,8 @@ directory is removed.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import os
 import shutil
@@ -73,6 +75,7 @@ from typing import Any, Callable
 
 from heli_sym import __version__
 from heli_sym.errors import ConfigError
+from heli_sym.fileio import folder_problem
 from heli_sym.report.constants import CONVENTIONS, DURATIONS, PAPER_CONTROLLERS, QUICK_DURATIONS
 from heli_sym.report.context import FIG_DIR, Context, error_message
 from heli_sym.report.jsonable import jsonable
@@ -166,38 +169,80 @@ def _render_html(ctx: Context, sections: list[dict[str, Any]], summary: dict[str
 
 
 def _install(build_dir: Path, out: Path) -> None:
-    """Move the built files into ``out``: JSON, then figures, then the HTML (last: its presence means complete)."""
+    """Move the built report into ``out`` whole or not at all: JSON, figures, then the HTML (last: complete).
+
+    A folder where one of the report's files goes (or a file where its figures folder
+    goes) fails before anything moves, naming it.  The previous report's entries are
+    moved aside into ``build_dir`` first and put back if a later move fails (or a
+    Ctrl-C / SIGTERM lands between two), so ``out`` never mixes two reports.
+
+    Raises
+    ------
+    OSError
+        Naming the entry of ``out`` that could not be written.
+    """
+    made = [q for q in (out, *out.parents) if not q.exists()]
     out.mkdir(parents=True, exist_ok=True)
-    os.replace(build_dir / JSON_NAME, out / JSON_NAME)
-    new_figs, old_figs = build_dir / FIG_DIR, out / FIG_DIR
-    if old_figs.exists():
-        trash = build_dir / ".old-figures"
-        os.replace(old_figs, trash)
-    if new_figs.exists():
+    names = [n for n in (JSON_NAME, FIG_DIR, HTML_NAME) if os.path.lexists(build_dir / n)]
+    for name in names:
+        dest = out / name
+        if name == FIG_DIR and os.path.lexists(dest) and not dest.is_dir():
+            raise OSError(errno.ENOTDIR, "not a folder", str(dest))
+        if name != FIG_DIR and dest.is_dir():
+            raise OSError(errno.EISDIR, "Is a directory", str(dest))
+    if FIG_DIR in names:
         mask = os.umask(0)
         os.umask(mask)
-        for f in new_figs.iterdir():  # plots writes via mkstemp (0600): give them the usual permissions
+        for f in (build_dir / FIG_DIR).iterdir():  # plots writes via mkstemp (0600): give them the usual permissions
             os.chmod(f, 0o666 & ~mask)
-        os.replace(new_figs, old_figs)
-    os.replace(build_dir / HTML_NAME, out / HTML_NAME)
+    aside = build_dir / ".previous"
+    aside.mkdir()
+    moved: list[tuple[str, bool]] = []  # (name, whether the previous entry was set aside)
+    try:
+        for name in names:
+            dest = out / name
+            had = os.path.lexists(dest)
+            if had:
+                os.replace(dest, aside / name)
+            moved.append((name, had))
+            try:
+                os.replace(build_dir / name, dest)
+            except OSError as exc:
+                raise OSError(exc.errno, exc.strerror or str(exc), str(dest)) from None
+    except BaseException:
+        for name, had in reversed(moved):
+            dest = out / name
+            with contextlib.suppress(OSError):
+                if not os.path.lexists(build_dir / name):  # the new entry went in: out again
+                    if dest.is_dir() and not dest.is_symlink():
+                        shutil.rmtree(dest)
+                    else:
+                        dest.unlink()
+                if had:
+                    os.replace(aside / name, dest)
+        for folder in made:  # deepest first: only the folders this install made, and only when empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
 
 
 def _start_build(out: Path, shown: str) -> Path:
     """The temporary build folder beside ``out``, after checking ``out`` can take the report.
 
-    Done before any section runs, so ``--out`` naming a file or an unwritable
-    folder fails at once, naming the user's path (not the temporary folder).
+    Done before any section runs, so ``--out`` naming a file, an unwritable folder, a
+    dangling link or a name too long fails at once, naming the user's path (not the
+    temporary folder), and nothing is created that a failure would leave behind: the
+    build folder goes beside the nearest existing folder when ``out``'s parent is missing.
     """
-    existing = next((q for q in [out, *out.parents] if q.exists()), None)
-    if existing is not None and not existing.is_dir():
-        what = "it is" if existing == out else f"{existing} is"
-        raise ConfigError(f"cannot write the report to {shown}: {what} a file, not a folder")
+    problem = folder_problem(out)
+    if problem is not None:
+        raise ConfigError(f"cannot write the report to {shown}: {problem}")
+    where = next(q for q in [out.parent, *out.parents] if q.is_dir())
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
         if out.is_dir():  # the files are renamed into it at the end: it must take new entries
             with tempfile.TemporaryFile(dir=out):
                 pass
-        return Path(tempfile.mkdtemp(prefix=f".{out.name or 'report'}.building-", dir=out.parent))
+        return Path(tempfile.mkdtemp(prefix=f".{out.name or 'report'}.building-", dir=where))
     except OSError as exc:
         raise ConfigError(f"cannot write the report to {shown}: {exc.strerror or exc}") from None
 

@@ -587,3 +587,41 @@ def test_an_existing_json_file_in_a_folder_that_takes_no_files_is_refused_before
     assert code == 2
     assert_one_line(err, f"{folder} is not writable")
 
+
+
+@pytest.mark.parametrize("command", [["simulate", "--duration", "0.1", "--out", "{bad}"],
+                                     ["montecarlo", "--runs", "2", "--duration", "0.1", "--out", "{bad}"],
+                                     ["report", "--quick", "--out", "{bad}"]])
+@pytest.mark.parametrize("bad", ["dangling link", "name too long"])
+def test_an_output_folder_that_cannot_be_made_is_refused_before_the_work(tmp_path, capsys, command, bad):
+    """A dangling link or an over-long name failed only after the work, leaving empty folders."""
+    if bad == "dangling link":
+        target = tmp_path / "link"
+        target.symlink_to(tmp_path / "missing")
+        pattern = "is a symbolic link to a missing"
+    else:
+        target = tmp_path / "a" / ("c" * 300)
+        pattern = "longer than 255 bytes"
+    before = leftovers(tmp_path)
+    code, _, err = run(capsys, [a.format(bad=target) for a in command])
+    assert code == 2
+    assert_one_line(err, pattern)
+    assert leftovers(tmp_path) == before
+
+
+def test_a_json_link_to_a_file_yet_to_be_made_is_written_through(tmp_path, capsys):
+    link = tmp_path / "result.json"
+    link.symlink_to(tmp_path / "kept" / "r.json")
+    code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", str(link)])
+    assert code == 2 and "kept does not exist" in err  # a link cannot make the folder
+    (tmp_path / "kept").mkdir()
+    code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", str(link)])
+    assert code == 0, err
+    assert link.is_symlink() and json.loads((tmp_path / "kept" / "r.json").read_text())["duration"] == 0.1
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full")
+def test_a_full_device_as_the_json_file_fails_the_run_not_the_usage(capsys):
+    code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", "/dev/full"])
+    assert code == 1
+    assert_one_line(err, "cannot write /dev/full: No space left on device")

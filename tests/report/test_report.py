@@ -397,6 +397,46 @@ def test_a_failed_rebuild_keeps_the_previous_report(tmp_path: Path, monkeypatch:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["reports"]
 
 
+def _a_report(folder: Path, tag: str) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / report.JSON_NAME).write_text(f"json {tag}")
+    (folder / report.HTML_NAME).write_text(f"html {tag}")
+    (folder / "figures").mkdir(exist_ok=True)
+    (folder / "figures" / "f.png").write_text(f"png {tag}")
+
+
+def _files(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): p.read_text() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("fault", ["html is a folder", "last rename fails", "interrupt before the html"])
+def test_an_install_that_fails_half_way_puts_the_previous_report_back(tmp_path: Path, monkeypatch, fault) -> None:
+    """The JSON and figures of a new report were already in when the HTML could not go in: now all or nothing."""
+    from heli_sym.report import build
+
+    out, new = tmp_path / "out", tmp_path / "build"
+    _a_report(out, "old")
+    _a_report(new, "new")
+    if fault == "html is a folder":
+        (out / report.HTML_NAME).unlink()
+        (out / report.HTML_NAME).mkdir()
+    else:
+        real = build.os.replace
+
+        def replace(src, dst):
+            if Path(src) == new / report.HTML_NAME:
+                raise (OSError(5, "Input/output error") if fault == "last rename fails" else KeyboardInterrupt())
+            return real(src, dst)
+
+        monkeypatch.setattr(build.os, "replace", replace)
+    before = _files(out)
+    with pytest.raises((OSError, KeyboardInterrupt)) as exc:
+        build._install(new, out)
+    if fault != "interrupt before the html":
+        assert exc.value.filename == str(out / report.HTML_NAME)
+    assert _files(out) == before  # the old report whole, nothing of the new one
+
+
 def test_unknown_section_is_rejected(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="unknown report section"):
         report.build_report(out_dir=tmp_path / "r", sections=["nope"])
