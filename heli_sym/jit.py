@@ -21,6 +21,7 @@ checksum file last, :func:`read_cached` returns its bytes only when they match.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import errno
 import hashlib
 import os
@@ -357,7 +358,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         tmp_so = Path(tmp) / so.name
         proc = _run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
                              f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} "
-                             "(cached for next time)", compile_timeout(len(src)))
+                             "(cached for next time)", compile_timeout(len(src)), tmp)
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[0]
             first = first.replace(f"{tmp}{os.sep}", "")  # the file's name, not its temporary folder
@@ -369,7 +370,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         _install(tmp_so, so)
 
 
-def _run_compiler(cmd: list[str], what: str, timeout: float) -> subprocess.CompletedProcess:
+def _run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subprocess.CompletedProcess:
     """Run the compiler for at most ``timeout`` s; a build in the main thread says ``what`` every few seconds.
 
     A large source (the NMPC solver: 16 s and more) would otherwise leave a command
@@ -382,14 +383,38 @@ def _run_compiler(cmd: list[str], what: str, timeout: float) -> subprocess.Compl
     if threading.current_thread() is threading.main_thread():
         ticker = Ticker("heli-sym", 1, "builds")
         ticker.stage = what
+    # its temporary files in the build folder (removed with it), and on an interrupt or a timeout a SIGTERM
+    # first: gcc's driver then stops cc1 and as and deletes its files (a SIGKILL orphaned them, and their
+    # /tmp/cc*.s files stayed)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": tmpdir})
     try:
-        return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:  # (the compiler is killed by subprocess.run)
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _stop(proc)
         raise CompileError(f"{what.split(' (')[0]}: the compiler did not finish in {timeout:.4g} s "
                            f"({' '.join(cmd[:1])}); check the compiler (CC) or run with --backend casadi") from None
+    except BaseException:
+        _stop(proc)
+        raise
     finally:
         if ticker is not None:
             ticker.close()
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """End a compiler: SIGTERM (it cleans up after itself), SIGKILL after 5 s."""
+    with contextlib.suppress(OSError):
+        proc.terminate()
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    for pipe in (proc.stdout, proc.stderr):  # not read to their end: a grandchild may hold them open
+        if pipe is not None:
+            pipe.close()
 
 
 def _install(tmp_file: Path, dest: Path) -> None:

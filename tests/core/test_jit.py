@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -120,3 +122,29 @@ def test_a_compiler_that_hangs_is_given_up_in_one_line(private_cache, monkeypatc
         jit.build_source(f.name(), src, compiler=str(hang))
     assert time.monotonic() - t0 < 30  # not the compiler's 60 s
     assert [p.name for p in private_cache.iterdir() if "jit_probe_hang" in p.name or p.name.startswith(".build")] == []
+
+
+def test_an_interrupted_compile_stops_the_compiler_with_sigterm_and_its_files_stay_in_the_build(
+        private_cache, tmp_path):
+    """gcc cleans up its cc1 and temporary files on SIGTERM (a SIGKILL orphaned them in /tmp)."""
+    import os
+    import signal
+    import threading
+
+    log = tmp_path / "log"
+    fake = tmp_path / "fakecc"
+    fake.write_text(f"#!/bin/sh\necho \"tmp=$TMPDIR\" >> {log}\ntrap 'echo TERM >> {log}; kill $c; exit 143' TERM\n"
+                    "sleep 30 &\nc=$!\nwait $c\n")
+    fake.chmod(0o755)
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("jit_probe_interrupt", [x], [9 * x])
+    src = jit.generate_source(f)
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))  # a Ctrl-C to this process only
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        jit.build_source(f.name(), src, compiler=str(fake))
+    timer.cancel()
+    lines = log.read_text().split()
+    assert lines[-1] == "TERM"  # asked to stop, not killed
+    tmp = Path(lines[0].removeprefix("tmp="))
+    assert tmp.parent == private_cache and tmp.name.startswith(".build-") and not tmp.exists()  # removed with it
