@@ -157,7 +157,7 @@ def collect(kind: str, prep: dict[str, Any], specs: list[dict[str, Any]], rows: 
         "kind": kind, "scenario": sc.name, "duration": sc.duration, "controllers": prep["names"],
         "runs": prep["runs"], "seed": prep["seed"], "seeds": [prep["seed"], prep["seed"] + prep["runs"] - 1],
         "gains": gs.name, "disturbance": prep["disturbance"] if prep["disturbance"] is not None else sc.disturbance,
-        "backend": prep["backend"], **extra,
+        "backend": _backend_ran(rows, prep["backend"]), "backend_requested": prep["backend"], **extra,
         "n_runs": len(rows), "n_diverged": sum(r["status"] == "diverged" for r in rows),
         "n_errors": sum(r["status"] == "error" for r in rows),
         "table": table,
@@ -170,6 +170,12 @@ def collect(kind: str, prep: dict[str, Any], specs: list[dict[str, Any]], rows: 
         "files": [],
     }
     return CampaignResult(kind=kind, rows=rows, table=table, summary=summary)
+
+
+def _backend_ran(rows: list[dict[str, Any]], requested: str) -> str:
+    """The backend whose code the runs ran (``"c"``, ``"casadi"``, ``"mixed"``); ``requested`` when none finished."""
+    ran = {r.get("backend") for r in rows if r.get("backend")}
+    return ran.pop() if len(ran) == 1 else "mixed" if ran else requested
 
 
 def _g(v: Any) -> str:
@@ -226,8 +232,9 @@ def format_summary(result: CampaignResult | dict[str, Any], timing: bool = True)
         lines.append("")
         lines.append(f"time: cluster {_g(t.get('startup_s'))} s, warm-up {_g(t.get('warmup_s'))} s, runs "
                      f"{_g(t.get('runs_s'))} s ({_g(t.get('runs_per_s'))} runs/s, {_g(t.get('tasks'))} tasks); "
-                     f"compiled once per worker: "
-                     f"{'yes' if s['compiled_once_per_worker'] else 'NO'}")
+                     + (f"compiled once per worker: {'yes' if s['compiled_once_per_worker'] else 'NO'}"
+                        if s["backend"] == "c" else f"ran on backend {s['backend']}"
+                        + ("" if s["backend"] == s["backend_requested"] else f" (asked: {s['backend_requested']})")))
     if s["files"]:
         lines.append(f"wrote {len(s['files'])} files: {', '.join(s['files'])}")
     return "\n".join(lines)

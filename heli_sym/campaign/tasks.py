@@ -222,7 +222,7 @@ def run_task(spec: dict[str, Any]) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     row: dict[str, Any] = dict(spec["row"])
-    row.update(status="ok", diverged=False, message="", **_empty_metrics())
+    row.update(status="ok", diverged=False, message="", backend=None, **_empty_metrics())
     before = _cache_keys()
     try:
         sc = _scenario_of(spec)
@@ -231,6 +231,7 @@ def run_task(spec: dict[str, Any]) -> dict[str, Any]:
             _load_shipped(spec, ctrl, sc, terms, chunk)  # not loaded: simulate() builds as usual
         res = simulate(sc, spec["controller"], gains=spec["gains"], disturbance=spec["disturbance"],
                        seed=spec["seed"], backend=spec["backend"], progress=False)
+        row["backend"] = res.metrics["backend"]  # the code that ran (the VM when a compile fell back)
         for g, keys in ROW_METRICS.items():
             for k in keys:
                 row[f"{g}_{k}"] = float(res.metrics[g][k])
@@ -278,5 +279,5 @@ def failed_row(spec: dict[str, Any], exc: BaseException) -> dict[str, Any]:
     """
     row = dict(spec["row"])
     row.update(status="error", diverged=False, message=f"{type(exc).__name__}: {' '.join(str(exc).split())}",
-               **_empty_metrics(), wall_s=math.nan, cache_hit=None, worker=None, pid=None)
+               backend=None, **_empty_metrics(), wall_s=math.nan, cache_hit=None, worker=None, pid=None)
     return row

@@ -373,3 +373,17 @@ def test_off_a_terminal_a_campaign_writes_a_count_line_every_few_seconds(schedul
     assert made[0].stages == [None] * len(made[0].stages) and not made[0]._thread.is_alive()  # counts, then closed
     montecarlo("csmc", "hover", runs=2, seed=0, scheduler=scheduler, duration=0.5, progress=False)
     assert len(made) == 1  # progress=False: no ticker
+
+
+def test_the_summary_names_the_backend_that_ran_not_the_one_asked(scheduler):
+    """A compile that fell back to the VM on the workers was reported as backend c, compiled once per worker."""
+    from heli_sym.campaign import format_summary, summary
+
+    res = montecarlo("csmc", "hover", runs=3, seed=0, scheduler=scheduler, duration=0.05, backend="casadi",
+                     progress=False)
+    assert [r["backend"] for r in res.rows] == ["casadi"] * 3 and res.summary["backend"] == "casadi"
+    fell_back = dict(res.summary, backend_requested="c")
+    assert "ran on backend casadi (asked: c)" in format_summary(CampaignResult("montecarlo", res.rows, res.table,
+                                                                                 fell_back))
+    assert summary._backend_ran([{"backend": "c"}, {"backend": "casadi"}], "c") == "mixed"
+    assert summary._backend_ran([{"backend": None}], "c") == "c"  # none finished: what was asked
