@@ -266,8 +266,7 @@ class _Flights:
             rec = json.loads(data.decode("utf-8"))
         except ValueError:
             rec = None
-        if not isinstance(rec, dict) or rec.get("status") not in ("ok", "diverged") or (
-                rec["status"] == "ok" and not (isinstance(rec.get("sums"), list) and isinstance(rec.get("counts"), list))):
+        if not _is_record(rec):
             jit.note(f"cached flight {path} is not a flight record: flying it again")
             return None
         self.memo[key] = rec
@@ -324,6 +323,22 @@ class _Flights:
         rec = self._load(key)
         assert rec is not None, "flight not run"  # run() precedes every record()
         return rec
+
+
+def _is_record(rec: Any) -> bool:
+    """Whether ``rec`` has the shape :func:`fly` gives (a cached record can be damaged with its checksum)."""
+    if not isinstance(rec, dict) or rec.get("status") not in ("ok", "diverged"):
+        return False
+    if rec["status"] == "diverged":
+        return isinstance(rec.get("message"), str)
+    sums, counts = rec.get("sums"), rec.get("counts")
+    if not (isinstance(sums, list) and isinstance(counts, list) and sums and len(sums) == len(counts)):
+        return False
+    number = (int, float)
+    return (all(isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in counts)
+            and all(isinstance(row, list) and len(row) == 8
+                    and all(isinstance(v, number) and not isinstance(v, bool) and v >= 0 for v in row)
+                    for row in sums))
 
 
 class _NoBar:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import dataclasses
 import math
 
@@ -134,11 +135,18 @@ def test_damaged_flight_records_are_flown_again_with_one_line(study, monkeypatch
     assert len(entries) == 4 * 3 * len(SEEDS) and all(jit.entry_state(p) == "ok" for p in entries)
     entries[0].write_text(entries[0].read_text().replace("1", "7"))  # parses, but is not what was flown
     assert jit.write_cached(entries[1], b'{"status": "ok"}')  # trusted bytes, not a flight record
+    rec = json.loads(entries[2].read_text())
+    rec["sums"] = [[str(v) for v in row] for row in rec["sums"]]  # numbers as strings: a TypeError traceback
+    assert jit.write_cached(entries[2], json.dumps(rec).encode())
+    rec = json.loads(entries[3].read_text())
+    rec["sums"] = [row[:5] for row in rec["sums"]]  # short rows: NaN distances, silently
+    assert jit.write_cached(entries[3], json.dumps(rec).encode())
     capsys.readouterr()
     again = rp.reproduce(str(study["space"]), workers=1, backend="c", paper=study["paper"], progress=False)
     err = capsys.readouterr().err
-    assert again["flights"]["flown"] == 2 and again["flights"]["cached"] == len(entries) - 2
-    assert f"{entries[0]} fails its checksum" in err and f"{entries[1]} is not a flight record" in err
+    assert again["flights"]["flown"] == 4 and again["flights"]["cached"] == len(entries) - 4
+    assert f"{entries[0]} fails its checksum" in err
+    assert all(f"{e} is not a flight record" in err for e in entries[1:4]), err
     assert [h["distance"] for h in again["hypotheses"]] == [h["distance"] for h in study["result"]["hypotheses"]]
     assert all(jit.entry_state(p) == "ok" for p in entries)
 
