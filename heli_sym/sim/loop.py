@@ -32,6 +32,7 @@ from heli_sym.conventions import H, MPC_CONTROLLERS
 from heli_sym.errors import ConfigError, SimulationError
 from heli_sym.model.plant import NX
 from heli_sym.params import GainSet, load_gains
+from heli_sym.progress import Ticker
 from heli_sym.sim.disturbance import resolve_disturbance
 from heli_sym.sim.metrics import compute_metrics
 from heli_sym.sim.result import SimulationResult
@@ -137,12 +138,27 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     if n_steps < 1:
         raise ConfigError(f"duration {sc.duration} s is shorter than one step of {H} s")
     chunk = min(CHUNK, n_steps)
+    n_chunks = -(-n_steps // chunk)
+    # off a terminal (progress None): the flown seconds every few seconds, so a long flight is not silent
+    ticker = Ticker(f"heli-sym simulate {sc.name}/{ctrl.name}", n_chunks, f"chunks of {chunk * H:g} s flown") \
+        if progress is None and not sys.stderr.isatty() and n_chunks > 3 else None
+    try:
+        if ticker is not None:
+            ticker.stage = "building the closed loop"
+        return _fly(sc, ctrl, gs, dist, backend, n_steps, chunk, n_chunks, progress, ticker, seed, t0)
+    finally:
+        if ticker is not None:
+            ticker.close()
+
+
+def _fly(sc: Scenario, ctrl: Any, gs: GainSet, dist: Any, backend: str, n_steps: int, chunk: int, n_chunks: int,
+         progress: bool | None, ticker: Ticker | None, seed: int, t0: float) -> SimulationResult:
+    """The flight of :func:`simulate` once its inputs are resolved (``ticker``: plain progress lines, or None)."""
     fn = chunk_function(ctrl, sc, dist.terms, chunk, backend)
     x0 = np.asarray(sc.x0, float)
     S = np.concatenate([x0, ctrl.memory0(x0), [0.0]])
     p_gain = ctrl.gain_vector(gs)
     # gains and Delta: one column for every step; outputs written in place (FunctionBuffer: no DM copies)
-    n_chunks = -(-n_steps // chunk)
     n_S = S.size
     p_gain = np.ascontiguousarray(p_gain, dtype=float)
     delta = np.ascontiguousarray(dist.delta_vector(), dtype=float)
@@ -158,8 +174,11 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     buf.set_arg(1, memoryview(p_gain))
     buf.set_arg(2, memoryview(delta))
     show = sys.stderr.isatty() if progress is None else progress
-    bar = None
-    if show and n_chunks > 3:
+    bar: Any = None
+    if ticker is not None:
+        ticker.stage = None
+        bar = ticker
+    elif show and n_chunks > 3:
         from tqdm import tqdm
 
         bar = tqdm(total=n_chunks, desc=f"{sc.name}/{ctrl.name}", unit="s", leave=False, file=sys.stderr)
@@ -184,8 +203,10 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
             if bar is not None:
                 bar.update(1)
     finally:
-        if bar is not None:
+        if bar is not None and bar is not ticker:
             bar.close()
+    if ticker is not None:
+        ticker.stage = "metrics"
     states = S_hist[:n_steps]  # state at the start of each step
     # every channel one contiguous row of the whole run (a copy of chunk-long runs): the result's fields are
     # (n, k) views whose transposes the metrics read without copies

@@ -168,3 +168,18 @@ def test_cli_errors_are_one_line(capsys):
     assert cli.main(["simulate", "--gains", "paper-printed", "--disturbance", "none", "--duration", "10"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "run stopped" in err
+
+
+@pytest.mark.parametrize("progress", [None, False])
+def test_a_flight_off_a_terminal_counts_its_seconds_every_few_seconds(progress, monkeypatch, capsys):
+    """Off a terminal a long flight was silent to the end (the tqdm bar shows on a terminal only)."""
+    from heli_sym import progress as prog
+
+    monkeypatch.setattr(prog, "TICK_S", 0.01)
+    simulate("hover", "csmc", duration=8.0, backend="casadi", progress=progress)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("heli-sym simulate hover/csmc: [")]
+    if progress is None:
+        assert lines and all("/8, " in ln for ln in lines), lines
+        assert any(ln.endswith("chunks of 1 s flown done") for ln in lines), lines
+    else:
+        assert lines == []
