@@ -48,6 +48,7 @@ __all__ = [
     "COMPILE_TIMEOUT_S",
     "COMPILE_TIMEOUT_S_PER_MB",
     "compile_timeout",
+    "temp_prefix",
     "compile_to_library",
     "read_entry",
     "CompileError",
@@ -258,7 +259,7 @@ def _recorded(path: Path) -> str | None:
 
 
 #: A temporary folder of this module in the cache: ``.<kind>-<pid>-<host digest>-<random>``.
-_TMP_NAME = re.compile(r"^\.(build|write)-(\d{1,10})-([0-9a-f]{8})-")
+_TMP_NAME = re.compile(r"^\.(build|write|report)-(\d{1,10})-([0-9a-f]{8})-")
 #: Seconds after its last change before a dead process's temporary folder is swept (a process of another PID
 #: namespace on a host of the same name, e.g. a container sharing the cache, may look dead while it builds).
 STALE_AFTER_S = 3600.0
@@ -268,8 +269,11 @@ def _host_digest() -> str:
     return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
 
 
-def _tmp_prefix(kind: str) -> str:
-    """Prefix of a temporary folder in the cache: names the process (and its host) that owns it."""
+def temp_prefix(kind: str) -> str:
+    """Prefix of a temporary folder (``kind``: build, write, report): names the process and host that own it.
+
+    :func:`sweep_stale` removes such a folder once its process is gone.
+    """
     return f".{kind}-{os.getpid()}-{_host_digest()}-"
 
 
@@ -284,11 +288,12 @@ def _alive(pid: int) -> bool:
 
 
 def sweep_stale(folder: Path) -> list[Path]:
-    """Remove the temporary folders a killed process left in the cache folder ``folder``.
+    """Remove the temporary folders a killed process left in ``folder`` (a cache folder, a report's parent).
 
-    A build or a write works in a temporary folder named after its process and host
-    (``.build-<pid>-<host>-...``); a process killed mid-build (SIGKILL, or a SIGTERM
-    that stops the interpreter with a compiler running) cannot remove it.  A folder is
+    A build, a write or a report works in a temporary folder named after its process
+    and host (``.build-<pid>-<host>-...``, :func:`temp_prefix`); a process killed
+    mid-build (SIGKILL, or a SIGTERM that stops the interpreter with a compiler
+    running) cannot remove it.  A folder is
     removed when its host is this one (by name), its process no longer runs and it has
     not changed for :data:`STALE_AFTER_S`; other hosts' folders (a cache shared over the
     network) and live processes' are left alone.  Called before every build and write.
@@ -349,7 +354,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
     try:
         so.parent.mkdir(parents=True, exist_ok=True)
         sweep_stale(so.parent)
-        tmp_dir = tempfile.TemporaryDirectory(dir=so.parent, prefix=_tmp_prefix("build"))
+        tmp_dir = tempfile.TemporaryDirectory(dir=so.parent, prefix=temp_prefix("build"))
     except OSError as exc:
         raise _CacheUnwritable(f"{so.parent}: {exc.strerror or exc}") from None
     with tmp_dir as tmp:
@@ -452,7 +457,7 @@ def write_cached(path: Path, data: bytes) -> bool:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         sweep_stale(path.parent)
-        with tempfile.TemporaryDirectory(dir=path.parent, prefix=_tmp_prefix("write")) as tmp:
+        with tempfile.TemporaryDirectory(dir=path.parent, prefix=temp_prefix("write")) as tmp:
             tmp_file = Path(tmp) / path.name
             tmp_file.write_bytes(data)
             _install(tmp_file, path)

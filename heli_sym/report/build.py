@@ -73,7 +73,7 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
-from heli_sym import __version__
+from heli_sym import __version__, jit
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import folder_problem
 from heli_sym.report.constants import CONVENTIONS, DURATIONS, PAPER_CONTROLLERS, QUICK_DURATIONS
@@ -242,7 +242,8 @@ def _start_build(out: Path, shown: str) -> Path:
         if out.is_dir():  # the files are renamed into it at the end: it must take new entries
             with tempfile.TemporaryFile(dir=out):
                 pass
-        return Path(tempfile.mkdtemp(prefix=f".{out.name or 'report'}.building-", dir=where))
+        jit.sweep_stale(where)  # what a killed report left beside its output (its process gone for an hour)
+        return Path(tempfile.mkdtemp(prefix=jit.temp_prefix("report"), dir=where))
     except OSError as exc:
         raise ConfigError(f"cannot write the report to {shown}: {exc.strerror or exc}") from None
 

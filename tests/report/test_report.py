@@ -468,3 +468,26 @@ def test_conventions_cover_the_conventions_doc() -> None:
     assert len(topics) == len(set(topics)) and len(topics) >= 20
     for needle in ("RK4", "1 ms", "Dryden", "25 Hz", "z_r = -5", "Euclidean norm", "T_m(0) = m g"):
         assert any(needle in v for _, v in report.CONVENTIONS), needle
+
+
+def test_a_killed_report_s_build_folder_is_swept_by_the_next_report(tmp_path: Path) -> None:
+    """A SIGKILLed report left its build folder beside the output for good."""
+    import os
+    import shutil
+
+    from heli_sym import jit
+    from heli_sym.report import build
+
+    host = jit.temp_prefix("report").split("-")[2]
+    dead = tmp_path / f".report-999999999-{host}-left"  # no such process
+    recent = tmp_path / f".report-999999998-{host}-recent"
+    for d in (dead, recent):
+        (d / "figures").mkdir(parents=True)
+    old = os.stat(dead).st_mtime - 2 * jit.STALE_AFTER_S
+    os.utime(dead, (old, old))
+    made = build._start_build(tmp_path / "out", "out")
+    try:
+        assert not dead.exists() and recent.exists()  # an hour untouched at least: a live one may be slow
+        assert made.parent == tmp_path and made.name.startswith(jit.temp_prefix("report"))
+    finally:
+        shutil.rmtree(made)
