@@ -580,6 +580,11 @@ def _sigterm_unwinds():
         signal.signal(signal.SIGTERM, previous)
 
 
+def _one_line(message: str) -> str:
+    """An error message on one line whatever it quotes (a path with a newline): line breaks as ``\\n``."""
+    return message.replace("\r", "\\r").replace("\n", "\\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -597,13 +602,13 @@ def main(argv: list[str] | None = None) -> int:
         print("heli-sym: terminated", file=sys.stderr)
         return 143
     except HeliSymError as exc:
-        print(f"heli-sym: error: {exc}", file=sys.stderr)
+        print(f"heli-sym: error: {_one_line(str(exc))}", file=sys.stderr)
         return exc.exit_code
     except BrokenPipeError:  # pragma: no cover - output piped into e.g. head
         return 0
     except OSError as exc:
         where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"heli-sym: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        print(_one_line(f"heli-sym: error: cannot write{where}: {exc.strerror or exc}"), file=sys.stderr)
         return 1 if exc.errno in RUN_FAILURE_ERRNOS else 2  # a full disk fails the run; a bad path is usage
     except KeyboardInterrupt:
         print("heli-sym: interrupted", file=sys.stderr)

@@ -94,8 +94,12 @@ def probe_scheduler(address: str, timeout: float = CONTACT_TIMEOUT_S) -> dict[st
     except asyncio.TimeoutError:
         raise _fail(address, f"the peer accepted the connection but did not answer as a Dask scheduler "
                              f"in {time.monotonic() - t0:.0f} s") from None
-    except Exception as exc:  # noqa: BLE001 - whatever a hostile peer sends is one line
+    except OSError as exc:  # the connection itself (refused, reset, closed)
         raise _fail(address, str(exc) or type(exc).__name__) from None
+    except Exception as exc:  # noqa: BLE001 - whatever a hostile peer sends is one line
+        # (the decoder's own words mislead: frame lengths of 2^60 read as "Unable to allocate 1.31 EiB")
+        raise _fail(address, f"the peer's answer is not the Dask protocol ({type(exc).__name__} decoding it), "
+                             "so it is not a Dask scheduler") from None
     if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
         kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
         raise _fail(address, f"the peer answered as {kind!r}, not as a Dask scheduler")

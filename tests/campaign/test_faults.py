@@ -126,14 +126,19 @@ def test_montecarlo_on_a_refused_scheduler_is_one_line():
     assert "Connection refused" in one_line_error(proc)
 
 
-@pytest.mark.parametrize("reply", [b"HTTP/1.1 400 Bad Request\r\n\r\n", b"\x00" * 64, b""])
+@pytest.mark.parametrize("reply", [b"HTTP/1.1 400 Bad Request\r\n\r\n", b"\x00" * 64, b"",
+                                   b"\x03" + b"\x00" * 7 + b"\x00\x00\x00\x00\x00\x00\x00\x10" * 3])
 def test_a_peer_that_is_not_a_scheduler_is_one_error(reply):
     lst = Listener(reply)
     try:
-        with pytest.raises(ConfigError, match="cannot use the Dask scheduler"):
+        with pytest.raises(ConfigError, match="cannot use the Dask scheduler") as exc:
             probe_scheduler(f"tcp://127.0.0.1:{lst.port}", timeout=5)
     finally:
         lst.close()
+    msg = str(exc.value)
+    assert len(msg.splitlines()) == 1 and "allocate" not in msg  # huge frame lengths: not a memory error
+    if reply.startswith(b"\x03"):
+        assert "not the Dask protocol" in msg, msg
 
 
 def test_a_silent_peer_times_out_in_the_probe(silent):
@@ -371,16 +376,10 @@ def test_a_run_that_keeps_killing_its_worker_fails_alone_not_with_its_batch():
     assert res.summary["timing"]["tasks_alone"] == 2
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextlib.contextmanager
 def _external_cluster():
     """A ``dask scheduler`` process and two ``dask worker`` processes; yields (address, scheduler process)."""
-    port = _free_port()
+    port = free_port()
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--port", str(port),
                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)

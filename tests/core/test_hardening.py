@@ -625,3 +625,9 @@ def test_a_full_device_as_the_json_file_fails_the_run_not_the_usage(capsys):
     code, _, err = run(capsys, ["simulate", "--duration", "0.1", "--json", "/dev/full"])
     assert code == 1
     assert_one_line(err, "cannot write /dev/full: No space left on device")
+
+
+def test_an_error_quoting_a_path_with_a_newline_stays_one_line(tmp_path, capsys):
+    code, _, err = run(capsys, ["simulate", "--gains", str(tmp_path / "a\nb.toml")])
+    assert code == 2
+    assert_one_line(err, r"cannot read gain file .*a\\nb\.toml")
