@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import errno as _errno
 
-__all__ = ["HeliSymError", "ParameterError", "ConfigError", "SimulationError", "OutputError",
+__all__ = ["HeliSymError", "ParameterError", "ConfigError", "SimulationError", "OutputError", "CompileError",
            "RUN_FAILURE_ERRNOS", "write_error"]
 
 
@@ -36,6 +36,12 @@ class SimulationError(HeliSymError, RuntimeError):
 
 class OutputError(HeliSymError):
     """Writing a result failed for the machine, not the command line (a full disk, a quota, an I/O error)."""
+
+    exit_code = 1
+
+
+class CompileError(HeliSymError):
+    """The C compiler failed on generated code (or did not finish in time)."""
 
     exit_code = 1
 

@@ -21,7 +21,6 @@ checksum file last, :func:`read_cached` returns its bytes only when they match.
 from __future__ import annotations
 
 import atexit
-import contextlib
 import errno
 import hashlib
 import os
@@ -29,7 +28,6 @@ import re
 import shutil
 import socket
 import stat
-import subprocess
 import sys
 import tempfile
 import threading
@@ -39,15 +37,12 @@ from pathlib import Path
 import casadi as ca
 
 from heli_sym.c_runtime import rewrite_runtime
-from heli_sym.errors import HeliSymError
-from heli_sym.progress import Ticker
+from heli_sym.compiler import compile_timeout, run_compiler
+from heli_sym.errors import CompileError, HeliSymError
 
 __all__ = [
     "BACKENDS",
     "CFLAGS",
-    "COMPILE_TIMEOUT_S",
-    "COMPILE_TIMEOUT_S_PER_MB",
-    "compile_timeout",
     "temp_prefix",
     "compile_to_library",
     "read_entry",
@@ -81,12 +76,6 @@ BACKENDS = ("auto", "c", "casadi")
 #: FMA, e.g. arm64, changes the last bits; GCC's ISO C mode contracts nothing already).
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off")
 _NOTED: set[str] = set()
-
-
-class CompileError(HeliSymError):
-    """The C compiler failed on generated code."""
-
-    exit_code = 1
 
 
 def cache_dir() -> Path:
@@ -330,21 +319,6 @@ def sweep_stale(folder: Path) -> list[Path]:
     return removed
 
 
-#: Seconds a compile may take at least, and more per MB of C source (:func:`compile_timeout`).
-COMPILE_TIMEOUT_S = 300.0
-COMPILE_TIMEOUT_S_PER_MB = 120.0
-
-
-def compile_timeout(source_bytes: int) -> float:
-    """Seconds after which a compile of ``source_bytes`` of C is given up as hung.
-
-    Generous: the NMPC solver of 30 intervals (0.7 MB) compiles in about 16 s here, one of
-    200 intervals (about 12 MB) in minutes; a compiler that hangs (a wrapper waiting on
-    something) would otherwise hang the command.
-    """
-    return COMPILE_TIMEOUT_S + COMPILE_TIMEOUT_S_PER_MB * source_bytes / 1e6
-
-
 class _CacheUnwritable(Exception):
     """The cache folder cannot hold a new entry (the caller falls back to the VM)."""
 
@@ -361,7 +335,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
         tmp_so = Path(tmp) / so.name
-        proc = _run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
+        proc = run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
                              f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} "
                              "(cached for next time)", compile_timeout(len(src)), tmp)
         if proc.returncode != 0:
@@ -373,53 +347,6 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
             raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
                                "check the compiler (CC) or run with --backend casadi")
         _install(tmp_so, so)
-
-
-def _run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subprocess.CompletedProcess:
-    """Run the compiler for at most ``timeout`` s; a build in the main thread says ``what`` every few seconds.
-
-    A large source (the NMPC solver: 16 s and more) would otherwise leave a command
-    silent (:class:`heli_sym.progress.Ticker`: the first line after
-    :data:`~heli_sym.progress.TICK_S` seconds, so a short build says nothing).  Builds in
-    other threads (the report's background queue, a campaign's workers) belong to work
-    whose own progress is shown.
-    """
-    ticker = None
-    if threading.current_thread() is threading.main_thread():
-        ticker = Ticker("heli-sym", 1, "builds")
-        ticker.stage = what
-    # its temporary files in the build folder (removed with it), and on an interrupt or a timeout a SIGTERM
-    # first: gcc's driver then stops cc1 and as and deletes its files (a SIGKILL orphaned them, and their
-    # /tmp/cc*.s files stayed)
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "TMPDIR": tmpdir})
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        _stop(proc)
-        raise CompileError(f"{what.split(' (')[0]}: the compiler did not finish in {timeout:.4g} s "
-                           f"({' '.join(cmd[:1])}); check the compiler (CC) or run with --backend casadi") from None
-    except BaseException:
-        _stop(proc)
-        raise
-    finally:
-        if ticker is not None:
-            ticker.close()
-    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    """End a compiler: SIGTERM (it cleans up after itself), SIGKILL after 5 s."""
-    with contextlib.suppress(OSError):
-        proc.terminate()
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-    for pipe in (proc.stdout, proc.stderr):  # not read to their end: a grandchild may hold them open
-        if pipe is not None:
-            pipe.close()
 
 
 def _install(tmp_file: Path, dest: Path) -> None:

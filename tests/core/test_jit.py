@@ -112,8 +112,10 @@ def test_a_compiler_that_hangs_is_given_up_in_one_line(private_cache, monkeypatc
     hang = tmp_path / "hangcc"
     hang.write_text("#!/bin/sh\nexec sleep 60\n")
     hang.chmod(0o755)
-    monkeypatch.setattr(jit, "COMPILE_TIMEOUT_S", 0.5)
-    monkeypatch.setattr(jit, "COMPILE_TIMEOUT_S_PER_MB", 0.0)
+    from heli_sym import compiler
+
+    monkeypatch.setattr(compiler, "COMPILE_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(compiler, "COMPILE_TIMEOUT_S_PER_MB", 0.0)
     x = ca.SX.sym("x", 2)
     f = ca.Function("jit_probe_hang", [x], [7 * x])
     src = jit.generate_source(f)

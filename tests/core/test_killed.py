@@ -97,13 +97,13 @@ def test_a_rejected_source_is_compiled_once_per_process(tmp_path, monkeypatch):
     """A build queued ahead of its use (the report's NMPC solver) that fails is not run again by the use."""
     monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
     runs = []
-    real = jit._run_compiler
+    real = jit.run_compiler
 
     def counting(*args, **kwargs):
         runs.append(args[0])
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(jit, "_run_compiler", counting)
+    monkeypatch.setattr(jit, "run_compiler", counting)
     src = "this is not C;\n"
     for _ in range(3):
         with pytest.raises(jit.CompileError, match=r"compiling broken with \S+ failed \(exit 1\): broken\.c:1:1: error"):

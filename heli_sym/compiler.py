@@ -1,0 +1,103 @@
+"""Running the C compiler: a bounded time, progress while it lasts, and a clean stop.
+
+:func:`run_compiler` runs one compile for at most :func:`compile_timeout` seconds,
+says so on stderr every few seconds when it is long (in the main thread), keeps the
+compiler's temporary files in the caller's build folder, and stops it with SIGTERM
+(then SIGKILL) on an interrupt or a timeout.  What is compiled and where it is
+cached is :mod:`heli_sym.jit`'s business.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import threading
+
+from heli_sym.errors import CompileError
+from heli_sym.progress import Ticker
+
+__all__ = ["COMPILE_TIMEOUT_S", "COMPILE_TIMEOUT_S_PER_MB", "compile_timeout", "run_compiler"]
+
+#: Seconds a compile may take at least, and more per MB of C source (:func:`compile_timeout`).
+COMPILE_TIMEOUT_S = 300.0
+COMPILE_TIMEOUT_S_PER_MB = 120.0
+
+
+def compile_timeout(source_bytes: int) -> float:
+    """Seconds after which a compile of ``source_bytes`` of C is given up as hung.
+
+    Generous: the NMPC solver of 30 intervals (0.7 MB) compiles in about 16 s here, one of
+    200 intervals (about 12 MB) in minutes; a compiler that hangs (a wrapper waiting on
+    something) would otherwise hang the command.
+    """
+    return COMPILE_TIMEOUT_S + COMPILE_TIMEOUT_S_PER_MB * source_bytes / 1e6
+
+
+def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subprocess.CompletedProcess:
+    """Run the compiler for at most ``timeout`` s; a build in the main thread says ``what`` every few seconds.
+
+    A large source (the NMPC solver: 16 s and more) would otherwise leave a command
+    silent (:class:`heli_sym.progress.Ticker`: the first line after
+    :data:`~heli_sym.progress.TICK_S` seconds, so a short build says nothing).  Builds in
+    other threads (the report's background queue, a campaign's workers) belong to work
+    whose own progress is shown.
+
+    Parameters
+    ----------
+    cmd : list of str
+        The compiler and its arguments.
+    what : str
+        The progress line's text (``"compiling <name> (... MB of C) with cc ..."``); its part
+        before `` (`` names the build in a timeout's error.
+    timeout : float
+        Seconds before the compiler is stopped and :class:`~heli_sym.errors.CompileError` raised.
+    tmpdir : str
+        The compiler's ``TMPDIR`` (the caller's build folder, removed with it).
+
+    Returns
+    -------
+    subprocess.CompletedProcess
+        Its exit code and text output.
+
+    Raises
+    ------
+    CompileError
+        It did not finish in ``timeout`` s.
+    """
+    ticker = None
+    if threading.current_thread() is threading.main_thread():
+        ticker = Ticker("heli-sym", 1, "builds")
+        ticker.stage = what
+    # its temporary files in the build folder (removed with it), and on an interrupt or a timeout a SIGTERM
+    # first: gcc's driver then stops cc1 and as and deletes its files (a SIGKILL orphaned them, and their
+    # /tmp/cc*.s files stayed)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": tmpdir})
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _stop(proc)
+        raise CompileError(f"{what.split(' (')[0]}: the compiler did not finish in {timeout:.4g} s "
+                           f"({' '.join(cmd[:1])}); check the compiler (CC) or run with --backend casadi") from None
+    except BaseException:
+        _stop(proc)
+        raise
+    finally:
+        if ticker is not None:
+            ticker.close()
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """End a compiler: SIGTERM (it cleans up after itself), SIGKILL after 5 s."""
+    with contextlib.suppress(OSError):
+        proc.terminate()
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    for pipe in (proc.stdout, proc.stderr):  # not read to their end: a grandchild may hold them open
+        if pipe is not None:
+            pipe.close()
