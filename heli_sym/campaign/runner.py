@@ -16,6 +16,8 @@ thread would stall its heartbeats).
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import logging
 import os
 import signal
@@ -135,16 +137,27 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
     index = {f.key: g for f, g in zip(futures, groups)}
     pending = set(futures)
     no_worker_since: float | None = None
+    fetches: dict[str, int] = {}  # tries at fetching a finished task's result, by key
+
+    def gone() -> str | None:
+        """Why the wait ends (the scheduler frozen, or without workers too long), or None: wait on."""
+        nonlocal no_worker_since
+        workers = scheduler_workers(client, CONTACT_TIMEOUT_S)
+        now = time.monotonic()
+        no_worker_since = (no_worker_since or now) if workers == 0 else None
+        if workers is None:
+            return f"the scheduler stopped answering (nothing in {CONTACT_TIMEOUT_S:g} s)"
+        if no_worker_since is not None and now - no_worker_since > SCHEDULER_TIMEOUT_S:
+            return f"the scheduler has had no worker for {SCHEDULER_TIMEOUT_S:g} s"
+        return None
+
     while pending:
         try:
-            finished, pending = wait(pending, timeout=WATCH_S, return_when="FIRST_COMPLETED")
-        except TimeoutError:  # nothing ended for a while: is the scheduler still there, with workers?
-            workers = scheduler_workers(client, CONTACT_TIMEOUT_S)
-            now = time.monotonic()
-            no_worker_since = (no_worker_since or now) if workers == 0 else None
-            if workers is None or (no_worker_since is not None and now - no_worker_since > SCHEDULER_TIMEOUT_S):
-                why = (f"the scheduler stopped answering (nothing in {CONTACT_TIMEOUT_S:g} s)" if workers is None
-                       else f"the scheduler has had no worker for {SCHEDULER_TIMEOUT_S:g} s")
+            with client.as_current():  # (wait() otherwise runs on whatever client is the current one)
+                finished, pending = wait(pending, timeout=WATCH_S, return_when="FIRST_COMPLETED")
+        except (TimeoutError, asyncio.TimeoutError):  # nothing ended for a while (asyncio's: Python 3.10)
+            why = gone()
+            if why is not None:
                 for fut in sorted(pending, key=lambda f: index[f.key][0]):
                     yield index[fut.key], TimeoutError(why)
                 return
@@ -156,20 +169,42 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
                 for fut in sorted(pending, key=lambda f: index[f.key][0]):
                     yield index[fut.key], exc
                 return
+        if finished:
+            no_worker_since = None
         for fut in sorted(finished, key=lambda f: index[f.key][0]):
             group = index[fut.key]
             try:
-                outcome: Any = fut.result()
+                outcome: Any = fut.result(timeout=CONTACT_TIMEOUT_S)  # fetched from a worker via the scheduler
+            except (TimeoutError, asyncio.TimeoutError):
+                why = gone()
+                fetches[fut.key] = fetches.get(fut.key, 0) + 1
+                if why is None and fetches[fut.key] < 3:  # slow, not gone: asked again on the next round
+                    pending.add(fut)
+                    continue
+                if why is None:  # the scheduler answers, the result never comes: this task alone fails
+                    yield group, TimeoutError(f"its result did not arrive in 3 tries of {CONTACT_TIMEOUT_S:g} s")
+                    continue
+                for f in sorted({fut} | pending, key=lambda f: index[f.key][0]):
+                    yield index[f.key], TimeoutError(why)
+                return
             except Exception as exc:  # noqa: BLE001 - e.g. a worker died, the scheduler was lost
                 if len(group) > 1 and client.status == "running":  # (not to a lost scheduler)
                     # one run may keep killing its workers: fly them one to a task, so only it fails
-                    for i in group:
-                        alone = client.submit(func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
-                        index[alone.key] = [i]
-                        pending.add(alone)
-                    if counts is not None:
-                        counts["tasks_alone"] = counts.get("tasks_alone", 0) + len(group)
-                    continue
+                    try:
+                        alone = [client.submit(func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
+                                 for i in group]
+                    except Exception:  # noqa: BLE001 - the client closed meanwhile: the batch fails as one
+                        alone = []
+                    if len(alone) == len(group):
+                        for i, f in zip(group, alone):
+                            index[f.key] = [i]
+                            pending.add(f)
+                        if counts is not None:
+                            counts["tasks_alone"] = counts.get("tasks_alone", 0) + len(group)
+                        continue
+                    for f in alone:  # a part was submitted before the client closed: cancelled, not waited on
+                        with contextlib.suppress(Exception):
+                            f.cancel()
                 outcome = exc
             yield group, outcome
 

@@ -134,7 +134,7 @@ def test_second_compile_is_a_cache_hit(tmp_path, monkeypatch, functions):
     def no_compiler(*args, **kwargs):
         raise AssertionError("the compiler ran although the library is cached")
 
-    monkeypatch.setattr(jit.subprocess, "run", no_compiler)
+    monkeypatch.setattr(jit, "run_compiler", no_compiler)
     loaded = jit.compile_function(fn)
     assert compiled_is_external(loaded)  # loaded from the cached .so, not the VM Function handed in
     assert so.stat().st_mtime_ns == mtime
