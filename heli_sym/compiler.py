@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import subprocess
 import threading
 
@@ -69,11 +70,11 @@ def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subp
     if threading.current_thread() is threading.main_thread():
         ticker = Ticker("heli-sym", 1, "builds")
         ticker.stage = what
-    # its temporary files in the build folder (removed with it), and on an interrupt or a timeout a SIGTERM
-    # first: gcc's driver then stops cc1 and as and deletes its files (a SIGKILL orphaned them, and their
-    # /tmp/cc*.s files stayed)
+    # its temporary files in the build folder (removed with it); its own process group, so an interrupt or a
+    # timeout stops the driver and what it started (cc1, as; a wrapper's children) together: SIGTERM to the
+    # group first, so gcc deletes its files (a SIGKILL of the driver alone orphaned cc1 and its /tmp files)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "TMPDIR": tmpdir})
+                            env={**os.environ, "TMPDIR": tmpdir}, start_new_session=True)
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -90,14 +91,16 @@ def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subp
 
 
 def _stop(proc: subprocess.Popen) -> None:
-    """End a compiler: SIGTERM (it cleans up after itself), SIGKILL after 5 s."""
+    """End a compiler and its process group: SIGTERM (gcc cleans up after itself), SIGKILL after 5 s."""
     with contextlib.suppress(OSError):
-        proc.terminate()
+        os.killpg(proc.pid, signal.SIGTERM)
     try:
         proc.wait(timeout=5)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+        pass
+    with contextlib.suppress(OSError):  # whatever of the group is left (the driver, or a child that ignored it)
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
     for pipe in (proc.stdout, proc.stderr):  # not read to their end: a grandchild may hold them open
         if pipe is not None:
             pipe.close()

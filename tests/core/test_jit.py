@@ -126,27 +126,40 @@ def test_a_compiler_that_hangs_is_given_up_in_one_line(private_cache, monkeypatc
     assert [p.name for p in private_cache.iterdir() if "jit_probe_hang" in p.name or p.name.startswith(".build")] == []
 
 
-def test_an_interrupted_compile_stops_the_compiler_with_sigterm_and_its_files_stay_in_the_build(
+def test_an_interrupted_compile_stops_the_compiler_and_its_children_and_its_files_stay_in_the_build(
         private_cache, tmp_path):
-    """gcc cleans up its cc1 and temporary files on SIGTERM (a SIGKILL orphaned them in /tmp)."""
+    """The compiler's whole process group gets SIGTERM (gcc's cc1 outlived a SIGKILL of the driver alone)."""
     import os
     import signal
     import threading
+    import time
 
     log = tmp_path / "log"
     fake = tmp_path / "fakecc"
-    fake.write_text(f"#!/bin/sh\necho \"tmp=$TMPDIR\" >> {log}\ntrap 'echo TERM >> {log}; kill $c; exit 143' TERM\n"
-                    "sleep 30 &\nc=$!\nwait $c\n")
+    # a driver that starts a child (cc1's stand-in) which it does not stop itself
+    fake.write_text(f"#!/bin/sh\nsleep 60 &\necho \"tmp=$TMPDIR child=$!\" >> {log}\n"
+                    f"trap 'echo TERM >> {log}; exit 143' TERM\nwait\n")
     fake.chmod(0o755)
     x = ca.SX.sym("x", 2)
     f = ca.Function("jit_probe_interrupt", [x], [9 * x])
     src = jit.generate_source(f)
-    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))  # a Ctrl-C to this process only
-    timer.start()
+
+    def interrupt_when_started() -> None:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and "child=" not in (log.read_text() if log.exists() else ""):
+            time.sleep(0.02)
+        time.sleep(0.2)  # the trap is set
+        os.kill(os.getpid(), signal.SIGINT)  # a Ctrl-C to this process only
+
+    threading.Thread(target=interrupt_when_started, daemon=True).start()
+    t0 = time.monotonic()
     with pytest.raises(KeyboardInterrupt):
         jit.build_source(f.name(), src, compiler=str(fake))
-    timer.cancel()
-    lines = log.read_text().split()
-    assert lines[-1] == "TERM"  # asked to stop, not killed
-    tmp = Path(lines[0].removeprefix("tmp="))
-    assert tmp.parent == private_cache and tmp.name.startswith(".build-") and not tmp.exists()  # removed with it
+    assert time.monotonic() - t0 < 20
+    first, *rest = log.read_text().splitlines()
+    assert rest == ["TERM"]  # asked to stop, not killed
+    tmp, child = (kv.split("=", 1)[1] for kv in first.split())
+    assert Path(tmp).parent == private_cache and Path(tmp).name.startswith(".build-") and not Path(tmp).exists()
+    time.sleep(0.2)
+    with pytest.raises(ProcessLookupError):  # the child was stopped with its group
+        os.kill(int(child), 0)
