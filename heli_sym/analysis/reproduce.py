@@ -462,6 +462,20 @@ def _search(study: _Study) -> tuple[str, dict[str, Any]]:
     return f"coordinate descent from the default ({p + 1} passes)", current
 
 
+def _steps(study: Any) -> tuple[dict[str, Any], str, dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """Every hypothesis the study evaluates, in order: the default, the search, the neighbourhoods, the attribution.
+
+    ``study`` has ``space`` and ``evaluate(hypotheses, label)`` (:class:`_Study`); what it flies is
+    bounded by :meth:`heli_sym.analysis.reproduce_space.Space.max_hypotheses`.
+    """
+    default = study.evaluate([study.space.default], "default")[0]
+    how, best = _search(study)
+    hoods = {"best": _neighbourhood(study, best["assumptions"])}
+    if best["assumptions"] != default["assumptions"]:
+        hoods["default"] = _neighbourhood(study, default["assumptions"])
+    return default, how, best, hoods, _attribution(study, default, best)
+
+
 def _neighbourhood(study: _Study, best: Mapping[str, str]) -> dict[str, dict[str, dict[str, Any]]]:
     hyps = {a.name: {o: {**best, a.name: o} for o in a.options} for a in study.space.assumptions}
     recs = study.evaluate([h for opts in hyps.values() for h in opts.values()], "neighbourhood of the best")
@@ -591,12 +605,7 @@ def reproduce(space: Any = None, quick: bool = False, workers: int = 2, schedule
     flights.tick = progress is None and not show
     study = _Study(sp, flights, pap)
     try:
-        default = study.evaluate([sp.default], "default")[0]
-        how, best = _search(study)
-        hoods = {"best": _neighbourhood(study, best["assumptions"])}
-        if best["assumptions"] != default["assumptions"]:
-            hoods["default"] = _neighbourhood(study, default["assumptions"])
-        attribution = _attribution(study, default, best)
+        default, how, best, hoods, attribution = _steps(study)
     finally:
         flights.close()
     concl = _conclusions(study, hoods)

@@ -129,12 +129,12 @@ class Space:
         """Most distinct hypotheses a study of this space can fly (each is flown once, then reused).
 
         The search (the full factorial, or the default and ``max_passes`` passes over every
-        option), the neighbourhood of the best (every option) and the attribution (two per
-        assumption), never more than the full factorial.
+        option), the neighbourhoods of the best and of the default (every option each) and
+        the attribution (two per assumption), never more than the full factorial.
         """
         options = sum(len(a.options) for a in self.assumptions)
         search = self.size() if self.size() <= self.max_factorial else 1 + self.max_passes * options
-        return min(self.size(), search + options + 2 * len(self.assumptions))
+        return min(self.size(), search + 2 * options + 2 * len(self.assumptions))
 
     def factorial(self) -> list[dict[str, str]]:
         """Every hypothesis, in the order of the options in the file."""

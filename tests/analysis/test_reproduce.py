@@ -278,8 +278,8 @@ BAD = {
     "too much flight": (f'[settings]\nseeds = {list(range(64))}\nduration = 3600.0\n'
                         + "".join(f'[[assumption]]\nname="a{i}"\njustification="j"\ndefault="o0"\n[assumption.options]\n'
                                   + "".join(f"o{k} = {{}}\n" for k in range(4)) for i in range(4)),
-                        # 73 hypotheses (1 + 3 passes x 16 options, 16 neighbours, 8 attributions) x 64 seeds x 3
-                        "could fly 14016 flights of 3600 s, more than 1e+07 s of flight"),
+                        # 89 hypotheses (1 + 3 passes x 16 options, 2 x 16 neighbours, 8 attributions) x 64 seeds x 3
+                        "could fly 17088 flights of 3600 s, more than 1e+07 s of flight"),
     "too many assumptions": ("".join(f'[[assumption]]\nname="a{i}"\njustification="j"\ndefault="x"\n'
                                      '[assumption.options]\nx = {}\n' for i in range(17)), "17 assumptions, at most 16"),
 }
@@ -351,3 +351,30 @@ def test_a_flight_that_keeps_killing_its_worker_ends_the_study_with_one_line(stu
     assert "the smc flight of seed" in err[0] and "KilledWorker" in err[0] and "run the command again" in err[0]
     assert not (tmp_path / "out").exists()
     assert len(list(cache.glob("*.json"))) >= 1  # the flights that finished stay cached
+
+
+@pytest.mark.parametrize("n, k, passes, factorial", [(4, 10, 1, 1), (6, 10, 1, 1), (16, 32, 1, 1), (8, 32, 3, 1),
+                                                     (3, 3, 3, 64), (5, 2, 2, 1)])
+def test_max_hypotheses_bounds_what_a_study_evaluates(n, k, passes, factorial):
+    """Every distinct hypothesis of the real search, neighbourhoods and attribution, counted on a stand-in study."""
+    from heli_sym.analysis.reproduce_space import Assumption, Space
+
+    assumptions = tuple(Assumption(f"a{i}", "j", {f"o{j}": {} for j in range(k)}, "o0", ()) for i in range(n))
+    space = Space("x", load_scenario("hover"), (0,), assumptions, factorial, passes)
+
+    class Study:  # the best option of every assumption is its last one: the search moves every assumption
+        def __init__(self):
+            self.space, self.seen = space, {}
+
+        def evaluate(self, hyps, label):
+            out = []
+            for h in hyps:
+                d = float(sum(h[a.name] != f"o{k - 1}" for a in assumptions))
+                rec = self.seen.setdefault(tuple(sorted(h.items())),
+                                           {"assumptions": dict(h), "distance": d, "columns": {"c": d}})
+                out.append(rec)
+            return out
+
+    study = Study()
+    rp._steps(study)
+    assert len(study.seen) <= space.max_hypotheses()
