@@ -183,42 +183,43 @@ def _install(build_dir: Path, out: Path) -> None:
     """
     made = [q for q in (out, *out.parents) if not q.exists()]
     out.mkdir(parents=True, exist_ok=True)
-    names = [n for n in (JSON_NAME, FIG_DIR, HTML_NAME) if os.path.lexists(build_dir / n)]
+    names = (JSON_NAME, FIG_DIR, HTML_NAME)  # every one set aside, so a report without figures leaves no old ones
     for name in names:
         dest = out / name
         if name == FIG_DIR and os.path.lexists(dest) and not dest.is_dir():
             raise OSError(errno.ENOTDIR, "not a folder", str(dest))
         if name != FIG_DIR and dest.is_dir():
             raise OSError(errno.EISDIR, "Is a directory", str(dest))
-    if FIG_DIR in names:
+    if (build_dir / FIG_DIR).is_dir():
         mask = os.umask(0)
         os.umask(mask)
         for f in (build_dir / FIG_DIR).iterdir():  # plots writes via mkstemp (0600): give them the usual permissions
             os.chmod(f, 0o666 & ~mask)
     aside = build_dir / ".previous"
     aside.mkdir()
-    moved: list[tuple[str, bool]] = []  # (name, whether the previous entry was set aside)
+    started: list[str] = []  # names whose move began (recorded first: a signal may land between two renames)
     try:
         for name in names:
             dest = out / name
-            had = os.path.lexists(dest)
-            if had:
+            started.append(name)
+            if os.path.lexists(dest):
                 os.replace(dest, aside / name)
-            moved.append((name, had))
-            try:
-                os.replace(build_dir / name, dest)
-            except OSError as exc:
-                raise OSError(exc.errno, exc.strerror or str(exc), str(dest)) from None
+            if os.path.lexists(build_dir / name):
+                try:
+                    os.replace(build_dir / name, dest)
+                except OSError as exc:
+                    raise OSError(exc.errno, exc.strerror or str(exc), str(dest)) from None
     except BaseException:
-        for name, had in reversed(moved):
+        for name in reversed(started):
             dest = out / name
             with contextlib.suppress(OSError):
-                if not os.path.lexists(build_dir / name):  # the new entry went in: out again
-                    if dest.is_dir() and not dest.is_symlink():
-                        shutil.rmtree(dest)
-                    else:
-                        dest.unlink()
-                if had:
+                if os.path.lexists(aside / name) or not os.path.lexists(build_dir / name):
+                    if os.path.lexists(dest):  # the new entry went in (or nothing was there): out again
+                        if dest.is_dir() and not dest.is_symlink():
+                            shutil.rmtree(dest)
+                        else:
+                            dest.unlink()
+                if os.path.lexists(aside / name):
                     os.replace(aside / name, dest)
         for folder in made:  # deepest first: only the folders this install made, and only when empty
             with contextlib.suppress(OSError):
@@ -364,8 +365,9 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
             (build_dir / HTML_NAME).write_text(html_text, encoding="utf-8")
             target = out
             _install(build_dir, out)
-        except OSError as exc:
-            raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
+        except OSError as exc:  # the install names the entry of ``out`` it could not write
+            named = exc.filename if target == out and exc.filename and Path(exc.filename).parent == out else target
+            raise OSError(exc.errno, exc.strerror or str(exc), str(named)) from None
     finally:
         shutil.rmtree(build_dir, ignore_errors=True)
     fig_paths = [str(out / f[k]) for f in figs for k in ("png", "svg") if f.get(k)]

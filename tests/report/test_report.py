@@ -9,6 +9,7 @@ from __future__ import annotations
 import html
 import json
 import re
+import shutil
 import sys
 from html.parser import HTMLParser
 from pathlib import Path
@@ -409,7 +410,19 @@ def _files(folder: Path) -> dict[str, str]:
     return {str(p.relative_to(folder)): p.read_text() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-@pytest.mark.parametrize("fault", ["html is a folder", "last rename fails", "interrupt before the html"])
+def test_a_new_report_without_figures_leaves_no_old_figures_beside_it(tmp_path: Path) -> None:
+    from heli_sym.report import build
+
+    out, new = tmp_path / "out", tmp_path / "build"
+    _a_report(out, "old")
+    _a_report(new, "new")
+    shutil.rmtree(new / "figures")  # e.g. --sections without the figure sections
+    build._install(new, out)
+    assert _files(out) == {report.JSON_NAME: "json new", report.HTML_NAME: "html new"}
+
+
+@pytest.mark.parametrize("fault", ["html is a folder", "last rename fails", "interrupt before the html",
+                                   "interrupt after the old html is set aside"])
 def test_an_install_that_fails_half_way_puts_the_previous_report_back(tmp_path: Path, monkeypatch, fault) -> None:
     """The JSON and figures of a new report were already in when the HTML could not go in: now all or nothing."""
     from heli_sym.report import build
@@ -424,6 +437,9 @@ def test_an_install_that_fails_half_way_puts_the_previous_report_back(tmp_path: 
         real = build.os.replace
 
         def replace(src, dst):
+            if fault == "interrupt after the old html is set aside" and Path(src) == out / report.HTML_NAME:
+                real(src, dst)
+                raise KeyboardInterrupt()  # between the set-aside and the move of the new one
             if Path(src) == new / report.HTML_NAME:
                 raise (OSError(5, "Input/output error") if fault == "last rename fails" else KeyboardInterrupt())
             return real(src, dst)
@@ -432,7 +448,7 @@ def test_an_install_that_fails_half_way_puts_the_previous_report_back(tmp_path: 
     before = _files(out)
     with pytest.raises((OSError, KeyboardInterrupt)) as exc:
         build._install(new, out)
-    if fault != "interrupt before the html":
+    if not fault.startswith("interrupt"):
         assert exc.value.filename == str(out / report.HTML_NAME)
     assert _files(out) == before  # the old report whole, nothing of the new one
 
