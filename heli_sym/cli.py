@@ -21,6 +21,7 @@ from typing import Any, Callable
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError, write_error
 from heli_sym.fileio import atomic_write_text, folder_problem
+from heli_sym import progress
 from heli_sym.progress import DELAY_S, Progress
 
 __all__ = ["main"]
@@ -594,6 +595,7 @@ def main(argv: list[str] | None = None) -> int:
         before = argv[:argv.index(args.command)] if args.command in argv else argv
         owner = parser if any(a in before for a in extra) else sub.choices[args.command]
         owner.error(f"unrecognized arguments: {' '.join(extra)}")
+    progress.SILENT = bool(getattr(args, "quiet", False))  # --quiet: no ticker lines from the library either
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         with _sigterm_unwinds():

@@ -592,8 +592,9 @@ _UNCACHED: list[Path] = []
 def _uncached_folder() -> Path:
     """A temporary folder of this process for libraries built outside the cache, removed at exit."""
     with _BUILDING_GUARD:
-        if not _UNCACHED:
-            folder = Path(tempfile.mkdtemp(prefix="heli-sym-uncached-"))
+        if not _UNCACHED:  # named like the cache's own temporary folders: swept once this process is gone
+            sweep_stale(Path(tempfile.gettempdir()))
+            folder = Path(tempfile.mkdtemp(prefix=temp_prefix("build") + "uncached-"))
             atexit.register(shutil.rmtree, folder, True)
             _UNCACHED.append(folder)
         return _UNCACHED[0]

@@ -15,12 +15,15 @@ import threading
 import time
 from typing import Any, TextIO
 
-__all__ = ["DELAY_S", "TICK_S", "Progress", "Ticker"]
+__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
 DELAY_S = 2.0
 #: Seconds between the plain lines of a :class:`Ticker`.
 TICK_S = 5.0
+#: No :class:`Ticker` line at all (set by a command's ``--quiet``: the tickers of compiles and flights
+#: deep in the library cannot be handed the flag).
+SILENT = False
 
 
 def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:
@@ -212,6 +215,8 @@ class Ticker:
 
     def _run(self) -> None:
         while not self._stop.wait(self.every):
+            if SILENT:
+                continue
             try:
                 self.stream.write(_line_text(self.label, self.done, self.total, self.t0,
                                              self.stage or f"{self.unit} done"))

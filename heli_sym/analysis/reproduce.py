@@ -335,9 +335,9 @@ def _is_record(rec: Any) -> bool:
     if not (isinstance(sums, list) and isinstance(counts, list) and sums and len(sums) == len(counts)):
         return False
     number = (int, float)
-    return (all(isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in counts)
+    return (all(isinstance(c, int) and not isinstance(c, bool) and c >= 1 for c in counts)  # every bin has samples
             and all(isinstance(row, list) and len(row) == 8
-                    and all(isinstance(v, number) and not isinstance(v, bool) and v >= 0 for v in row)
+                    and all(isinstance(v, number) and not isinstance(v, bool) and 0 <= v < math.inf for v in row)
                     for row in sums))
 
 

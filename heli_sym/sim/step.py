@@ -305,7 +305,7 @@ def chunk_function(controller: Controller, scenario: Scenario, terms: tuple[str,
             fn, so = jit.compile_source(*chunk_source(step, chunk), fallback=fn)
         if backend == "c" and so is not None:  # nothing to ship when the cache fell back to the VM
             ARTEFACTS[key] = {"name": fn.name(), "file": so.name, "sha256": _sha256(jit.read_entry(so)),
-                              "key": _key_digest(key)}
+                              "key": _key_digest(key), "path": str(so)}  # (the cache, or this process's own folder)
         CHUNK_MEMO[key] = fn
     return CHUNK_MEMO[key]
 
@@ -330,9 +330,9 @@ def chunk_artefact(controller: Controller, scenario: Scenario, terms: tuple[str,
     art = ARTEFACTS.get(_chunk_key(controller, scenario, terms, chunk, "c"))
     if art is None:
         return None
-    out: dict[str, Any] = dict(art)
+    out: dict[str, Any] = {k: v for k, v in art.items() if k != "path"}  # a path means nothing elsewhere
     if with_data:
-        out["data"] = jit.read_entry(jit.cache_dir() / art["file"])
+        out["data"] = jit.read_entry(Path(art["path"]))
     return out
 
 
@@ -381,7 +381,8 @@ def load_chunk_artefact(controller: Controller, scenario: Scenario, terms: tuple
     else:
         return False
     CHUNK_MEMO[key] = ca.external(name, str(path))
-    ARTEFACTS[key] = {"name": name, "file": file, "sha256": str(artefact["sha256"]), "key": _key_digest(key)}
+    ARTEFACTS[key] = {"name": name, "file": file, "sha256": str(artefact["sha256"]), "key": _key_digest(key),
+                      "path": str(path)}
     return True
 
 

@@ -88,3 +88,17 @@ def test_a_fresh_worker_neither_derives_the_model_nor_builds_a_graph(tmp_path, m
         assert row["status"] == "ok" and row["cache_hit"] is True and row["rms_error_x"] > 0
     finally:
         derivation.derive_terms.cache_clear()  # no terms of the private cache left in the memo
+
+
+def test_a_chunk_built_outside_an_unusable_cache_is_shipped_from_where_it_was_built(tmp_path, monkeypatch):
+    """Built in the process's temporary folder (the cache a file): the warm-up still ships its bytes."""
+    blocker = tmp_path / "cache"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("HELI_SYM_CACHE", str(blocker))
+    monkeypatch.setattr(step, "CHUNK_MEMO", {})
+    monkeypatch.setattr(step, "ARTEFACTS", {})
+    monkeypatch.setattr(jit, "_NOTED", set())
+    rec = tasks.warm_task(_spec(return_artefact=True))
+    assert rec["error"] is None, rec["error"]
+    art = rec["artefact"]
+    assert isinstance(art["data"], bytes) and art["data"][:4] == b"\x7fELF" and "path" not in art

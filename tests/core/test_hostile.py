@@ -135,7 +135,7 @@ def test_an_unwritable_cache_compiles_into_a_temporary_folder_with_one_line(tmp_
     """The C backend stays C: the library is built in a temporary folder of the process, removed at exit."""
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    before = set(Path(tempfile.gettempdir()).glob("heli-sym-uncached-*"))
+    before = set(Path(tempfile.gettempdir()).glob(".build-*-uncached-*"))
     proc = run_tiny(blocker / "cache")  # root can write anywhere, but not below a regular file
     assert proc.returncode == 0, proc.stderr
     line = one_line_error(proc)
@@ -143,7 +143,7 @@ def test_an_unwritable_cache_compiles_into_a_temporary_folder_with_one_line(tmp_
     value, kind, cached = proc.stdout.split()
     assert kind == "c" and cached == "False"
     assert abs(float(value) - (2 * math.sin(0.2) + 0.1)) < 1e-12
-    assert set(Path(tempfile.gettempdir()).glob("heli-sym-uncached-*")) == before  # removed at exit
+    assert set(Path(tempfile.gettempdir()).glob(".build-*-uncached-*")) == before  # removed at exit
 
 
 @needs_cc

@@ -62,3 +62,35 @@ def test_a_ticker_on_a_closed_stream_stops_quietly():
     time.sleep(0.1)
     t.close()  # the thread ended on its own, without raising
     assert not t._thread.is_alive()
+
+
+def test_silent_stops_every_ticker_line(monkeypatch):
+    """--quiet reaches the tickers deep in the library (compiles, flights) through progress.SILENT."""
+    import io
+    import time
+
+    from heli_sym import progress
+
+    stream = io.StringIO()
+    monkeypatch.setattr(progress, "SILENT", True)
+    with progress.Ticker("x", 3, "runs", every=0.01, stream=stream):
+        time.sleep(0.1)
+    assert stream.getvalue() == ""
+    monkeypatch.setattr(progress, "SILENT", False)
+    with progress.Ticker("x", 3, "runs", every=0.01, stream=stream):
+        time.sleep(0.1)
+    assert "x: [0/3, " in stream.getvalue()
+
+
+def test_a_quiet_command_silences_the_tickers_and_the_next_command_does_not(monkeypatch, tmp_path):
+    from heli_sym import cli, progress
+
+    seen = []
+    monkeypatch.setattr(cli, "cmd_bench", lambda args: seen.append(progress.SILENT) or 0, raising=False)
+    parser = cli.build_parser()
+    for action in parser._actions:
+        if hasattr(action, "choices") and action.choices and "bench" in action.choices:
+            action.choices["bench"].set_defaults(func=lambda args: seen.append(progress.SILENT) or 0)
+    monkeypatch.setattr(cli, "build_parser", lambda: parser)
+    assert cli.main(["bench", "--quiet"]) == 0 and cli.main(["bench"]) == 0
+    assert seen == [True, False]
