@@ -129,6 +129,8 @@ def test_a_compiler_that_hangs_is_given_up_in_one_line(private_cache, monkeypatc
 def test_an_interrupted_compile_stops_the_compiler_and_its_children_and_its_files_stay_in_the_build(
         private_cache, tmp_path):
     """The compiler's whole process group gets SIGTERM (gcc's cc1 outlived a SIGKILL of the driver alone)."""
+    if not Path("/proc/self/stat").exists():
+        pytest.skip("reads process states from /proc")
     import os
     import signal
     import threading
@@ -160,6 +162,15 @@ def test_an_interrupted_compile_stops_the_compiler_and_its_children_and_its_file
     assert rest == ["TERM"]  # asked to stop, not killed
     tmp, child = (kv.split("=", 1)[1] for kv in first.split())
     assert Path(tmp).parent == private_cache and Path(tmp).name.startswith(".build-") and not Path(tmp).exists()
-    time.sleep(0.2)
-    with pytest.raises(ProcessLookupError):  # the child was stopped with its group
-        os.kill(int(child), 0)
+
+
+    def running(pid: int) -> bool:  # a zombie (dead, not yet reaped by whoever adopted it) is not running
+        try:
+            return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+        except (OSError, IndexError):
+            return False
+
+    deadline = time.monotonic() + 5
+    while running(int(child)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not running(int(child))  # the child was stopped with its group
