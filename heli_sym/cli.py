@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import json
 import os
 import signal
@@ -20,7 +21,7 @@ from typing import Any, Callable
 
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError, write_error
-from heli_sym.fileio import atomic_write_text, folder_problem
+from heli_sym.fileio import atomic_write_bytes, atomic_write_text, folder_problem
 from heli_sym import progress
 from heli_sym.progress import DELAY_S, Progress
 
@@ -253,11 +254,15 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     from heli_sym.plots.discretization import discretization_figure
 
     _check_writable(args.out, args.json)
-    result = discretization_study(quick=args.quick, backend=args.backend)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    fig_path = out / "discretization.png"
-    discretization_figure(result["observer"]).savefig(fig_path, dpi=120)
+    steps = Progress("heli-sym discretization", 2)
+    try:
+        result = discretization_study(quick=args.quick, backend=args.backend, stage=steps)
+    finally:
+        steps.close()
+    fig_path = Path(args.out) / "discretization.png"
+    png = io.BytesIO()
+    discretization_figure(result["observer"]).savefig(png, format="png", dpi=120)
+    atomic_write_bytes(fig_path, png.getvalue())  # whole or not at all (a full disk leaves no half PNG)
     result["figure"] = str(fig_path)
     if args.json != "-":
         for name, entry in result["observer"]["observers"].items():
@@ -339,7 +344,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from heli_sym.analysis.reproduce import format_study, reproduce
     from heli_sym.plots.campaign import figure_files
     from heli_sym.plots.reproduce import reproduce_figures
-    from heli_sym.fileio import atomic_write_bytes
 
     _check_writable(args.out, args.json)
     if args.workers < 1:

@@ -29,7 +29,7 @@ Two parts:
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -254,7 +254,8 @@ def closed_loop_targets(quick: bool = False, backend: str = "auto") -> dict[str,
     return out
 
 
-def discretization_study(quick: bool = False, backend: str = "auto") -> dict[str, Any]:
+def discretization_study(quick: bool = False, backend: str = "auto",
+                         stage: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The whole study: :func:`observer_study` and :func:`closed_loop_targets`.
 
     Parameters
@@ -263,11 +264,16 @@ def discretization_study(quick: bool = False, backend: str = "auto") -> dict[str
         Shorter observer runs (4 s) and the quick closed-loop durations.
     backend : {"auto", "c", "casadi"}
         Simulation backend of the closed-loop part.
+    stage : callable, optional
+        Called with each part's name as it starts (a :class:`heli_sym.progress.Progress`).
 
     Returns
     -------
     dict
         ``{"observer": ..., "closed_loop": ...}``.
     """
-    return {"observer": observer_study(duration=4.0 if quick else DURATION),
-            "closed_loop": closed_loop_targets(quick, backend)}
+    say = stage or (lambda name: None)
+    say("observers: every sample time and method")
+    observer = observer_study(duration=4.0 if quick else DURATION)
+    say("closed loop: hover and maneuver flights per method")
+    return {"observer": observer, "closed_loop": closed_loop_targets(quick, backend)}

@@ -41,9 +41,18 @@ def test_smooth_segments_leave_out_the_breakpoints_and_the_ends():
 
 
 @pytest.mark.slow  # four closed-loop runs
-def test_discretization_command_quick(tmp_path, capsys):
+def test_discretization_command_quick(tmp_path, capsys, monkeypatch):
+    import functools
+
+    from heli_sym import cli
+    from heli_sym.progress import Progress
+
+    monkeypatch.setattr(cli, "Progress", functools.partial(Progress, delay=0))  # lines from the start
     out = tmp_path / "r.json"
     assert main(["discretization", "--quick", "--out", str(tmp_path), "--json", str(out)]) == 0
+    err = capsys.readouterr().err  # off a terminal: the parts as they start, then done
+    assert "heli-sym discretization: [2/2, " in err and "closed loop: hover and maneuver flights per method done" in err
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
     data = json.loads(out.read_text())
     assert (tmp_path / "discretization.png").stat().st_size > 0
     assert data["closed_loop"]["ratios"]["d2_step_rms_explicit_over_implicit"] > 1
