@@ -16,16 +16,19 @@ from __future__ import annotations
 
 import asyncio
 import socket
+import sys
 import threading
 import time
 from typing import Any
 
 from heli_sym.errors import ConfigError
 
-__all__ = ["CONTACT_TIMEOUT_S", "probe_scheduler", "open_client"]
+__all__ = ["CONTACT_TIMEOUT_S", "FIRST_WORKER_QUIET_S", "probe_scheduler", "open_client"]
 
 #: Seconds for each contact with a given scheduler (TCP connect; Dask handshake and first reply).
 CONTACT_TIMEOUT_S = 10.0
+#: Seconds of waiting for a scheduler's first worker before a line says so (:func:`open_client`).
+FIRST_WORKER_QUIET_S = 2.0
 
 
 def _fail(address: str, why: str) -> ConfigError:
@@ -162,8 +165,18 @@ def open_client(address: str, timeout: float, workers_timeout: float) -> Any:
     client = _bounded(lambda: Client(address, timeout=f"{timeout:g}s"), address, timeout,
                       "the client's connection")
     try:
-        client.wait_for_workers(1, timeout=workers_timeout)
-    except (OSError, TimeoutError, ValueError) as exc:
+        try:
+            client.wait_for_workers(1, timeout=min(FIRST_WORKER_QUIET_S, workers_timeout))
+        except TimeoutError:  # not silent while waiting for the rest
+            if workers_timeout <= FIRST_WORKER_QUIET_S:
+                raise
+            print(f"heli-sym: the scheduler at {address} has no worker yet: waiting up to {workers_timeout:g} s "
+                  "for one", file=sys.stderr)
+            client.wait_for_workers(1, timeout=workers_timeout - FIRST_WORKER_QUIET_S)
+    except TimeoutError:
         client.close()
-        raise _fail(address, str(exc) or f"no worker joined in {workers_timeout:g} s") from None
+        raise _fail(address, f"no worker joined in {workers_timeout:g} s") from None
+    except (OSError, ValueError) as exc:
+        client.close()
+        raise _fail(address, str(exc) or type(exc).__name__) from None
     return client

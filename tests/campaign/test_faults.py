@@ -515,3 +515,17 @@ def test_a_scheduler_that_answers_the_probe_then_goes_silent_is_one_error_in_tim
             open_client(f"tcp://127.0.0.1:{proxy.port}", timeout=1.0, workers_timeout=1.0)
         assert time.monotonic() - t0 < 10
         proxy.close()
+
+
+def test_a_scheduler_without_workers_says_it_waits_then_fails_in_one_line(capsys):
+    from distributed import LocalCluster
+
+    from heli_sym.campaign.contact import FIRST_WORKER_QUIET_S, open_client
+
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=":0") as cluster:
+        t0 = time.monotonic()
+        with pytest.raises(ConfigError, match=r"no worker joined in 3 s"):
+            open_client(cluster.scheduler_address, timeout=5, workers_timeout=3)
+        assert 3 <= time.monotonic() - t0 < 10
+    err = capsys.readouterr().err
+    assert "has no worker yet: waiting up to 3 s for one" in err and FIRST_WORKER_QUIET_S < 3
