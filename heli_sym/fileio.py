@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
+import re
 import secrets
 import shutil
+import socket
 import stat
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +28,95 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
+__all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
+           "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
            "load_user_toml", "safe_filename"]
+
+
+#: A temporary entry of heli-sym: a folder ``.<kind>-<pid>-<host digest>-<random>`` (:func:`temp_prefix`), or an
+#: atomic write's file ``.<name>.<pid>-<host digest>.<random>.tmp``.
+_TMP_NAME = re.compile(r"^\.(?:build|write|report)-(\d{1,10})-([0-9a-f]{8})-|^\..+\.(\d{1,10})-([0-9a-f]{8})\.[^.]+\.tmp$")
+#: Seconds after its last change before a dead process's temporary entry is swept (a process of another PID
+#: namespace on a host of the same name, e.g. a container sharing the cache, may look dead while it builds).
+STALE_AFTER_S = 3600.0
+
+
+def host_digest() -> str:
+    """Eight hex digits naming this host (by its name) in temporary names."""
+    return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+
+
+def temp_prefix(kind: str) -> str:
+    """Prefix of a temporary folder (``kind``: build, write, report): names the process and host that own it.
+
+    :func:`sweep_stale` removes such a folder once its process is gone.
+    """
+    return f".{kind}-{os.getpid()}-{host_digest()}-"
+
+
+def _temp_file_prefix(path: Path) -> str:
+    """Prefix of an atomic write's temporary file beside ``path`` (its process and host: swept once gone)."""
+    return f".{path.name}.{os.getpid()}-{host_digest()}."
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (OSError, OverflowError, ValueError):  # another user's process; a pid out of range is not ours
+        return True
+    return True
+
+
+def sweep_stale(folder: Path) -> list[Path]:
+    """Remove the temporary entries a killed process left in ``folder`` (a cache folder, an output folder).
+
+    A build, a write or a report works in a temporary folder named after its process
+    and host (``.build-<pid>-<host>-...``, :func:`temp_prefix`), an atomic write in a
+    temporary file so named; a process killed mid-way (SIGKILL, or a SIGTERM that
+    stops the interpreter with a compiler running) cannot remove it.  An entry is
+    removed when its host is this one (by name), its process no longer runs and it has
+    not changed for :data:`STALE_AFTER_S`; other hosts' entries (a cache shared over the
+    network) and live processes' are left alone.  Called before every build and write.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        A cache or output folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The entries removed.
+    """
+    host, removed = host_digest(), []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    now = time.time()
+    for name in names:
+        m = _TMP_NAME.match(name)
+        if not m:
+            continue
+        pid, owner = (m.group(1), m.group(2)) if m.group(1) else (m.group(3), m.group(4))
+        if owner != host or _alive(int(pid)):  # this process is alive too
+            continue
+        path = Path(folder) / name
+        try:
+            st = path.lstat()
+            if now - st.st_mtime < STALE_AFTER_S:
+                continue
+            if stat.S_ISDIR(st.st_mode):
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink()
+        except OSError:
+            continue
+        if not os.path.lexists(path):
+            removed.append(path)
+    return removed
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -37,7 +128,8 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        sweep_stale(path.parent)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temp_file_prefix(path), suffix=".tmp")
     except OSError as exc:  # name the file the user asked for, not the temporary one
         raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
@@ -78,6 +170,7 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
     """
     staged: list[tuple[str, Path]] = []
     made: list[Path] = []  # folders this call created, removed again when the set is not written
+    swept: set[Path] = set()
     try:
         for path, data in files.items():
             path = Path(path)
@@ -85,7 +178,10 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
                 missing = [q for q in (path.parent, *path.parent.parents) if not q.exists()]
                 path.parent.mkdir(parents=True, exist_ok=True)
                 made.extend(missing)
-                fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+                if path.parent not in swept:
+                    sweep_stale(path.parent)
+                    swept.add(path.parent)
+                fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temp_file_prefix(path), suffix=".tmp")
                 staged.append((tmp, path))
                 umask = os.umask(0)
                 os.umask(umask)

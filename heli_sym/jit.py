@@ -24,14 +24,11 @@ import atexit
 import errno
 import hashlib
 import os
-import re
 import shutil
-import socket
 import stat
 import sys
 import tempfile
 import threading
-import time
 from pathlib import Path
 
 import casadi as ca
@@ -39,11 +36,11 @@ import casadi as ca
 from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.compiler import compile_timeout, run_compiler
 from heli_sym.errors import CompileError, HeliSymError
+from heli_sym.fileio import sweep_stale, temp_prefix
 
 __all__ = [
     "BACKENDS",
     "CFLAGS",
-    "temp_prefix",
     "compile_to_library",
     "read_entry",
     "CompileError",
@@ -65,8 +62,6 @@ __all__ = [
     "content_hash",
     "read_cached",
     "write_cached",
-    "sweep_stale",
-    "STALE_AFTER_S",
 ]
 
 BACKENDS = ("auto", "c", "casadi")
@@ -245,78 +240,6 @@ def _recorded(path: Path) -> str | None:
         return read_entry(checksum_path(path)).decode("ascii").strip()
     except (OSError, UnicodeDecodeError):
         return None
-
-
-#: A temporary folder of this module in the cache: ``.<kind>-<pid>-<host digest>-<random>``.
-_TMP_NAME = re.compile(r"^\.(build|write|report)-(\d{1,10})-([0-9a-f]{8})-")
-#: Seconds after its last change before a dead process's temporary folder is swept (a process of another PID
-#: namespace on a host of the same name, e.g. a container sharing the cache, may look dead while it builds).
-STALE_AFTER_S = 3600.0
-
-
-def _host_digest() -> str:
-    return hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
-
-
-def temp_prefix(kind: str) -> str:
-    """Prefix of a temporary folder (``kind``: build, write, report): names the process and host that own it.
-
-    :func:`sweep_stale` removes such a folder once its process is gone.
-    """
-    return f".{kind}-{os.getpid()}-{_host_digest()}-"
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (OSError, OverflowError, ValueError):  # another user's process; a pid out of range is not ours
-        return True
-    return True
-
-
-def sweep_stale(folder: Path) -> list[Path]:
-    """Remove the temporary folders a killed process left in ``folder`` (a cache folder, a report's parent).
-
-    A build, a write or a report works in a temporary folder named after its process
-    and host (``.build-<pid>-<host>-...``, :func:`temp_prefix`); a process killed
-    mid-build (SIGKILL, or a SIGTERM that stops the interpreter with a compiler
-    running) cannot remove it.  A folder is
-    removed when its host is this one (by name), its process no longer runs and it has
-    not changed for :data:`STALE_AFTER_S`; other hosts' folders (a cache shared over the
-    network) and live processes' are left alone.  Called before every build and write.
-
-    Parameters
-    ----------
-    folder : pathlib.Path
-        A cache folder.
-
-    Returns
-    -------
-    list of pathlib.Path
-        The folders removed.
-    """
-    host, removed = _host_digest(), []
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return removed
-    now = time.time()
-    for name in names:
-        m = _TMP_NAME.match(name)
-        if not m or m.group(3) != host or _alive(int(m.group(2))):  # this process is alive too
-            continue
-        path = folder / name
-        try:
-            if now - path.stat().st_mtime < STALE_AFTER_S:
-                continue
-        except OSError:
-            continue
-        shutil.rmtree(path, ignore_errors=True)
-        if not path.exists():
-            removed.append(path)
-    return removed
 
 
 class _CacheUnwritable(Exception):

@@ -73,9 +73,9 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
-from heli_sym import __version__, jit
+from heli_sym import __version__
 from heli_sym.errors import ConfigError
-from heli_sym.fileio import folder_problem
+from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.report.constants import CONVENTIONS, DURATIONS, PAPER_CONTROLLERS, QUICK_DURATIONS
 from heli_sym.report.context import FIG_DIR, Context, error_message
 from heli_sym.report.jsonable import jsonable
@@ -243,8 +243,8 @@ def _start_build(out: Path, shown: str) -> Path:
         if out.is_dir():  # the files are renamed into it at the end: it must take new entries
             with tempfile.TemporaryFile(dir=out):
                 pass
-        jit.sweep_stale(where)  # what a killed report left beside its output (its process gone for an hour)
-        return Path(tempfile.mkdtemp(prefix=jit.temp_prefix("report"), dir=where))
+        sweep_stale(where)  # what a killed report left beside its output (its process gone for an hour)
+        return Path(tempfile.mkdtemp(prefix=temp_prefix("report"), dir=where))
     except OSError as exc:
         raise ConfigError(f"cannot write the report to {shown}: {exc.strerror or exc}") from None
 

@@ -11,7 +11,7 @@ import time
 import casadi as ca
 import pytest
 
-from heli_sym import jit
+from heli_sym import fileio, jit
 
 
 def _dead_pid() -> int:
@@ -22,13 +22,13 @@ def _dead_pid() -> int:
 
 def _old(*folders):
     """Make ``folders`` look untouched for longer than the sweep waits."""
-    past = time.time() - jit.STALE_AFTER_S - 60
+    past = time.time() - fileio.STALE_AFTER_S - 60
     for d in folders:
         os.utime(d, (past, past))
 
 
 def test_sweep_removes_only_the_old_folders_of_dead_processes_of_this_host(tmp_path):
-    host = jit._host_digest()
+    host = fileio.host_digest()
     dead = tmp_path / f".build-{_dead_pid()}-{host}-abc"
     dead_write = tmp_path / f".write-{_dead_pid()}-{host}-xyz"
     dead_recent = tmp_path / f".build-{_dead_pid()}-{host}-new"  # may be a live build of another PID namespace
@@ -42,17 +42,17 @@ def test_sweep_removes_only_the_old_folders_of_dead_processes_of_this_host(tmp_p
         d.mkdir()
         (d / "half.c").write_text("int x;")
     _old(*(d for d in folders if d is not dead_recent))
-    removed = jit.sweep_stale(tmp_path)
+    removed = fileio.sweep_stale(tmp_path)
     assert sorted(removed) == sorted([dead, dead_write])
     assert not dead.exists() and not dead_write.exists()
     assert all(d.exists() for d in folders if d not in (dead, dead_write))
-    assert jit.sweep_stale(tmp_path / "missing") == []  # no folder: nothing to do, no error
+    assert fileio.sweep_stale(tmp_path / "missing") == []  # no folder: nothing to do, no error
 
 
 def test_a_write_sweeps_its_own_folder(tmp_path):
     sub = tmp_path / "report"
     sub.mkdir()
-    stale = sub / f".write-{_dead_pid()}-{jit._host_digest()}-left"
+    stale = sub / f".write-{_dead_pid()}-{fileio.host_digest()}-left"
     stale.mkdir()
     _old(stale)
     assert jit.write_cached(sub / "entry.json", b"{}")
@@ -62,7 +62,7 @@ def test_a_write_sweeps_its_own_folder(tmp_path):
 @pytest.mark.needs_cc
 def test_a_build_sweeps_what_a_killed_build_left(tmp_path, monkeypatch):
     monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
-    stale = tmp_path / f".build-{_dead_pid()}-{jit._host_digest()}-left"
+    stale = tmp_path / f".build-{_dead_pid()}-{fileio.host_digest()}-left"
     stale.mkdir()
     (stale / "csmc_step.c").write_text("/* half a build */")
     _old(stale)
@@ -114,3 +114,19 @@ def test_a_rejected_source_is_compiled_once_per_process(tmp_path, monkeypatch):
     assert len(runs) == 1
     jit.build_source("fine", "int fine_value = 1;\n")  # another source compiles as usual
     assert len(runs) == 2
+
+
+def test_an_output_folder_is_swept_of_a_killed_write_s_temporary_file(tmp_path):
+    """A SIGKILL between staging and rename left .<name>.<random>.tmp in the output folder for good."""
+    host = fileio.host_digest()
+    dead = tmp_path / f".hover_csmc.npz.{_dead_pid()}-{host}.k2j3h4.tmp"
+    live = tmp_path / f".hover_csmc.json.{os.getpid()}-{host}.a1b2c3.tmp"
+    mine = tmp_path / ".notes.tmp"  # not a heli-sym name: the user's
+    for f in (dead, live, mine):
+        f.write_bytes(b"half")
+    _old(dead, live, mine)
+    fileio.atomic_write_set({tmp_path / "hover_csmc.npz": b"new"})
+    assert not dead.exists() and live.exists() and mine.exists()
+    assert (tmp_path / "hover_csmc.npz").read_bytes() == b"new"
+    name = fileio._temp_file_prefix(tmp_path / "x.json")
+    assert name.startswith(f".x.json.{os.getpid()}-{host}.")  # what a write now stages under

@@ -491,19 +491,19 @@ def test_a_killed_report_s_build_folder_is_swept_by_the_next_report(tmp_path: Pa
     import os
     import shutil
 
-    from heli_sym import jit
+    from heli_sym import fileio
     from heli_sym.report import build
 
-    host = jit.temp_prefix("report").split("-")[2]
+    host = fileio.host_digest()
     dead = tmp_path / f".report-999999999-{host}-left"  # no such process
     recent = tmp_path / f".report-999999998-{host}-recent"
     for d in (dead, recent):
         (d / "figures").mkdir(parents=True)
-    old = os.stat(dead).st_mtime - 2 * jit.STALE_AFTER_S
+    old = os.stat(dead).st_mtime - 2 * fileio.STALE_AFTER_S
     os.utime(dead, (old, old))
     made = build._start_build(tmp_path / "out", "out")
     try:
         assert not dead.exists() and recent.exists()  # an hour untouched at least: a live one may be slow
-        assert made.parent == tmp_path and made.name.startswith(jit.temp_prefix("report"))
+        assert made.parent == tmp_path and made.name.startswith(fileio.temp_prefix("report"))
     finally:
         shutil.rmtree(made)
