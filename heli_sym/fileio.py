@@ -55,8 +55,12 @@ def temp_prefix(kind: str) -> str:
 
 
 def _temp_file_prefix(path: Path) -> str:
-    """Prefix of an atomic write's temporary file beside ``path`` (its process and host: swept once gone)."""
-    return f".{path.name}.{os.getpid()}-{host_digest()}."
+    """Prefix of an atomic write's temporary file beside ``path`` (its process and host: swept once gone).
+
+    The name is cut to 100 characters, so the temporary name of a file whose own name is
+    near ``NAME_MAX`` still fits.
+    """
+    return f".{path.name[:100]}.{os.getpid()}-{host_digest()}."
 
 
 def _alive(pid: int) -> bool:
@@ -248,7 +252,7 @@ def _set_aside(path: Path) -> Path | None:
     """
     if not os.path.lexists(path):
         return None
-    old = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.old")
+    old = path.with_name(f"{_temp_file_prefix(path)}{secrets.token_hex(4)}-old.tmp")  # swept if left by a kill
     try:
         os.link(path, old, follow_symlinks=False)
     except OSError:

@@ -178,3 +178,13 @@ def test_a_set_whose_old_file_cannot_be_kept_is_not_written(tmp_path, monkeypatc
     assert exc.value.filename == str(a) and "previous file" in exc.value.strerror
     assert (a.read_bytes(), b.read_bytes()) == (b"old a", b"old b")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
+
+
+def test_a_set_of_files_with_names_near_name_max_replaces_them(tmp_path):
+    """Temporary and set-aside names are cut, so a 250-byte name (legal) can still be replaced."""
+    a = tmp_path / ("a" * 250)
+    a.write_bytes(b"old")
+    fileio.atomic_write_set({a: b"new", tmp_path / "b": b"b"})
+    assert a.read_bytes() == b"new"
+    fileio.atomic_write_bytes(a, b"newer")
+    assert a.read_bytes() == b"newer" and sorted(p.name for p in tmp_path.iterdir()) == sorted([a.name, "b"])

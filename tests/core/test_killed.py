@@ -120,13 +120,14 @@ def test_an_output_folder_is_swept_of_a_killed_write_s_temporary_file(tmp_path):
     """A SIGKILL between staging and rename left .<name>.<random>.tmp in the output folder for good."""
     host = fileio.host_digest()
     dead = tmp_path / f".hover_csmc.npz.{_dead_pid()}-{host}.k2j3h4.tmp"
+    dead_old = tmp_path / f".hover_csmc.npz.{_dead_pid()}-{host}.9f8e7d6c-old.tmp"  # a set-aside copy
     live = tmp_path / f".hover_csmc.json.{os.getpid()}-{host}.a1b2c3.tmp"
     mine = tmp_path / ".notes.tmp"  # not a heli-sym name: the user's
-    for f in (dead, live, mine):
+    for f in (dead, dead_old, live, mine):
         f.write_bytes(b"half")
-    _old(dead, live, mine)
+    _old(dead, dead_old, live, mine)
     fileio.atomic_write_set({tmp_path / "hover_csmc.npz": b"new"})
-    assert not dead.exists() and live.exists() and mine.exists()
+    assert not dead.exists() and not dead_old.exists() and live.exists() and mine.exists()
     assert (tmp_path / "hover_csmc.npz").read_bytes() == b"new"
     name = fileio._temp_file_prefix(tmp_path / "x.json")
     assert name.startswith(f".x.json.{os.getpid()}-{host}.")  # what a write now stages under
