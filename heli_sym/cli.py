@@ -388,10 +388,7 @@ def _emit_campaign(result: Any, args: argparse.Namespace) -> None:
         from heli_sym.campaign import format_summary
 
         print(format_summary(result))
-    try:
-        _emit_json(result.summary, args.json)
-    except OSError as exc:
-        raise write_error(args.json, exc) from None
+    _emit_json(result.summary, args.json)  # (an OSError is main()'s one line, exit 1 for a full disk)
 
 
 def _campaign_kwargs(args: argparse.Namespace) -> dict[str, Any]:

@@ -308,9 +308,9 @@ def folder_problem(folder: str | os.PathLike[str]) -> str | None:
             where = where.parent
         if not where.is_dir():
             return f"{where} is not a directory"
-        longest = max((len(os.fsencode(n)) for n in missing), default=0)
-        if longest > os.pathconf(where, "PC_NAME_MAX"):
-            return f"a folder name on that path is longer than {os.pathconf(where, 'PC_NAME_MAX')} bytes"
+        name_max = os.pathconf(where, "PC_NAME_MAX")
+        if any(len(os.fsencode(n)) > name_max for n in missing):
+            return f"a folder name on that path is longer than {name_max} bytes"
         with tempfile.NamedTemporaryFile(dir=where, prefix=".heli-sym-probe-"):
             return None
     except OSError as exc:

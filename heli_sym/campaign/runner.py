@@ -67,7 +67,7 @@ def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
     :data:`~heli_sym.control.registry.MPC_CONTROLLERS`) takes seconds, so it is a
     task of its own.  A task that fails whole (its worker died more often than Dask's
     ``distributed.scheduler.allowed-failures`` lets it retry) has its runs flown again
-    one to a task by :func:`execute`, so a run that keeps killing its worker fails
+    one to a task (:func:`batch_results`), so a run that keeps killing its worker fails
     alone, as it did before batching.
 
     Parameters
@@ -151,6 +151,11 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
             return f"the scheduler has had no worker for {SCHEDULER_TIMEOUT_S:g} s"
         return None
 
+    def each_failing(futs: set[Any], exc: BaseException) -> Iterator[tuple[list[int], Any]]:
+        """Every task of ``futs`` ends with ``exc`` (the wait is given up), in spec order."""
+        for f in sorted(futs, key=lambda f: index[f.key][0]):
+            yield index[f.key], exc
+
     while pending:
         try:
             with client.as_current():  # (wait() otherwise runs on whatever client is the current one)
@@ -158,16 +163,14 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
         except (TimeoutError, asyncio.TimeoutError):  # nothing ended for a while (asyncio's: Python 3.10)
             why = gone()
             if why is not None:
-                for fut in sorted(pending, key=lambda f: index[f.key][0]):
-                    yield index[fut.key], TimeoutError(why)
+                yield from each_failing(pending, TimeoutError(why))
                 return
             continue
         except Exception as exc:  # noqa: BLE001 - a cancelled future (the scheduler lost): handled one by one below
             finished = {f for f in pending if f.done()}
             pending -= finished
             if not finished:  # nothing to read the failure from: every task still pending fails with it
-                for fut in sorted(pending, key=lambda f: index[f.key][0]):
-                    yield index[fut.key], exc
+                yield from each_failing(pending, exc)
                 return
         if finished:
             no_worker_since = None
@@ -184,8 +187,7 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
                 if why is None:  # the scheduler answers, the result never comes: this task alone fails
                     yield group, TimeoutError(f"its result did not arrive in 3 tries of {CONTACT_TIMEOUT_S:g} s")
                     continue
-                for f in sorted({fut} | pending, key=lambda f: index[f.key][0]):
-                    yield index[f.key], TimeoutError(why)
+                yield from each_failing({fut} | pending, TimeoutError(why))
                 return
             except Exception as exc:  # noqa: BLE001 - e.g. a worker died, the scheduler was lost
                 if len(group) > 1 and client.status == "running":  # (not to a lost scheduler)

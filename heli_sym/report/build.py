@@ -197,28 +197,26 @@ def _install(build_dir: Path, out: Path) -> None:
             os.chmod(f, 0o666 & ~mask)
     aside = build_dir / ".previous"
     aside.mkdir()
-    started: list[str] = []  # names whose move began (recorded first: a signal may land between two renames)
+    new = {name for name in names if os.path.lexists(build_dir / name)}  # what went in is what left build_dir
     try:
         for name in names:
             dest = out / name
-            started.append(name)
             if os.path.lexists(dest):
                 os.replace(dest, aside / name)
-            if os.path.lexists(build_dir / name):
+            if name in new:
                 try:
                     os.replace(build_dir / name, dest)
                 except OSError as exc:
                     raise OSError(exc.errno, exc.strerror or str(exc), str(dest)) from None
-    except BaseException:
-        for name in reversed(started):
+    except BaseException:  # read from the folders, not from a record a signal could cut short
+        for name in reversed(names):
             dest = out / name
             with contextlib.suppress(OSError):
-                if os.path.lexists(aside / name) or not os.path.lexists(build_dir / name):
-                    if os.path.lexists(dest):  # the new entry went in (or nothing was there): out again
-                        if dest.is_dir() and not dest.is_symlink():
-                            shutil.rmtree(dest)
-                        else:
-                            dest.unlink()
+                if name in new and not os.path.lexists(build_dir / name):  # the new entry went in: out again
+                    if dest.is_dir() and not dest.is_symlink():
+                        shutil.rmtree(dest)
+                    else:
+                        dest.unlink()
                 if os.path.lexists(aside / name):
                     os.replace(aside / name, dest)
         for folder in made:  # deepest first: only the folders this install made, and only when empty

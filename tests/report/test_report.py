@@ -422,7 +422,8 @@ def test_a_new_report_without_figures_leaves_no_old_figures_beside_it(tmp_path: 
 
 
 @pytest.mark.parametrize("fault", ["html is a folder", "last rename fails", "interrupt before the html",
-                                   "interrupt after the old html is set aside"])
+                                   "interrupt after the old html is set aside",
+                                   "interrupt before the old figures are set aside, none new"])
 def test_an_install_that_fails_half_way_puts_the_previous_report_back(tmp_path: Path, monkeypatch, fault) -> None:
     """The JSON and figures of a new report were already in when the HTML could not go in: now all or nothing."""
     from heli_sym.report import build
@@ -436,7 +437,12 @@ def test_an_install_that_fails_half_way_puts_the_previous_report_back(tmp_path: 
     else:
         real = build.os.replace
 
+        if fault.endswith("none new"):
+            shutil.rmtree(new / "figures")
+
         def replace(src, dst):
+            if fault.endswith("none new") and Path(src) == out / "figures":
+                raise KeyboardInterrupt()  # the old figures still in place, nothing new to put there
             if fault == "interrupt after the old html is set aside" and Path(src) == out / report.HTML_NAME:
                 real(src, dst)
                 raise KeyboardInterrupt()  # between the set-aside and the move of the new one
