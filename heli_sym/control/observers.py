@@ -64,8 +64,41 @@ NEWTON_ITERATIONS = 8
 
 
 def sig(e: Any, a: float) -> Any:
-    """``|e|^a sign(e)`` element-wise (0 at e = 0 for a > 0)."""
-    return ca.fabs(e) ** a * ca.sign(e)
+    """``|e|^a sign(e)`` element-wise (0 at e = 0 for a > 0).
+
+    The observers' exponents 1/4, 1/2 and 3/4 are taken by square roots
+    (``|e|^(3/4) = sqrt(|e|) sqrt(sqrt(|e|))``), the same number to rounding: in
+    the compiled step a ``pow`` costs several square roots, and the three
+    third-order FTDOs take one ``|e|^(3/4)`` each per sample.
+    """
+    return _root_power(ca.fabs(e), a, ca.sqrt) * ca.sign(e)
+
+
+def _root_power(r: Any, a: Any, sqrt: Any) -> Any:
+    """``r^a`` for ``r >= 0``, by square roots when ``a`` is the number 1/4, 1/2 or 3/4.
+
+    Parameters
+    ----------
+    r : expression or array
+        Non-negative base.
+    a : float or expression
+        Exponent; a symbolic one (a gain) is always ``r ** a``.
+    sqrt : callable
+        The square root of ``r``'s kind (``casadi.sqrt``, ``numpy.sqrt``).
+
+    Returns
+    -------
+    expression or array
+    """
+    if isinstance(a, (int, float)):
+        if a == 0.5:
+            return sqrt(r)
+        if a == 0.25:
+            return sqrt(sqrt(r))
+        if a == 0.75:
+            s = sqrt(r)
+            return s * sqrt(s)
+    return r ** a
 
 
 def ftdo_outputs(z: Sequence[Any], f: Any, lambdas: Sequence[Any], L: Any) -> list[Any]:
