@@ -22,7 +22,7 @@ from typing import Any, Callable
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError, write_error
 from heli_sym.fileio import atomic_write_bytes, atomic_write_text, folder_problem
-from heli_sym import progress
+from heli_sym import heap, progress
 from heli_sym.progress import DELAY_S, Progress
 
 __all__ = ["main"]
@@ -597,6 +597,7 @@ def main(argv: list[str] | None = None) -> int:
         owner = parser if any(a in before for a in extra) else sub.choices[args.command]
         owner.error(f"unrecognized arguments: {' '.join(extra)}")
     progress.SILENT = bool(getattr(args, "quiet", False))  # --quiet: no ticker lines from the library either
+    heap.keep_freed_memory()  # flights one after another reuse freed arrays instead of faulting in fresh pages
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         with _sigterm_unwinds():

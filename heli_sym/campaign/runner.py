@@ -28,21 +28,19 @@ import uuid
 from contextlib import ExitStack, contextmanager
 from typing import Any, Callable, Iterator
 
+from heli_sym import heap
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
 from heli_sym.progress import Ticker
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "WORKER_TOP_PAD", "WATCH_S", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
+__all__ = ["SCHEDULER_TIMEOUT_S", "WATCH_S", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
            "batch_results", "scheduler_workers",
            "cluster_client", "local_cluster", "warm_workers", "warm_here"]
 
 #: Seconds to wait for a given scheduler and its first worker.
 SCHEDULER_TIMEOUT_S = 20.0
-#: Bytes of freed memory glibc keeps at the top of a LocalCluster worker's heap (``MALLOC_TOP_PAD_``;
-#: :func:`local_cluster`).
-WORKER_TOP_PAD = 64 * 2**20
 #: Seconds without a finished task after which the scheduler is asked whether it is still there
 #: (:func:`batch_results`: a frozen scheduler, or one without workers, would be waited on forever).
 WATCH_S = 10.0
@@ -382,15 +380,11 @@ def local_cluster(workers: int) -> Any:
     The nanny sets ``MALLOC_TRIM_THRESHOLD_=65536`` in the workers' environment
     by default; with it glibc returns freed memory eagerly and a run that
     allocates per chunk pays for fresh pages (measured 1.6x slower per run
-    before the simulation preallocated its buffers, about 4 % since), so
-    heli-sym leaves glibc's default.  It sets ``MALLOC_TOP_PAD_`` to
-    :data:`WORKER_TOP_PAD` instead: glibc then keeps that much freed memory at the
-    top of the heap, so part of the next run's result arrays (about 40 MB for a 60 s
-    flight) reuse pages already mapped instead of faulting in fresh zeroed ones
-    (31 maneuver runs one after the other in one process: 133 k minor page faults
-    without it, 66 k with it; the run time gained, a few per cent, is within this
-    machine's noise).  Setting it also fixes glibc's mmap threshold at its default
-    instead of letting it adapt.  The nanny also writes its variables into
+    before the simulation preallocated its buffers, about 4 % since).  heli-sym
+    gives the workers its own heap policy instead, the one the cli sets in its
+    own process (:func:`heli_sym.heap.worker_environ`: a flight's result arrays
+    come from the heap and freed ones stay there for the next run, so a series
+    of runs faults in no fresh pages).  The nanny also writes its variables into
     this process's ``os.environ``; they are put back afterwards.
 
     The workers' statistical profiler is off (``distributed.worker.profile.enabled``):
@@ -413,9 +407,8 @@ def local_cluster(workers: int) -> Any:
 
     saved = dict(os.environ)
     try:
-        with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                              "distributed.nanny.pre-spawn-environ.MALLOC_TOP_PAD_": str(WORKER_TOP_PAD),
-                              "distributed.worker.profile.enabled": False}):
+        environ = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in heap.worker_environ().items()}
+        with dask.config.set({**environ, "distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=":0", silence_logs=logging.CRITICAL,
                                    preload=["heli_sym.campaign.quiet", "heli_sym.campaign.ready"])

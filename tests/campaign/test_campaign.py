@@ -9,7 +9,7 @@ import os
 
 import pytest
 
-from heli_sym import campaign, cli
+from heli_sym import campaign, cli, heap
 from heli_sym.campaign import (
     CampaignResult, format_summary, montecarlo, parse_parameter, sweep, valid_parameters,
 )
@@ -244,10 +244,10 @@ def test_local_cluster_leaves_this_process_environment_alone():
     try:
         assert dict(os.environ) == before  # the nanny's pre-spawn variables are put back
         with Client(cluster) as client:
-            env = list(client.run(lambda: (os.environ.get("MALLOC_TOP_PAD_"),
-                                           os.environ.get("MALLOC_TRIM_THRESHOLD_"))).values())[0]
+            env = list(client.run(lambda: {k: os.environ.get(k) for k in ("MALLOC_MMAP_THRESHOLD_",
+                                                                           "MALLOC_TRIM_THRESHOLD_")}).values())[0]
             callbacks = list(client.run(lambda dask_worker: sorted(dask_worker.periodic_callbacks)).values())[0]
-        assert env == (str(runner.WORKER_TOP_PAD), before.get("MALLOC_TRIM_THRESHOLD_"))  # the worker's own
+        assert env == heap.worker_environ()  # heli-sym's heap policy, not the nanny's eager trimming
         assert "heartbeat" in callbacks and "profile" not in callbacks  # the statistical profiler is off
     finally:
         cluster.close()
