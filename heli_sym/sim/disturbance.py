@@ -451,11 +451,11 @@ class Disturbance:
         grid = np.empty((m, 2))
         grid[:, 0] = self.gain_w * sum_of_sines_grid(m, h / 2, self.omega_w, self.amp_w, self.phase_w)
         grid[:, 1] = self.gain_v * sum_of_sines_grid(m, h / 2, self.omega_v, self.amp_v, self.phase_v)
-        out = np.empty((n, N_WIND))
-        out[:, 0:2] = grid[0:-1:2]
-        out[:, 2:4] = grid[1::2]
-        out[:, 4:6] = grid[2::2]
-        return out
+        # row k is grid rows 2k, 2k + 1, 2k + 2: six consecutive numbers of the flat grid from 4k on (one copy
+        # of an overlapping view, instead of three strided ones)
+        step = grid.strides[0]
+        return np.ascontiguousarray(np.lib.stride_tricks.as_strided(grid, shape=(n, N_WIND), strides=(2 * step, step // 2),
+                                                                    writeable=False))
 
     # ------------------------------------------------------------------ CasADi
     def wind_casadi(self, t):
