@@ -74,7 +74,13 @@ _NOTED: set[str] = set()
 
 
 def cache_dir() -> Path:
-    """Directory holding compiled libraries."""
+    """Directory holding compiled libraries.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$HELI_SYM_CACHE`` if set, else ``$XDG_CACHE_HOME/heli-sym`` or ``~/.cache/heli-sym`` (not created here).
+    """
     if os.environ.get("HELI_SYM_CACHE"):
         return Path(os.environ["HELI_SYM_CACHE"])
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
@@ -82,7 +88,13 @@ def cache_dir() -> Path:
 
 
 def find_compiler() -> str | None:
-    """``$CC`` if set (empty means none), else the first of cc, gcc, clang on PATH."""
+    """``$CC`` if set (empty means none), else the first of cc, gcc, clang on PATH.
+
+    Returns
+    -------
+    str or None
+        Path of the compiler executable, or None when there is none.
+    """
     if "CC" in os.environ:
         cc = os.environ["CC"].strip()
         return shutil.which(cc) if cc else None
@@ -104,7 +116,13 @@ def _no_compiler() -> str:
 
 
 def note(message: str) -> None:
-    """Print a one-line note to stderr once per process."""
+    """Print a one-line note to stderr once per process.
+
+    Parameters
+    ----------
+    message : str
+        The note, printed as ``heli-sym: <message>``; a message already printed is skipped.
+    """
     if message not in _NOTED:
         _NOTED.add(message)
         print(f"heli-sym: {message}", file=sys.stderr)
@@ -112,6 +130,16 @@ def note(message: str) -> None:
 
 def resolve_backend(backend: str) -> str:
     """Map ``"auto"`` to ``"c"`` or ``"casadi"``; explain a fallback in one line.
+
+    Parameters
+    ----------
+    backend : {"auto", "c", "casadi"}
+        The backend asked for; ``"auto"`` is ``"c"`` when :func:`find_compiler` finds one.
+
+    Returns
+    -------
+    str
+        ``"c"`` or ``"casadi"``.
 
     Raises
     ------
@@ -131,7 +159,18 @@ def resolve_backend(backend: str) -> str:
 
 
 def generate_source(fn: ca.Function) -> str:
-    """C source of ``fn`` (CasADi code generation, no main, no header; :func:`heli_sym.c_runtime.rewrite_runtime`)."""
+    """C source of ``fn`` (CasADi code generation, no main, no header; :func:`heli_sym.c_runtime.rewrite_runtime`).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        Any CasADi Function.
+
+    Returns
+    -------
+    str
+        Complete C source exporting ``fn.name()``.
+    """
     gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False, "verbose": False})
     gen.add(fn)
     return rewrite_runtime(gen.dump())
@@ -157,12 +196,40 @@ def content_hash(*parts: str | bytes) -> str:
 
 
 def source_hash(source: str, compiler: str, flags: tuple[str, ...] = CFLAGS) -> str:
-    """Cache key of a compiled library: its C source, the compiler's name, the flags and the CasADi version."""
+    """Cache key of a compiled library: its C source, the compiler's name, the flags and the CasADi version.
+
+    Parameters
+    ----------
+    source : str
+        Complete C source.
+    compiler : str
+        Compiler executable (only its base name counts).
+    flags : tuple of str, default CFLAGS
+        Compiler flags.
+
+    Returns
+    -------
+    str
+        SHA-256 in hex (:func:`content_hash`).
+    """
     return content_hash(source, os.path.basename(compiler), " ".join(flags), ca.__version__)
 
 
 def library_path(fn: ca.Function, compiler: str | None = None) -> tuple[Path, str]:
-    """Where the compiled ``fn`` lives in the cache, and its source."""
+    """Where the compiled ``fn`` lives in the cache, and its source.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        Any CasADi Function.
+    compiler : str, optional
+        Compiler executable; default :func:`find_compiler` (``"cc"`` if none).
+
+    Returns
+    -------
+    (pathlib.Path, str)
+        The library's path (:func:`source_library_path`) and the C source of :func:`generate_source`.
+    """
     src = generate_source(fn)
     return source_library_path(fn.name(), src, compiler), src
 
@@ -194,6 +261,15 @@ def read_entry(path: Path) -> bytes:
     where an entry belongs (a damaged cache) is an ``OSError``, never a read that waits
     forever.
 
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to read.
+
+    Returns
+    -------
+    bytes
+
     Raises
     ------
     OSError
@@ -211,7 +287,18 @@ def _digest(path: Path) -> str:
 
 
 def checksum_path(so: Path) -> Path:
-    """The file holding the SHA-256 of a cached library, written after a complete build."""
+    """The file holding the SHA-256 of a cached library, written after a complete build.
+
+    Parameters
+    ----------
+    so : pathlib.Path
+        The cache entry (library or other artefact).
+
+    Returns
+    -------
+    pathlib.Path
+        ``so`` with ``.sha256`` appended to its name.
+    """
     return so.with_name(so.name + ".sha256")
 
 
@@ -221,6 +308,16 @@ def entry_state(so: Path) -> str:
     An entry is trusted only when the library and its checksum file exist and the
     library's SHA-256 equals the recorded one, so a truncated or overwritten
     library is never handed to ``dlopen`` (which would end the process with SIGBUS).
+
+    Parameters
+    ----------
+    so : pathlib.Path
+        The cache entry.
+
+    Returns
+    -------
+    str
+        ``"ok"``, ``"missing"``, ``"has no checksum"``, ``"fails its checksum"`` or ``"cannot be read (...)"``.
     """
     if not so.exists():
         return "missing"
@@ -562,5 +659,18 @@ def compile_to_library(fn: ca.Function, compiler: str | None = None) -> tuple[ca
 
 
 def is_cached(fn: ca.Function, compiler: str | None = None) -> bool:
-    """Whether :func:`compile_function` would load without compiling."""
+    """Whether :func:`compile_function` would load without compiling.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        Any CasADi Function.
+    compiler : str, optional
+        Compiler executable; default :func:`find_compiler`.
+
+    Returns
+    -------
+    bool
+        True when the library's cache entry is ``"ok"`` (:func:`entry_state`).
+    """
     return entry_state(library_path(fn, compiler)[0]) == "ok"

@@ -1,25 +1,21 @@
 """Dynamic extension and input-output linearization, eq. (5)-(9), derived.
 
-The nominal model (3) is extended with two integrators of the main-rotor
-thrust (states ``T_m``, ``T_m_dot``; new input ``T~_m = T_m_ddot``), and the
-outputs ``P`` and ``psi`` are differentiated along the extended vector field
-by Lie derivatives.  The terms the controller needs are *identified* from the
-result, never typed in:
+The nominal model (3) is extended with two integrators of the main-rotor thrust (states ``T_m``, ``T_m_dot``; new
+input ``T~_m = T_m_ddot``), and the outputs ``P`` and ``psi`` are differentiated along the extended vector field by
+Lie derivatives.  The terms the controller needs are *identified* from the result, never typed in:
 
 * ``f_p``   -- the drift part of ``P^(4)``            (eq. 5-6)
 * ``K(T_m)`` -- ``-m R^T`` times the input part of ``P^(4)`` (eq. 5-6)
 * ``f_psi`` -- the drift part of ``psi_ddot``          (eq. 7)
 * the disturbance channels ``d_1, d_2, d_3``          (eq. 8-9)
 
-The same chain is computed in CasADi SX (numerics, code generation) and,
-for the pieces shown as closed forms, in sympy.  The paper's printed
-equations (:mod:`heli_sym.model.printed`) are then checked as claims.
+The same chain is computed in CasADi SX (numerics, code generation) and, for the pieces shown as closed forms, in
+sympy.  The paper's printed equations (:mod:`heli_sym.model.printed`) are then checked as claims.
 
-:func:`derive_terms` keeps its CasADi Functions in the disk cache of
-:mod:`heli_sym.jit` (serialised; named by the hash of this module's and the plant
-module's source, the helicopter parameters and the CasADi version), so a process
-that only flies or ships compiled code (a campaign worker) loads them in
-milliseconds instead of building the SX graphs again (seconds).
+:func:`derive_terms` keeps its CasADi Functions in the disk cache of :mod:`heli_sym.jit` (serialised; named by the
+hash of this module's and the plant module's source, the helicopter parameters and the CasADi version), so a process
+that only flies or ships compiled code (a campaign worker) loads them in milliseconds instead of building the SX
+graphs again (seconds).
 """
 
 from __future__ import annotations
@@ -36,7 +32,6 @@ import numpy as np
 import sympy as sp
 
 from heli_sym import jit
-from heli_sym.checks import Check
 from heli_sym.model.plant import (
     CASADI,
     SYMPY,
@@ -96,9 +91,19 @@ def _symbols(be: Backend, names: list[str], label: str) -> Any:
 def extended_system(params: HelicopterParams, be: Backend = CASADI) -> ExtendedSystem:
     """Build the 14-state dynamic extension of model (3) in backend ``be``.
 
-    ``X = [P, V, Theta, Omega, T_m, T_m_dot]``, ``u~ = [tau~_phi, tau~_theta,
-    tau~_psi, T~_m]``; disturbances enter as in eq. (1): f_d on V_dot and
-    tau_d on Omega_dot (Omega_dot = tau~ + tau_d).
+    ``X = [P, V, Theta, Omega, T_m, T_m_dot]``, ``u~ = [tau~_phi, tau~_theta, tau~_psi, T~_m]``; disturbances enter
+    as in eq. (1): f_d on V_dot and tau_d on Omega_dot (Omega_dot = tau~ + tau_d).
+
+    Parameters
+    ----------
+    params : HelicopterParams
+        Helicopter parameters; ``m`` and ``g`` are read (symbols allowed with ``SYMPY``).
+    be : Backend, default CASADI
+        Backend the system is built in (CasADi SX or sympy).
+
+    Returns
+    -------
+    ExtendedSystem
     """
     X = _symbols(be, EXT_NAMES, "X")
     u = _symbols(be, INPUT_NAMES, "u")
@@ -127,7 +132,18 @@ def extended_system(params: HelicopterParams, be: Backend = CASADI) -> ExtendedS
 # sampling and symbolic-zero tools
 # --------------------------------------------------------------------------
 def sample_points(n: int = 1000, seed: int = 2026) -> dict[str, np.ndarray]:
-    """Random evaluation points away from the singular set (|phi|, |theta| < 1.3 rad, T_m > 1 N)."""
+    """Random evaluation points away from the singular set (|phi|, |theta| < 1.3 rad, T_m > 1 N).
+
+    Parameters
+    ----------
+    n, seed : int, default 1000, 2026
+        Number of points, and the seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``"X"`` (14, n) extended states (SI, rad, N), ``"u"`` (4, n) inputs u~, ``"w"`` (6, n) disturbances.
+    """
     rng = np.random.default_rng(seed)
     X = np.empty((N_EXT, n))
     X[0:3] = rng.uniform(-50, 50, (3, n))
@@ -141,7 +157,22 @@ def sample_points(n: int = 1000, seed: int = 2026) -> dict[str, np.ndarray]:
 
 
 def eval_many(exprs: list[Any], ext: ExtendedSystem, pts: dict[str, np.ndarray]) -> list[np.ndarray]:
-    """Evaluate CasADi expressions of (X, u, w) at every sample (vectorised with map)."""
+    """Evaluate CasADi expressions of (X, u, w) at every sample (vectorised with map).
+
+    Parameters
+    ----------
+    exprs : list of casadi.SX
+        Expressions in ``ext.X``, ``ext.u`` and ``ext.w``.
+    ext : ExtendedSystem
+        The CasADi extended system the expressions are built on.
+    pts : dict of numpy.ndarray
+        Samples as from :func:`sample_points` (``"X"``, ``"u"``, ``"w"``, one column per point).
+
+    Returns
+    -------
+    list of numpy.ndarray
+        One array of shape (rows, cols, n) per expression.
+    """
     fn = ca.Function("claims", [ext.X, ext.u, ext.w], [ca.densify(e) for e in exprs])
     n = pts["X"].shape[1]
     outs = fn.map(n)(pts["X"], pts["u"], pts["w"])
@@ -172,9 +203,8 @@ def _reduce_poly(num: sp.Expr, cs: list[tuple[sp.Symbol, sp.Symbol, sp.Symbol]])
 def _reduce_trig(expr: sp.Expr, angles: list[sp.Symbol]) -> sp.Expr:
     """Canonical numerator of a rational trigonometric expression modulo sin^2 + cos^2 = 1.
 
-    sin/cos/tan of each angle become independent symbols s, c; the numerator
-    of the combined fraction is reduced to degree <= 1 in every c.  The
-    result is zero exactly when ``expr`` is identically zero.
+    sin/cos/tan of each angle become independent symbols s, c; the numerator of the combined fraction is reduced to
+    degree <= 1 in every c.  The result is zero exactly when ``expr`` is identically zero.
     """
     subs, cs = _trig_symbols(angles)
     num, _ = sp.fraction(sp.together(sp.sympify(expr).subs(subs)))
@@ -182,8 +212,19 @@ def _reduce_trig(expr: sp.Expr, angles: list[sp.Symbol]) -> sp.Expr:
 
 
 def simplify_trig(e: sp.Expr, angles: list[sp.Symbol]) -> sp.Expr:
-    """A readable closed form, fast: reduce numerator and denominator modulo
-    sin^2 + cos^2 = 1, factor, and map the symbols back to sin/cos."""
+    """A readable closed form, fast: reduce num. and den. modulo sin^2 + cos^2 = 1, factor, map back to sin/cos.
+
+    Parameters
+    ----------
+    e : sympy.Expr
+        Rational expression in sin/cos/tan of ``angles``.
+    angles : list of sympy.Symbol
+        The angles whose sin^2 + cos^2 = 1 is used.
+
+    Returns
+    -------
+    sympy.Expr
+    """
     subs, cs = _trig_symbols(angles)
     num, den = sp.fraction(sp.together(sp.sympify(e).subs(subs)))
     swapped = [(a, c, s) for a, s, c in cs]  # reduce powers of sin instead of cos
@@ -197,7 +238,19 @@ def simplify_trig(e: sp.Expr, angles: list[sp.Symbol]) -> sp.Expr:
 
 
 def symbolic_zero(M: Any, angles: list[sp.Symbol]) -> list[tuple[int, int]]:
-    """Entries (row, col) of a sympy matrix that are *not* identically zero."""
+    """Entries (row, col) of a sympy matrix that are *not* identically zero.
+
+    Parameters
+    ----------
+    M : sympy.Matrix or matrix-like
+        Rational trigonometric entries in ``angles``.
+    angles : list of sympy.Symbol
+        The angles whose sin^2 + cos^2 = 1 decides zero.
+
+    Returns
+    -------
+    list of (int, int)
+    """
     M = sp.Matrix(M)
     return [(i, j) for i in range(M.rows) for j in range(M.cols) if _reduce_trig(M[i, j], angles) != 0]
 
@@ -230,9 +283,11 @@ class RelativeDegree:
 
     @property
     def zero_dynamics_dim(self) -> int:
+        """Dimension of the zero dynamics, ``n - total``."""
         return self.n - self.total
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of the analysis (with the derived properties)."""
         return {
             "model": self.model, "n": self.n, "outputs": self.outputs, "degrees": self.degrees,
             "total": self.total, "zero_dynamics_dim": self.zero_dynamics_dim,
@@ -244,7 +299,26 @@ class RelativeDegree:
 
 def relative_degree(name: str, X: Any, f: Any, G: Any, hs: list[Any], out_names: list[str],
                      points: np.ndarray, max_order: int = 6, tol: float = 1e-9) -> tuple[RelativeDegree, Any]:
-    """Per-output relative degree (first k with L_G L_f^(k-1) h != 0 at some sample) and decoupling rank."""
+    """Per-output relative degree (first k with L_G L_f^(k-1) h != 0 at some sample) and decoupling rank.
+
+    Parameters
+    ----------
+    name : str
+        Name of the model in the result.
+    X, f, G : casadi.SX
+        State vector (n), drift f (n) and input matrix G (n x m) of ``X' = f + G u``.
+    hs, out_names : list of casadi.SX, list of str
+        The scalar outputs and their names, same order.
+    points : numpy.ndarray, shape (n, N)
+        Sample states, one column per point.
+    max_order, tol : int, float, default 6, 1e-9
+        Highest order tried (``RuntimeError`` beyond); an input gain counts as non-zero above ``tol`` at a sample.
+
+    Returns
+    -------
+    (RelativeDegree, casadi.SX)
+        The analysis and the decoupling matrix (one row per output).
+    """
     degrees, rows = [], []
     for h in hs:
         L = h
@@ -266,7 +340,19 @@ def relative_degree(name: str, X: Any, f: Any, G: Any, hs: list[Any], out_names:
 
 
 def nominal_relative_degree(params: HelicopterParams, points: np.ndarray) -> RelativeDegree:
-    """Model (3) with inputs (T_m, tau~): per-output degrees and decoupling rank."""
+    """Model (3) with inputs (T_m, tau~): per-output degrees and decoupling rank.
+
+    Parameters
+    ----------
+    params : HelicopterParams
+        Helicopter parameters.
+    points : numpy.ndarray, shape (>= 12, N)
+        Sample states (the first 12 rows are read, e.g. ``sample_points()["X"]``).
+
+    Returns
+    -------
+    RelativeDegree
+    """
     x = ca.vertcat(*[ca.SX.sym(n) for n in STATE_NAMES])
     v = ca.vertcat(ca.SX.sym("T_m"), *[ca.SX.sym(n) for n in INPUT_NAMES[:3]])
     Theta, Omega = x[6:9], x[9:12]
@@ -335,9 +421,8 @@ class DerivedTerms:
 def terms_cache_path(params: HelicopterParams) -> Path:
     """The disk-cache entry of :func:`derive_terms` for ``params``.
 
-    Named by :func:`heli_sym.jit.content_hash` of the source of the modules that build
-    the terms (this one and :mod:`heli_sym.model.plant`), the parameters and the CasADi
-    version: a change to any of them is a different entry.
+    Named by :func:`heli_sym.jit.content_hash` of the source of the modules that build the terms (this one and
+    :mod:`heli_sym.model.plant`), the parameters and the CasADi version: a change to any of them is a different entry.
 
     Parameters
     ----------
@@ -376,11 +461,9 @@ def _unpack(data: bytes) -> dict[str, ca.Function] | None:
 def derive_terms(params: HelicopterParams | None = None) -> DerivedTerms:
     """Derive f_p, K(T_m), f_psi, the psi input row, xi_3, xi_4, psi_dot and d_1..d_3.
 
-    The Lie-derivative work of :func:`derive` without the claim checks and the
-    relative-degree analysis: what controllers and simulations need.  The Functions
-    are cached on disk (:func:`terms_cache_path`, checksummed like a compiled library);
-    a corrupt entry is derived again with one line on stderr, an unwritable cache is
-    skipped.
+    The Lie-derivative work of :func:`derive` without the claim checks and the relative-degree analysis: what
+    controllers and simulations need.  The Functions are cached on disk (:func:`terms_cache_path`, checksummed like a
+    compiled library); a corrupt entry is derived again with one line on stderr, an unwritable cache is skipped.
 
     Parameters
     ----------
@@ -422,8 +505,7 @@ def export_terms(params: HelicopterParams) -> dict[str, Any] | None:
     Returns
     -------
     dict or None
-        ``{"file", "data"}`` (the entry's name, which is its content hash, and its bytes);
-        None when there is no trusted entry (an unwritable cache).
+        ``{"file", "data"}``: the entry's name (its content hash) and bytes; None without a trusted entry.
     """
     derive_terms(params)
     path = terms_cache_path(params)
@@ -434,8 +516,8 @@ def export_terms(params: HelicopterParams) -> dict[str, Any] | None:
 def import_terms(params: HelicopterParams, shipped: dict[str, Any]) -> bool:
     """Install shipped terms (:func:`export_terms`) in this disk cache, so :func:`derive_terms` loads them.
 
-    Installed only when the entry is named as this process would name it (same
-    builder source, parameters and CasADi version) and holds every Function.
+    Installed only when the entry is named as this process would name it (same builder source, parameters and
+    CasADi version) and holds every Function.
 
     Parameters
     ----------
@@ -503,9 +585,9 @@ _FORMS_FORMAT = "heli-sym sympy forms 1"
 def forms_cache_path() -> Path:
     """The disk-cache entry of :func:`sympy_forms`.
 
-    Named by :func:`heli_sym.jit.content_hash` of the source of the modules that build
-    the forms (this one and :mod:`heli_sym.model.plant`) and the sympy version (the
-    forms keep ``m`` and ``g`` as symbols, so the parameters do not enter).
+    Named by :func:`heli_sym.jit.content_hash` of the source of the modules that build the forms (this one and
+    :mod:`heli_sym.model.plant`) and the sympy version (the forms keep ``m`` and ``g`` as symbols, so the parameters
+    do not enter).
 
     Returns
     -------
@@ -521,16 +603,14 @@ def forms_cache_path() -> Path:
 def sympy_forms(params: HelicopterParams) -> dict[str, Any]:
     """Closed forms of the derivation in sympy, with m kept as a symbol.
 
-    About 5 s of sympy; cached on disk (:func:`forms_cache_path`, a pickle checksummed
-    like a compiled library, in the same folder whose libraries are loaded as code): a
-    corrupt entry is derived again with one line on stderr, an unwritable cache is
-    skipped.  The extended system ``ext`` (it holds Python functions) is rebuilt on load.
+    About 5 s of sympy; cached on disk (:func:`forms_cache_path`, a pickle checksummed like a compiled library, in the
+    same folder whose libraries are loaded as code): a corrupt entry is derived again with one line on stderr, an
+    unwritable cache is skipped.  The extended system ``ext`` (it holds Python functions) is rebuilt on load.
 
     Parameters
     ----------
     params : HelicopterParams
-        Unused by the forms themselves (``m``, ``g`` are symbols); part of the signature
-        the callers share.
+        Unused by the forms themselves (``m``, ``g`` are symbols); part of the signature the callers share.
 
     Returns
     -------
@@ -561,11 +641,9 @@ def sympy_forms(params: HelicopterParams) -> dict[str, Any]:
 def _sympy_forms(symparams: Any) -> dict[str, Any]:
     """The closed forms themselves (no cache).
 
-    Keeps sympy to what it does quickly: the chain up to xi_4 and psi_dot,
-    body-frame forms, the decoupling determinant.  The heavy P^(4) is
-    obtained structurally: ``f_p = L_f xi_4`` computed with sympy's Jacobian
-    but never simplified as a whole; only residuals against printed forms are
-    reduced (see :func:`_reduce_trig`).
+    Keeps sympy to what it does quickly: the chain up to xi_4 and psi_dot, body-frame forms, the decoupling
+    determinant.  The heavy P^(4) is obtained structurally: ``f_p = L_f xi_4`` computed with sympy's Jacobian but
+    never simplified as a whole; only residuals against printed forms are reduced (see :func:`_reduce_trig`).
     """
     m_sym, g_sym = symparams.m, symparams.g
     ext = extended_system(symparams, SYMPY)  # type: ignore[arg-type]

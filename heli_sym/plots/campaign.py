@@ -36,10 +36,12 @@ def figure_png(fig: Any) -> bytes:
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+        The figure to save.
 
     Returns
     -------
     bytes
+        The file's content.
     """
     return figure_file_bytes(fig, "png", 100)
 
@@ -50,10 +52,12 @@ def figure_svg(fig: Any) -> bytes:
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+        The figure to save.
 
     Returns
     -------
     bytes
+        The file's content.
     """
     return figure_file_bytes(fig, "svg", 100, {"svg.hashsalt": SVG_HASHSALT, "svg.fonttype": "path"})
 
@@ -64,6 +68,7 @@ def figure_files(fig: Any) -> dict[str, bytes]:
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+        The figure to save.
 
     Returns
     -------

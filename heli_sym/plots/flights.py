@@ -72,7 +72,9 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tupl
     Parameters
     ----------
     t, y : ndarray, shape (N,)
-    max_points : int
+        Sample times [s] and values of one curve.
+    max_points : int, default MAX_POINTS
+        Largest number of points kept (two per bin: its min and max).
 
     Returns
     -------
@@ -343,6 +345,18 @@ def make_figures(results: dict[str, Any], scenario_name: str) -> dict[str, Figur
 def figure_bytes(fig: Figure, fmt: str) -> bytes:
     """Bytes of ``fig`` in ``fmt`` ("png", "svg" or "pdf"), reproducible for the same figure.
 
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure, saved at 110 dpi with the flight plots' rc settings.
+    fmt : {"png", "svg", "pdf"}
+        File format.
+
+    Returns
+    -------
+    bytes
+        The file's content.
+
     Raises
     ------
     ConfigError
@@ -363,6 +377,7 @@ def save_figures(figs: dict[str, Figure], out_dir: str | Path, formats: Iterable
     out_dir : str or Path
         Created when missing.
     formats : iterable of str, default ("png", "svg")
+        File formats, each of "png", "svg" and "pdf".
 
     Returns
     -------

@@ -19,7 +19,7 @@ import io
 from dataclasses import dataclass
 from typing import Any
 
-from heli_sym.control.registry import CONTROLLERS, MPC_CONTROLLERS, all_names
+from heli_sym.control.registry import CONTROLLERS, MPC_CONTROLLERS
 
 __all__ = ["OKABE_ITO", "LineStyle", "CONTROLLER_STYLES", "REFERENCE_STYLE", "TRUTH_STYLE", "controller_style",
            "has_sliding_surface", "is_switching", "figure_file_bytes", "SVG_HASHSALT"]
@@ -146,10 +146,11 @@ def figure_file_bytes(fig: Any, fmt: str, dpi: float, rc: dict[str, Any] | None 
     Parameters
     ----------
     fig : matplotlib.figure.Figure
+        The figure to save (given an Agg canvas if it has none or another kind).
     fmt : str
         "png", "svg" or "pdf".
     dpi : float
-        Resolution.
+        Resolution [dots per inch].
     rc : dict, optional
         matplotlib rc settings in force while saving.
 

@@ -43,7 +43,20 @@ AXES = ("x", "y", "z")
 
 
 def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Root mean square along ``axis``."""
+    """Root mean square along ``axis``.
+
+    Parameters
+    ----------
+    a : array_like
+        Samples (converted to float).
+    axis : int, default 0
+        Axis the mean is taken over.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``sqrt(mean(a**2, axis))``, in the units of ``a`` (a 0-d array for 1-D ``a``).
+    """
     a = np.asarray(a, float)
     return np.sqrt(np.mean(a * a, axis=axis))
 
@@ -110,18 +123,66 @@ def chattering_indices(u: np.ndarray, h: float, cutoff_hz: float = CHATTER_CUTOF
 
 
 def chattering_index(u: np.ndarray, h: float, cutoff_hz: float = CHATTER_CUTOFF_HZ) -> float:
-    """RMS of the part of ``u`` above ``cutoff_hz`` (see module docstring)."""
+    """RMS of the part of ``u`` above ``cutoff_hz`` (see module docstring).
+
+    Parameters
+    ----------
+    u : array_like
+        One input history sampled at ``h`` (flattened), e.g. [rad].
+    h : float
+        Sample time [s].
+    cutoff_hz : float, default CHATTER_CUTOFF_HZ
+        Content above this frequency [Hz] counts as chattering (>= 0).
+
+    Returns
+    -------
+    float
+        The chattering index, in the units of ``u`` (0 for fewer than 4 samples).
+
+    Raises
+    ------
+    ValueError
+        ``cutoff_hz`` negative or not a number.
+    """
     return float(chattering_indices(np.asarray(u, float).ravel(), h, cutoff_hz)[0])
 
 
 def total_variation_rate(u: np.ndarray, h: float) -> float:
-    """sum |u_{k+1} - u_k| per second (rad/s)."""
+    """sum |u_{k+1} - u_k| per second (rad/s).
+
+    Parameters
+    ----------
+    u : array_like
+        One input history [rad] (flattened).
+    h : float
+        Sample time [s].
+
+    Returns
+    -------
+    float
+        Total variation divided by the run length ``h (N - 1)`` [rad/s].
+    """
     u = np.asarray(u, float)
     return float(np.sum(np.abs(np.diff(u))) / (h * max(u.size - 1, 1)))
 
 
 def convergence_time(t: np.ndarray, err: np.ndarray, tol: float) -> float | None:
-    """First time after which ``|err| <= tol`` for the rest of the run."""
+    """First time after which ``|err| <= tol`` for the rest of the run.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times [s].
+    err : array_like, shape (N,)
+        Error history, same length as ``t``.
+    tol : float
+        Tolerance on ``|err|``, in the units of ``err``.
+
+    Returns
+    -------
+    float or None
+        ``t[0]`` if the error is always within ``tol``; None if the last sample is still outside.
+    """
     bad = np.nonzero(np.abs(np.asarray(err)) > tol)[0]
     if bad.size == 0:
         return float(t[0])
@@ -138,6 +199,26 @@ def ftdo_convergence(t: np.ndarray, d_true: np.ndarray, d_hat: np.ndarray,
     explicit-Euler super-twisting estimate moves by ``lambda_1 L h`` every
     step, so it cannot be judged to a tighter tolerance than about twice that.
     The channels are judged together (:func:`convergence_time` column-wise).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times [s].
+    d_true : array_like, shape (N, >= 7)
+        True disturbances, columns ``d1_x, d1_y, d1_z, d2_x, d2_y, d2_z, d3`` (only the first 7 are read).
+    d_hat : array_like, shape (N, >= 7)
+        The FTDO estimates, same columns.
+    rel : float, default 0.05
+        Tolerance relative to ``max|d|`` of each channel.
+    abs_tol : float, default 1e-3
+        Absolute lower bound of the tolerance, in the channel's units.
+    floor : array_like, shape (7,), optional
+        Per-channel resolution of the discrete estimate (default zeros).
+
+    Returns
+    -------
+    dict
+        ``{channel: {"time": float or None, "tol": float}}`` with ``tol = max(rel max|d|, abs_tol, floor)``.
     """
     names = ["d1_x", "d1_y", "d1_z", "d2_x", "d2_y", "d2_z", "d3"]
     floor = np.zeros(len(names)) if floor is None else np.asarray(floor, float)
@@ -167,7 +248,35 @@ def ftdo_convergence(t: np.ndarray, d_true: np.ndarray, d_hat: np.ndarray,
 def compute_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, P_r: np.ndarray, psi_r: np.ndarray,
                     h: float, d_true: np.ndarray | None = None, d_hat: np.ndarray | None = None,
                     d_floor: np.ndarray | None = None) -> dict[str, Any]:
-    """The metrics dict of a run (samples k = 0..N-1, arrays with N rows)."""
+    """The metrics dict of a run (samples k = 0..N-1, arrays with N rows).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N,)
+        Sample times [s].
+    x : numpy.ndarray, shape (N, 12)
+        States ``[P, V, Theta, Omega]`` at the samples (SI, rad).
+    u : array_like, shape (N, 4)
+        Inputs ``[d_col, d_lon, d_lat, d_ped]`` [rad].
+    P_r : array_like, shape (N, 3)
+        Position reference [m].
+    psi_r : array_like, shape (N,) or (N, 1)
+        Yaw reference [rad].
+    h : float
+        Sample time [s].
+    d_true : array_like, shape (N, >= 7), optional
+        True disturbances (columns as in :func:`ftdo_convergence`).
+    d_hat : array_like, shape (N, >= 7), optional
+        FTDO estimates; with ``d_true`` and not all zero, adds ``"ftdo_convergence"``.
+    d_floor : array_like, shape (7,), optional
+        ``floor`` of :func:`ftdo_convergence`.
+
+    Returns
+    -------
+    dict
+        ``rms_error``, ``final_error``, ``max_error`` (per axis x, y, z [m] and psi [rad]), ``rms_input``,
+        ``chattering`` [rad] and ``total_variation_rate`` [rad/s] (per input), and possibly ``ftdo_convergence``.
+    """
     # every statistic on contiguous (channel, sample) rows: one strided read of each input column
     n = x.shape[0]
     eT = np.empty((4, n))  # [P - P_r, psi - psi_r]

@@ -338,11 +338,35 @@ class PiecewiseReference:
         return tuple(sorted({float(u) for a in AXES for u in self._untils[a]}))
 
     def pieces(self, axis: str) -> tuple[tuple[float | None, sp.Expr], ...]:
-        """``(until, sympy expression)`` of each piece of ``axis``."""
+        """``(until, sympy expression)`` of each piece of ``axis``.
+
+        Parameters
+        ----------
+        axis : {"x", "y", "z", "psi"}
+            The axis.
+
+        Returns
+        -------
+        tuple of (float or None, sympy.Expr)
+            ``until`` [s] is None for the last piece.
+        """
         return tuple((p.until, p.expr) for p in self._pieces[axis])
 
     def derivative_exprs(self, axis: str, piece: int) -> tuple[sp.Expr, ...]:
-        """Sympy derivatives (orders 0..4) of piece ``piece`` of ``axis``."""
+        """Sympy derivatives (orders 0..4) of piece ``piece`` of ``axis``.
+
+        Parameters
+        ----------
+        axis : {"x", "y", "z", "psi"}
+            The axis.
+        piece : int
+            Index of the piece, in the order of :meth:`pieces`.
+
+        Returns
+        -------
+        tuple of sympy.Expr
+            Orders 0..:data:`MAX_ORDER` in ``t``.
+        """
         return self._pieces[axis][piece].derivs
 
     def to_dict(self) -> dict[str, list[dict[str, Any]]]:
@@ -515,9 +539,10 @@ def smoothness(reference: PiecewiseReference, max_order: int = MAX_ORDER, tol: f
     Parameters
     ----------
     reference : PiecewiseReference
-    max_order : int, optional
+        The reference to examine.
+    max_order : int, default MAX_ORDER
         Highest derivative order examined (0..4).
-    tol : float, optional
+    tol : float, default 1e-9
         Absolute jump below which a derivative counts as continuous.
 
     Returns
@@ -527,6 +552,11 @@ def smoothness(reference: PiecewiseReference, max_order: int = MAX_ORDER, tol: f
         ``{"axis": str, "t": float, "first_discontinuous_order": int,
         "jumps": {order: right_limit - left_value}}`` (only jumping orders),
         ordered by axis (x, y, z, psi) then time.
+
+    Raises
+    ------
+    ConfigError
+        ``max_order`` not an integer in 0..:data:`MAX_ORDER`.
     """
     if isinstance(max_order, bool) or not isinstance(max_order, int) or not 0 <= max_order <= MAX_ORDER:
         raise ConfigError(f"smoothness: max_order must be an integer in 0..{MAX_ORDER}, got {max_order!r}")
@@ -551,14 +581,22 @@ def continuity_class(reference: PiecewiseReference, axis: str, max_order: int = 
     Parameters
     ----------
     reference : PiecewiseReference
+        The reference to examine.
     axis : {"x", "y", "z", "psi"}
-    max_order, tol : see :func:`smoothness`
+        The axis.
+    max_order, tol : int, float, default MAX_ORDER, 1e-9
+        As in :func:`smoothness`.
 
     Returns
     -------
     int
         k for a C^k axis, ``max_order`` if no order up to ``max_order`` jumps,
         ``-1`` if the value itself jumps.
+
+    Raises
+    ------
+    ConfigError
+        Unknown ``axis``, or a ``max_order`` :func:`smoothness` refuses.
     """
     if axis not in AXES:
         raise ConfigError(f"continuity_class: unknown axis {axis!r}; use {', '.join(AXES)}")
@@ -570,7 +608,12 @@ def continuity_class(reference: PiecewiseReference, axis: str, max_order: int = 
 # built-in references
 # --------------------------------------------------------------------------
 def hover_reference() -> PiecewiseReference:
-    """Section 5.1 hover set-point: P_r = 0, psi_r = 0 for all t."""
+    """Section 5.1 hover set-point: P_r = 0, psi_r = 0 for all t.
+
+    Returns
+    -------
+    PiecewiseReference
+    """
     return PiecewiseReference({}, name="hover")
 
 
@@ -580,6 +623,10 @@ def maneuver_reference() -> PiecewiseReference:
     The paper prints ``z_r(t) = -5, t <= 0s``; that is a typo for ``t >= 0``
     (CONVENTIONS.md): z_r = -5 m (5 m above the origin, NED) for all t.
     The paper's ``0.1 pi (t - 20)`` for psi_r is written as ``pi/10*(t - 20)``.
+
+    Returns
+    -------
+    PiecewiseReference
     """
     return PiecewiseReference({
         "x": [(4.0, "t**2"), (8.0, "8*t - 16"), (12.0, "-t**2 + 24*t - 80"), (20.0, "64"),
@@ -596,6 +643,16 @@ _BUILTINS = {"hover": hover_reference, "maneuver": maneuver_reference}
 
 def builtin_reference(name: str) -> PiecewiseReference:
     """Built-in reference by name (``"hover"`` or ``"maneuver"``).
+
+    Parameters
+    ----------
+    name : {"hover", "maneuver"}
+        ``"hover"``: the set-point P_r = 0, psi_r = 0 (section 5.1); ``"maneuver"``: eq. (51) (section 5.2).
+
+    Returns
+    -------
+    PiecewiseReference
+        Built once per process and shared.
 
     Raises
     ------

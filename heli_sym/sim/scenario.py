@@ -77,12 +77,15 @@ class Scenario:
     Parameters
     ----------
     name : str
+        Label of the flight: non-empty, printable, at most 100 characters.
     description : str
+        Free text shown in reports.
     duration : float
         Simulated time in s, ``0 < duration <= 3600``.
     x0 : tuple of 12 float
         Initial state ``[P(3), V(3), (phi, theta, psi), (p, q, r)]``, NED.
     reference : PiecewiseReference
+        Position and yaw reference ``P_r(t)``, ``psi_r(t)``.
     disturbance : dict, optional
         Raw table for the disturbance model; default ``{"kind": "paper"}``.
 
@@ -118,7 +121,22 @@ class Scenario:
         object.__setattr__(self, "disturbance", copy.deepcopy(self.disturbance))
 
     def with_duration(self, duration: float) -> Scenario:
-        """Copy of this scenario with another ``duration`` (s), validated."""
+        """Copy of this scenario with another ``duration`` (s), validated.
+
+        Parameters
+        ----------
+        duration : float
+            Simulated time [s], ``0 < duration <= MAX_DURATION``.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ConfigError
+            ``duration`` not a number in that range.
+        """
         return dataclasses.replace(self, duration=duration)
 
     def reference_fault(self, h: float) -> str | None:
@@ -221,7 +239,13 @@ def _data_dir() -> Any:
 
 
 def available_scenarios() -> tuple[str, ...]:
-    """Names of the built-in scenarios (sorted), e.g. ``("hover", "maneuver")``."""
+    """Names of the built-in scenarios (sorted), e.g. ``("hover", "maneuver")``.
+
+    Returns
+    -------
+    tuple of str
+        The ``.toml`` files of the package's scenario folder, without the suffix.
+    """
     return tuple(sorted(p.name[:-5] for p in _data_dir().iterdir() if p.name.endswith(".toml")))
 
 

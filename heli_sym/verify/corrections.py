@@ -47,11 +47,34 @@ def _with(gains: GainSet, changes: dict[tuple[str, str], Any]) -> GainSet:
 
 
 def plain_value(v: Any) -> Any:
+    """A gain value with every tuple turned into a list (recursively), for JSON.
+
+    Parameters
+    ----------
+    v : Any
+        A gain value: a number, or a (nested) tuple or list of them.
+
+    Returns
+    -------
+    Any
+        ``v`` itself, or a list of the converted items.
+    """
     return [plain_value(x) for x in v] if isinstance(v, (tuple, list)) else v
 
 
 def corrections_in_effect(gains: GainSet) -> list[tuple[str, str, Any, Any, str]]:
-    """(section, field, printed, corrected, reason) of the CORRECTIONS ``gains`` still carries."""
+    """(section, field, printed, corrected, reason) of the CORRECTIONS ``gains`` still carries.
+
+    Parameters
+    ----------
+    gains : GainSet
+        A gain set; a correction counts when its field equals the corrected value and that differs from the printed one.
+
+    Returns
+    -------
+    list of tuple
+        ``(section, field, printed value, corrected value, reason)``, in the order of ``CORRECTIONS``.
+    """
     printed_set = paper_printed()
     out = []
     for section, field, value, reason in CORRECTIONS:
@@ -73,6 +96,11 @@ def correction_checks(gains: GainSet) -> list[Check]:
     * *corrected*: ``gains`` as is;
     * *only this reverted*: ``gains`` with just this field printed.
 
+    Parameters
+    ----------
+    gains : GainSet
+        The gain set whose corrections in effect (:func:`corrections_in_effect`) are checked.
+
     Returns
     -------
     list of Check
@@ -82,6 +110,7 @@ def correction_checks(gains: GainSet) -> list[Check]:
         *corrected* but also passes with only this field reverted (justified
         only jointly with the other corrections); ``fail`` otherwise (the
         printed value does not fail, or the corrected one does not pass).
+        A correction no computed condition involves gives a ``warn``.
     """
     active = corrections_in_effect(gains)
     printed_all = _with(gains, {(s, f): p for s, f, p, _, _ in active})

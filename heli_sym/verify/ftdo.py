@@ -138,6 +138,24 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = 1e-3
     ``supertwisting`` (first-order ones) and ``convergence`` (simulated on the
     periodic bang-bang and the adversarial class with ``|d^(n)| = L``; pass
     iff both converge; the detail states both convergence times).
+
+    Parameters
+    ----------
+    gains : mapping, object or None, optional
+        Mapping or object with ``lambda1`` (4), ``L1``, ``lambda2`` (2), ``L2``, ``lambda3`` (2), ``L3``
+        (e.g. :class:`heli_sym.params.FTDOGains`); None means :data:`PRINTED_GAINS`.
+    h : float, default 1e-3
+        Euler step of the simulations [s].
+
+    Returns
+    -------
+    list of Check
+        ``ftdo.<obs>.positive``, ``.family``, ``.supertwisting`` (d2, d3) and ``.convergence``.
+
+    Raises
+    ------
+    ParameterError
+        A gain missing, or a ``lambda`` of the wrong length.
     """
     g = _read_gains(gains)
     out: list[Check] = []
@@ -193,6 +211,24 @@ def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float 
     ``pass`` if it converges anyway (finding not reproduced -- the detail says
     so).  ``ftdo.<obs>.assumption.as_needed`` is ``pass`` when it converges.
     The measured signal bounds are in ``data``.
+
+    Parameters
+    ----------
+    gains : mapping, object or None, optional
+        Mapping or object with ``lambda1`` (4), ``L1``, ``lambda2`` (2), ``L2``, ``lambda3`` (2), ``L3``
+        (e.g. :class:`heli_sym.params.FTDOGains`); None means :data:`PRINTED_GAINS`.
+    h : float, default 1e-3
+        Euler step of the simulations [s].
+
+    Returns
+    -------
+    list of Check
+        Two checks per observer d1, d2, d3.
+
+    Raises
+    ------
+    ParameterError
+        A gain missing, or a ``lambda`` of the wrong length.
     """
     g = _read_gains(gains)
     out: list[Check] = []

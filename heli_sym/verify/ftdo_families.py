@@ -27,6 +27,17 @@ class GainFamily:
     ``levant`` is in Levant's order: ``levant[0]`` multiplies the sign (last)
     equation, ``levant[n]`` the top one; the order-``n`` differentiator uses
     ``levant[0..n]`` (the recursive form contains all lower orders).
+
+    Attributes
+    ----------
+    name : str
+        Short name, e.g. ``"levant2003"``.
+    source : str
+        Citation of the sequence.
+    levant : tuple of float
+        The gains in Levant's order.
+    confirmation : str
+        What of the sequence was confirmed from stored sources.
     """
 
     name: str
@@ -36,10 +47,27 @@ class GainFamily:
 
     @property
     def max_order(self) -> int:
+        """Highest differentiator order the family is given for (``len(levant) - 1``)."""
         return len(self.levant) - 1
 
     def gains(self, order: int) -> tuple[float, ...]:
-        """The order-``order`` gains in the **paper's** order (top equation first)."""
+        """The order-``order`` gains in the **paper's** order (top equation first).
+
+        Parameters
+        ----------
+        order : int
+            Differentiator order, ``1 <= order <= max_order``.
+
+        Returns
+        -------
+        tuple of float
+            ``order + 1`` gains, ``levant[order]`` first.
+
+        Raises
+        ------
+        ParameterError
+            ``order`` outside ``1..max_order``.
+        """
         if not 1 <= order <= self.max_order:
             raise ParameterError(f"family {self.name} is given for orders 1..{self.max_order}, not {order}")
         return tuple(reversed(self.levant[: order + 1]))
@@ -47,7 +75,19 @@ class GainFamily:
 
 @dataclass(frozen=True)
 class FamilyGains:
-    """One family evaluated at one order (what :func:`known_families` returns)."""
+    """One family evaluated at one order (what :func:`known_families` returns).
+
+    Attributes
+    ----------
+    name, source, confirmation : str
+        As in :class:`GainFamily`.
+    order : int
+        Differentiator order.
+    gains : tuple of float
+        ``order + 1`` gains in the paper's order (``gains[0]`` multiplies the top equation).
+    levant_gains : tuple of float
+        The same in Levant's order (``levant_gains[0]`` multiplies ``sign(...)``).
+    """
 
     name: str
     source: str
@@ -57,6 +97,7 @@ class FamilyGains:
     confirmation: str
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of the fields (gains in both orders)."""
         return {
             "name": self.name,
             "source": self.source,
@@ -137,12 +178,34 @@ OBSERVER_ORDERS: dict[str, int] = {"d1": 3, "d2": 1, "d3": 1}
 
 
 def levant_families() -> tuple[GainFamily, ...]:
-    """The recursive parameter families known to this module (see the module docstring)."""
+    """The recursive parameter families known to this module (see the module docstring).
+
+    Returns
+    -------
+    tuple of GainFamily
+        ``LEVANT_2003``, ``LEVANT_2005``, ``LEVANT_2018``.
+    """
     return _FAMILIES
 
 
 def known_families(order: int) -> list[FamilyGains]:
-    """Every known family that covers ``order``, evaluated in the paper's index order."""
+    """Every known family that covers ``order``, evaluated in the paper's index order.
+
+    Parameters
+    ----------
+    order : int
+        Differentiator order (>= 1).
+
+    Returns
+    -------
+    list of FamilyGains
+        One entry per family with ``max_order >= order`` (possibly empty).
+
+    Raises
+    ------
+    ParameterError
+        ``order`` not an integer >= 1.
+    """
     order = check_order(order)
     out = []
     for fam in _FAMILIES:
@@ -169,6 +232,21 @@ def recursive_to_nonrecursive(lambdas: Sequence[float]) -> tuple[float, ...]:
     ``k_j = lambda_j k_(j-1)^((n-j)/(n+1-j))``.  The identity is algebraic, so the
     two forms coincide under any discretisation that evaluates the v's from
     the same states (explicit Euler included).
+
+    Parameters
+    ----------
+    lambdas : sequence of float
+        Recursive gains ``lambda_0..lambda_n`` in the paper's order (at least 2, finite and > 0).
+
+    Returns
+    -------
+    tuple of float
+        Non-recursive gains ``k_0..k_n`` (paper order).
+
+    Raises
+    ------
+    ParameterError
+        Fewer than 2 gains, or a gain not a finite number > 0.
     """
     lam = as_gains(lambdas)
     n = len(lam) - 1
@@ -179,7 +257,23 @@ def recursive_to_nonrecursive(lambdas: Sequence[float]) -> tuple[float, ...]:
 
 
 def nonrecursive_to_recursive(k: Sequence[float]) -> tuple[float, ...]:
-    """Inverse of :func:`recursive_to_nonrecursive` (paper order)."""
+    """Inverse of :func:`recursive_to_nonrecursive` (paper order).
+
+    Parameters
+    ----------
+    k : sequence of float
+        Non-recursive gains ``k_0..k_n`` in the paper's order (at least 2, finite and > 0).
+
+    Returns
+    -------
+    tuple of float
+        Recursive gains ``lambda_0..lambda_n`` (paper order).
+
+    Raises
+    ------
+    ParameterError
+        Fewer than 2 gains, or a gain not a finite number > 0.
+    """
     kk = as_gains(k)
     n = len(kk) - 1
     lam = [kk[0]]
@@ -192,7 +286,22 @@ def nonrecursive_to_recursive(k: Sequence[float]) -> tuple[float, ...]:
 
 
 def positivity_check(lambdas: Sequence[float], L: float | None = None, *, check_id: str = "ftdo.positive") -> Check:
-    """``fail`` if any gain (or ``L``) is non-finite or ``<= 0``; the paper requires all ``> 0``."""
+    """``fail`` if any gain (or ``L``) is non-finite or ``<= 0``; the paper requires all ``> 0``.
+
+    Parameters
+    ----------
+    lambdas : sequence of float
+        Observer gains (any order).
+    L : float, optional
+        Lipschitz constant of the observer (units of the highest estimated derivative's rate); not checked if None.
+    check_id : str, default "ftdo.positive"
+        Id of the returned check.
+
+    Returns
+    -------
+    Check
+        ``pass`` or ``fail``; ``data`` lists the offending indices and whether ``L`` is bad.
+    """
     vals = [float(x) for x in lambdas]
     bad = [i for i, x in enumerate(vals) if not (math.isfinite(x) and x > 0)]
     bad_L = L is not None and not (math.isfinite(float(L)) and float(L) > 0)
@@ -234,6 +343,29 @@ def family_check(
     ``L``; ``mu = 1`` within 1e-12 is reported as an exact match); ``warn`` if
     equivalent only with ``mu < 1`` or outside every known family (the families
     are sufficient, not necessary, so this is not a failure).
+
+    Parameters
+    ----------
+    lambdas : sequence of float
+        Recursive gains ``lambda_0..lambda_n`` in the paper's order (``order + 1`` of them).
+    order : int
+        Differentiator order ``n`` (>= 1).
+    L : float, optional
+        Declared Lipschitz constant; when given, ``L_eff`` is reported.
+    check_id : str, default "ftdo.family"
+        Id of the returned check.
+    rel_tol : float, default 1e-9
+        Relative spread allowed between the per-entry ``mu_i``.
+
+    Returns
+    -------
+    Check
+        ``pass``, ``warn`` or ``fail``; ``data`` has the per-family ``mu_i`` and the match, if any.
+
+    Raises
+    ------
+    ParameterError
+        ``order`` not an integer >= 1, or ``len(lambdas) != order + 1``.
     """
     n = check_order(order)
     lam = [float(x) for x in lambdas]
@@ -299,6 +431,19 @@ def supertwisting_condition(l0: float, l1: float) -> dict[str, Any]:
 
     ``l1 > 1`` and ``l0^2 >= 4 (l1 + 1) / (l1 - 1)`` (``alpha = l1 L``,
     ``lambda = l0 L^(1/2)``, ``C = L``); ``L`` cancels.
+
+    Parameters
+    ----------
+    l0 : float
+        Gain of the top (square-root) equation, paper order.
+    l1 : float
+        Gain of the sign equation.
+
+    Returns
+    -------
+    dict
+        ``l0``, ``l1``, ``l1_gt_1``, ``l0_squared``, ``required_l0_squared``, ``required_l0_min`` (None
+        where undefined) and ``satisfied``.
     """
     l0, l1 = float(l0), float(l1)
     finite = math.isfinite(l0) and math.isfinite(l1)
@@ -319,7 +464,27 @@ def supertwisting_condition(l0: float, l1: float) -> dict[str, Any]:
 def supertwisting_check(
     lambdas: Sequence[float], L: float | None = None, *, check_id: str = "ftdo.supertwisting"
 ) -> Check:
-    """``pass``/``fail`` of the Levant (1998) sufficient condition (module docstring) for ``(l0, l1)``."""
+    """``pass``/``fail`` of the Levant (1998) sufficient condition (module docstring) for ``(l0, l1)``.
+
+    Parameters
+    ----------
+    lambdas : sequence of float
+        The two gains ``(l0, l1)`` in the paper's order.
+    L : float, optional
+        Lipschitz constant; when finite and > 0 the classical gains ``k1 = l0 sqrt(L)``, ``k2 = l1 L`` are added.
+    check_id : str, default "ftdo.supertwisting"
+        Id of the returned check.
+
+    Returns
+    -------
+    Check
+        ``pass`` or ``fail``; ``data`` is :func:`supertwisting_condition`'s dict plus the source.
+
+    Raises
+    ------
+    ParameterError
+        ``lambdas`` does not have exactly 2 entries.
+    """
     lam = [float(x) for x in lambdas]
     if len(lam) != 2:
         raise ParameterError(f"the super-twisting condition needs (l0, l1), got {len(lam)} gains")
@@ -345,6 +510,23 @@ def supertwisting_check(
 
 
 def check_order(order: int) -> int:
+    """Validate a differentiator order.
+
+    Parameters
+    ----------
+    order : int
+        The order; any value equal to its ``int()`` is accepted (``2.0`` but not ``2.5``).
+
+    Returns
+    -------
+    int
+        ``int(order)``.
+
+    Raises
+    ------
+    ParameterError
+        ``order`` not an integer or < 1.
+    """
     try:
         n = int(order)
     except (TypeError, ValueError) as exc:
@@ -355,6 +537,25 @@ def check_order(order: int) -> int:
 
 
 def as_gains(lambdas: Sequence[float], allow_nonpositive: bool = False) -> tuple[float, ...]:
+    """Validate a gain sequence and return it as floats.
+
+    Parameters
+    ----------
+    lambdas : sequence of float
+        At least 2 gains.
+    allow_nonpositive : bool, default False
+        Accept non-finite and non-positive values (otherwise each must be finite and > 0).
+
+    Returns
+    -------
+    tuple of float
+        The gains, in the given order.
+
+    Raises
+    ------
+    ParameterError
+        Not a sequence of numbers, fewer than 2 gains, or (unless allowed) a gain not finite and > 0.
+    """
     try:
         vals = tuple(float(x) for x in lambdas)
     except (TypeError, ValueError) as exc:

@@ -48,6 +48,7 @@ class SimResult:
     errors: np.ndarray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of the fields, without the traces ``t`` and ``errors``."""
         return {
             "order": self.order,
             "lambdas": list(self.lambdas),
@@ -90,6 +91,27 @@ def default_tolerances(order: int, L: float, h: float, tol_scale: float = 1.0) -
     under the adversarial disturbance (hundreds of times the band within the
     run), and an inexact one keeps an ``h``-independent bias that the band
     eventually excludes.
+
+    Parameters
+    ----------
+    order : int
+        Differentiator order ``n`` (>= 1).
+    L : float
+        Lipschitz constant (bound on ``|d^(n)|``).
+    h : float
+        Step [s].
+    tol_scale : float, default 1.0
+        Factor on the whole band.
+
+    Returns
+    -------
+    tuple of float
+        ``n + 1`` tolerances, for ``e_0 .. e_n``.
+
+    Raises
+    ------
+    ParameterError
+        ``order`` not an integer >= 1.
     """
     n = check_order(order)
     return tuple(float(tol_scale) * float(L) * float(h) ** ((n + 1 - i) / (n + 1)) for i in range(n + 1))
@@ -160,6 +182,48 @@ def simulate_error(
     one sine period for ``"sine"``), so a run that only enters the band at
     its end does not count.  ``T`` defaults to ``max(20 s, hold + 10 s)`` for
     the bang-bang classes and to ``max(20 s, 2 sine periods)`` for ``"sine"``.
+
+    Parameters
+    ----------
+    order : int
+        Differentiator order ``n`` (>= 1).
+    lambdas : sequence of float
+        Recursive gains ``lambda_0..lambda_n``, paper order (not required positive here).
+    L : float
+        Lipschitz constant of the observer (finite, > 0).
+    h : float, default 1e-3
+        Euler step [s] (finite, > 0).
+    T : float, optional
+        Run length [s]; default as above.
+    disturbance : {"worst", "adversarial", "sine"}, default "worst"
+        Disturbance class, as above.
+    lipschitz_factor : float, default 1.0
+        ``max|d^(n)|`` as a multiple of ``L``.
+    switch_period : float, default 1.0
+        Time between sign switches of ``"worst"`` [s].
+    sine_omega : float, default 1.0
+        Angular frequency of ``"sine"`` [rad/s].
+    d_init : sequence of float, optional
+        Initial ``d, d', ..., d^(n-1)`` (``n`` values; for ``"sine"`` only ``d_init[0]``, the offset, is used).
+    tol_scale : float, default 1.0
+        Factor on :func:`default_tolerances` (ignored when ``tolerances`` is given).
+    tolerances : sequence of float, optional
+        ``n + 1`` explicit tolerances on ``|e_0| .. |e_n|``.
+    hold : float, optional
+        Time [s] the errors must stay in the band before the end; default as above.
+    keep_traces : bool, default False
+        Keep the time vector and the error history in the result.
+
+    Returns
+    -------
+    SimResult
+        Convergence time, error statistics and, with ``keep_traces``, ``t`` (N+1,) and ``errors`` (N+1, n+1).
+
+    Raises
+    ------
+    ParameterError
+        Bad ``order``, wrong number of gains, tolerances or ``d_init`` values, ``L`` or ``h`` not finite
+        and > 0, or an unknown ``disturbance``.
     """
     n = check_order(order)
     lam = as_gains(lambdas, allow_nonpositive=True)
@@ -316,7 +380,31 @@ def lipschitz_margin(
     factors: Sequence[float] = (1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 8.0),
     **kw: Any,
 ) -> dict[str, Any]:
-    """Largest ``lipschitz_factor`` on a grid for which :func:`simulate_error` still converges."""
+    """Largest ``lipschitz_factor`` on a grid for which :func:`simulate_error` still converges.
+
+    The grid is flown in the given order and stops at the first factor that fails.
+
+    Parameters
+    ----------
+    order : int
+        Differentiator order ``n`` (>= 1).
+    lambdas : sequence of float
+        Recursive gains ``lambda_0..lambda_n``, paper order.
+    L : float
+        Lipschitz constant of the observer.
+    disturbance : {"adversarial", "worst", "sine"}, default "adversarial"
+        Disturbance class of :func:`simulate_error`.
+    factors : sequence of float, default (1.0, 1.5, ..., 8.0)
+        The ``lipschitz_factor`` grid, increasing.
+    **kw
+        Further keywords of :func:`simulate_error` (``h``, ``T``, ...).
+
+    Returns
+    -------
+    dict
+        ``largest_converging_factor`` (None if the first fails), ``runs`` (factor, converged, t_conv per
+        run flown) and ``disturbance``.
+    """
     rows = []
     best = None
     for f in factors:

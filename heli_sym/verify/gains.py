@@ -93,6 +93,13 @@ def _open_unit(check_id: str, title: str, value: float, name: str) -> Check:
 def csmc_checks(csmc: CSMCGains, surface: SurfaceGains) -> list[Check]:
     """Conditions of the continuous SMC, eq. (32)-(35).
 
+    Parameters
+    ----------
+    csmc : CSMCGains
+        CSMC gains (``K_P`` diagonal, ``alpha1``, ``alpha2``, ``K_psi``).
+    surface : SurfaceGains
+        Sliding-surface gains; only ``lambda4`` (yaw surface, eq. 33) is read.
+
     Returns
     -------
     list of Check
@@ -114,6 +121,7 @@ def smc_checks(smc: SMCGains, disturbance_bound: Sequence[float] | None = None) 
     Parameters
     ----------
     smc : SMCGains
+        Gains of the switching SMC (``K_P`` diagonal, ``K_psi``).
     disturbance_bound : sequence of 4 floats, optional
         ``sup |Delta_i|`` of the lumped disturbance in ``sigma_dot`` for
         x, y, z and yaw.  If given, ``smc.reaching`` is computed
@@ -125,6 +133,11 @@ def smc_checks(smc: SMCGains, disturbance_bound: Sequence[float] | None = None) 
     -------
     list of Check
         ``smc.K_P.positive_definite``, ``smc.K_psi`` and, with a bound, ``smc.reaching``.
+
+    Raises
+    ------
+    ValueError
+        ``disturbance_bound`` not 4 finite values >= 0.
     """
     out = [
         _positive_diag("smc.K_P.positive_definite", "SMC K_P positive definite", smc.K_P, "K_P"),
@@ -148,6 +161,11 @@ def smc_checks(smc: SMCGains, disturbance_bound: Sequence[float] | None = None) 
 
 def endo_checks(endo: ENDOGains) -> list[Check]:
     """Conditions of the ENDO-SMC comparison controller.
+
+    Parameters
+    ----------
+    endo : ENDOGains
+        ENDO-SMC gains (``K_P`` diagonal, ``K_psi``, observer poles ``pole_d1..pole_d3`` [rad/s]).
 
     Returns
     -------
@@ -222,6 +240,12 @@ def eq47_check(surface: SurfaceGains) -> Check:
     ``mu = lambda_max((A + A^T)/2)``, attained at its unit eigenvector ``v``:
     ``v^T A v = mu``.
 
+    Parameters
+    ----------
+    surface : SurfaceGains
+        Sliding-surface gains; ``A`` is their companion matrix
+        (:func:`heli_sym.verify.surface.companion_matrix`).
+
     Returns
     -------
     Check
@@ -256,6 +280,7 @@ def gain_checks(gains: GainSet, *, disturbance_bound: Sequence[float] | None = N
     Parameters
     ----------
     gains : GainSet
+        The full gain set (its ``csmc``, ``smc``, ``endo`` and ``surface`` sections are read).
     disturbance_bound : sequence of 4 floats, optional
         Passed to :func:`smc_checks`.
 
@@ -264,6 +289,13 @@ def gain_checks(gains: GainSet, *, disturbance_bound: Sequence[float] | None = N
     list of Check
         :func:`csmc_checks`, :func:`smc_checks`, :func:`endo_checks`,
         :func:`eq38_check` (CSMC ``K_P``, ``alpha_1``), :func:`eq47_check`.
+
+    Raises
+    ------
+    TypeError
+        ``gains`` is not a :class:`~heli_sym.params.GainSet`.
+    ValueError
+        ``disturbance_bound`` not 4 finite values >= 0.
     """
     if not isinstance(gains, GainSet):
         raise TypeError(f"expected GainSet, got {type(gains).__name__}")

@@ -197,7 +197,20 @@ class ErrorSystem:
 
 
 def characteristic_polynomial(A: sp.Matrix, s: sp.Symbol = S) -> sp.Expr:
-    """``det(s I - A)``, expanded (Berkowitz determinant)."""
+    """``det(s I - A)``, expanded (Berkowitz determinant).
+
+    Parameters
+    ----------
+    A : sympy.Matrix
+        Square matrix (symbolic entries allowed).
+    s : sympy.Symbol, default ``s``
+        The variable of the polynomial.
+
+    Returns
+    -------
+    sympy.Expr
+        The characteristic polynomial, monic in ``s``, expanded.
+    """
     n = A.shape[0]
     return sp.expand((s * sp.eye(n) - A).det(method="berkowitz"))
 
@@ -209,12 +222,18 @@ def position_error_system(axis: str) -> ErrorSystem:
     Parameters
     ----------
     axis : {"x", "y", "z"}
+        The position axis.
 
     Returns
     -------
     ErrorSystem
         State ``(e1, e2, e3)`` (the barred errors of the proof with exact
         estimates), gains ``(lambda_1j, lambda_2j, lambda_3j)``.
+
+    Raises
+    ------
+    ValueError
+        ``axis`` not one of :data:`AXES`.
     """
     if axis not in AXES:
         raise ValueError(f"axis must be one of {AXES}, got {axis!r}")
@@ -232,7 +251,13 @@ def position_error_system(axis: str) -> ErrorSystem:
 
 @functools.lru_cache(maxsize=None)
 def yaw_error_system() -> ErrorSystem:
-    """Sliding-mode error dynamics of yaw, eq. (33): ``e1' = e2`` with ``e2 + lambda_4 e1 = 0``."""
+    """Sliding-mode error dynamics of yaw, eq. (33): ``e1' = e2`` with ``e2 + lambda_4 e1 = 0``.
+
+    Returns
+    -------
+    ErrorSystem
+        State ``(e_psi1,)``, gain ``(lambda_4,)``, ``A = [[-lambda_4]]``.
+    """
     e1, e2 = sp.symbols("e_psi1 e_psi2", real=True)
     l4 = sp.Symbol("lambda_4", real=True)
     sigma = e2 + l4 * e1
@@ -247,6 +272,16 @@ def companion_matrix(surface: SurfaceGains) -> np.ndarray:
 
     Built from the derived per-axis blocks: state order
     ``(e_xi1, e_xi2, e_xi3)`` with each a 3-vector (x, y, z), as in the paper.
+
+    Parameters
+    ----------
+    surface : SurfaceGains
+        Sliding-surface gains; the diagonals ``Lambda1``, ``Lambda2``, ``Lambda3`` are read.
+
+    Returns
+    -------
+    numpy.ndarray, shape (9, 9)
+        The companion matrix ``A`` (float).
     """
     A = np.zeros((9, 9))
     for j, axis in enumerate(AXES):
@@ -366,6 +401,11 @@ def hurwitz_check(system: ErrorSystem, values: Sequence[float], *, check_id: str
         ``condition_holds``, ``roots`` ([re, im] pairs, from the exact
         polynomial), ``eigenvalues`` ([re, im] of the numeric ``A``),
         ``routh_hurwitz``, ``eig_hurwitz``.
+
+    Raises
+    ------
+    ValueError
+        ``values`` does not have one value per gain of ``system``.
     """
     vals = [float(v) for v in values]
     if len(vals) != len(system.gains):
@@ -426,6 +466,16 @@ def lambda_positive_check(surface: SurfaceGains) -> Check:
 
     The gains are stored as diagonals, so the matrices are diagonal by
     construction; positive definiteness is then "every entry > 0".
+
+    Parameters
+    ----------
+    surface : SurfaceGains
+        Sliding-surface gains; ``Lambda1``, ``Lambda2``, ``Lambda3`` are read.
+
+    Returns
+    -------
+    Check
+        ``surface.Lambda.positive_definite``: ``pass`` iff every entry is > 0; ``data`` has the eigenvalues.
     """
     mats = {name: np.diag(getattr(surface, name)) for name in ("Lambda1", "Lambda2", "Lambda3")}
     eig = {name: np.linalg.eigvalsh(M).tolist() for name, M in mats.items()}
@@ -447,12 +497,18 @@ def surface_checks(surface: SurfaceGains | GainSet) -> list[Check]:
     Parameters
     ----------
     surface : SurfaceGains or GainSet
+        The surface gains, or a gain set whose ``surface`` section is used.
 
     Returns
     -------
     list of Check
         ``surface.Lambda.positive_definite``, ``hurwitz.position.x``,
         ``hurwitz.position.y``, ``hurwitz.position.z``, ``hurwitz.yaw``.
+
+    Raises
+    ------
+    TypeError
+        ``surface`` is neither a :class:`~heli_sym.params.SurfaceGains` nor a :class:`~heli_sym.params.GainSet`.
     """
     if isinstance(surface, GainSet):
         surface = surface.surface
