@@ -217,7 +217,7 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
         u_in[:] = u
         plant_buf.set_arg(3, memoryview(wind[k * m:(k + 1) * m]))
         plant_eval()
-        S_all, d_true = S_out.T, d_out.T  # views of the reused output buffers: copied below where kept
+        S_all = S_out.T  # a view of the reused output buffer: copied below where kept
         states = np.hstack([S[:, None], S_all[:, :-1]]).T
         if not np.all(np.isfinite(S_all)) or np.max(np.abs(S_all[0:3])) > 1e4:
             raise SimulationError(f"run stopped at t = {t_k:.3f} s: the MPC flight diverged "

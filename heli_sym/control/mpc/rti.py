@@ -274,7 +274,7 @@ def rti_step_function(nlp: dict[str, Any], F: ca.Function, hess_diag: np.ndarray
     if qp not in RTI_QP:
         raise ValueError(f"RTI QP solver: choose one of {', '.join(RTI_QP)}, got {qp!r}")
     w, p, f = nlp["x"], nlp["p"], nlp["f"]
-    nw, ng, blk = w.numel(), (N + 1) * NX, NX + NU
+    nw, ng = w.numel(), (N + 1) * NX
     W, P = ca.MX.sym("x0", nw), ca.MX.sym("p", p.numel())
     LX, LG = ca.MX.sym("lam_x0", nw), ca.MX.sym("lam_g0", ng)
     gf = ca.Function(f"{name}_grad", [w, p], [ca.gradient(f, w)], ["w", "p"], ["grad_f"])(W, P)
