@@ -2,13 +2,18 @@
 CSMC + FTDO helicopter controller (see README.md).
 
 The public entry points are imported lazily so that ``import heli_sym`` stays
-fast; each lives in the module of its pipeline stage:
+fast; each lives in the module of its pipeline stage (``_LAZY`` below, the one
+list; this facade is the only import that names later stages from the core):
 
-* :func:`derive`    -- :mod:`heli_sym.model.derivation`
-* :func:`verify`    -- :mod:`heli_sym.verify.run`
-* :func:`simulate`  -- :mod:`heli_sym.sim.loop`
-* :func:`compare`   -- :mod:`heli_sym.analysis.compare`
-* :func:`reproduce` -- :mod:`heli_sym.analysis.reproduce`
+* :func:`derive`       -- :mod:`heli_sym.verify.claims` (the derivation with every printed equation
+  checked; the terms alone are :func:`heli_sym.model.derivation.derive_terms`)
+* :func:`verify`       -- :mod:`heli_sym.verify.run`
+* :func:`simulate`     -- :mod:`heli_sym.sim.loop`
+* :func:`compare`      -- :mod:`heli_sym.analysis.compare`
+* :func:`export`       -- :mod:`heli_sym.codegen.export`
+* :func:`build_report` -- :mod:`heli_sym.report.build`
+* :func:`montecarlo`, :func:`sweep` -- :mod:`heli_sym.campaign`
+* :func:`reproduce`    -- :mod:`heli_sym.analysis.reproduce`
 """
 
 from __future__ import annotations

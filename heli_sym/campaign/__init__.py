@@ -21,12 +21,15 @@ function was already in the worker's memo at task start (``cache_hit``) and
 its wall time; ``summary["compiled_once_per_worker"]`` says whether every
 worker built each function at most once.  Without the warm-up the first task
 of each controller on a worker builds it and the later ones reuse it.  The
-warm-up is a set of ordinary tasks pinned to each worker (not a
-``WorkerPlugin`` or ``client.run``: those run in the worker's event-loop
-thread, and a compile of several seconds there stalls its heartbeats); a
-worker that joins an existing cluster later builds on its first task, which
-its ``cache_hit`` shows.  The LocalCluster leaves out dask's
-``MALLOC_TRIM_THRESHOLD_`` worker setting (see :func:`heli_sym.campaign.runner.local_cluster`).
+warm-up builds each function in an ordinary task the scheduler may place anywhere (no task is
+pinned to a worker address: a worker lost during the warm-up would leave its pinned tasks
+waiting for good), then loads it on every worker by one ``client.run`` of
+:func:`heli_sym.campaign.runner.warm_here`, which loads from the disk cache or the shipped
+bytes in a thread beside the worker's event loop, so a long load does not stall its
+heartbeats (:func:`heli_sym.campaign.runner.warm_workers`); a worker that joins an existing
+cluster later builds on its first task, which its ``cache_hit`` shows.  The
+LocalCluster's workers get heli-sym's heap policy instead of dask's
+``MALLOC_TRIM_THRESHOLD_`` (see :func:`heli_sym.campaign.runner.local_cluster`).
 
 Results
 -------

@@ -286,7 +286,7 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         if warmup:
             if ticker is not None:
                 ticker.stage = "warm-up: the compiled simulation built once, loaded on every worker"
-            info["warmup"] = warm_workers(client, specs, addrs)
+            info["warmup"] = warm_workers(client, specs)
         info["timing"]["warmup_s"] = time.perf_counter() - t0
         if ticker is not None:
             ticker.stage = None
@@ -538,7 +538,7 @@ def _sigint_ignored_while_spawning(n: int) -> Iterator[None]:
         signal.signal(signal.SIGINT, old)
 
 
-def warm_workers(client: Any, specs: list[dict[str, Any]], addrs: list[str]) -> list[dict[str, Any]]:
+def warm_workers(client: Any, specs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Build each distinct function once (anywhere), then load it on every worker from the disk cache.
 
     The C compiler thus runs once per function and campaign, and no other worker rebuilds the
@@ -558,8 +558,6 @@ def warm_workers(client: Any, specs: list[dict[str, Any]], addrs: list[str]) -> 
     client : distributed.Client
     specs : list of dict
         The campaign's specs; the first of each ``build_key`` is built.
-    addrs : list of str
-        Worker addresses at the start (unused: the loads run on whichever workers are alive).
 
     Returns
     -------

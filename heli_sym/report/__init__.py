@@ -10,13 +10,15 @@ Modules
 ``sections``           one module per section: its data and HTML
 ``verdicts``           the one verdict model (paper / heli-sym) computed from the sections' data
 ``findings``           the findings of Tables 1-2 with measured causes (counterfactual runs)
-``progress``           progress lines on stderr (tqdm bar on a terminal)
+``reproduction``       the reproduction study's section data (its quick space; attribution of each finding)
 ``provenance``         commit, versions, date; wall-clock timings kept apart from the data
 ``constants``          paper conventions and the report's thresholds
 ``markup``             HTML helpers (escaping, numbers, tables, badges)
 ``markdown_html``      Markdown (markdown-it-py + dollarmath) and LaTeX (latex2mathml) to HTML + MathML
 ``jsonable``           plain JSON values of the data
-``derivations``        the Markdown pages of ``derivations/``
+``derivations``        the Markdown pages of ``derivations/`` and the LaTeX of a derived formula
+``cache``              sections cached on disk by a content hash of their inputs
+``figures``            the one writer of a report figure (PNG and SVG beside the report, the PNG embedded)
 =====================  ===================================================================
 """
 

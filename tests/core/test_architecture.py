@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -125,3 +126,31 @@ def test_architecture_doc_names_every_subpackage():
     subpackages = sorted({p.parent.name for p in PKG.glob("*/__init__.py")})
     missing = [s for s in subpackages if f"**{s}/**" not in doc]
     assert not missing, f"docs/ARCHITECTURE.md does not describe {missing}"
+
+
+def _rooms(doc: str) -> dict[str, str]:
+    """The text of each bullet of ARCHITECTURE.md's "The rooms", keyed by its room (``core``, ``model``, ...)."""
+    rooms_text = doc.split("## The rooms", 1)[1].split("\n## ", 1)[0]
+    rooms: dict[str, str] = {}
+    for bullet in re.split(r"\n(?=- \*\*)", rooms_text):
+        m = re.match(r"- \*\*([a-z_.]+?)/?\*\*", bullet.strip())
+        if m:
+            rooms[m.group(1)] = bullet
+    return rooms
+
+
+def test_architecture_doc_names_every_module_in_its_room():
+    doc = (PKG.parent / "docs" / "ARCHITECTURE.md").read_text(encoding="utf-8")
+    rooms = _rooms(doc)
+    missing = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG)
+        if path.name in ("__init__.py", "__main__.py") or rel.parts[0] in ("templates", "data"):
+            continue
+        room = "core" if len(rel.parts) == 1 else rel.parts[0]
+        name = "cli.py" if rel.as_posix() == "cli.py" else path.stem
+        if room == "core" and name == "cli.py":
+            room = "cli.py"
+        if f"`{name}`" not in rooms.get(room, "") and not (room == "cli.py" and room in rooms):
+            missing.append(f"{rel} (room {room})")
+    assert not missing, "docs/ARCHITECTURE.md does not name: " + ", ".join(missing)
