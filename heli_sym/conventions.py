@@ -26,7 +26,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 __all__ = [
-    "H", "DURATIONS", "QUICK_DURATIONS", "PAPER_CONTROLLERS", "PAPER_TITLES", "SWITCHING_CONTROLLERS",
+    "PAPER_TITLE", "H", "DURATIONS", "QUICK_DURATIONS", "PAPER_CONTROLLERS", "PAPER_TITLES", "SWITCHING_CONTROLLERS",
     "MPC_CONTROLLERS", "REFERENCE_ORDER_NEEDED", "PAPER_TABLE_SCENARIO", "CHATTER_FLOOR", "STATE_NAMES",
     "INPUT_NAMES", "AXES", "UNITS", "PAPER_TABLE1", "PAPER_TABLE2", "CONVENTIONS", "conventions_markdown",
     "DOC_PATH",
@@ -44,6 +44,9 @@ def _frozen(d: Mapping[str, Any]) -> dict[str, Any]:
 
 
 _PAPER = _load("paper.toml")
+
+#: The verified paper's title, as printed.
+PAPER_TITLE: str = str(_PAPER["paper"]["title"])
 
 #: Controller and observer sample time, and the RK4 plant step [s].
 H: float = float(_PAPER["time"]["h"])

@@ -74,6 +74,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from heli_sym import __version__
+from heli_sym.conventions import PAPER_TITLE
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.report.constants import CONVENTIONS, DURATIONS, PAPER_CONTROLLERS, QUICK_DURATIONS
@@ -165,6 +166,7 @@ def _render_html(ctx: Context, sections: list[dict[str, Any]], summary: dict[str
             text = text.replace("{n_section_errors}", str(summary["n_section_errors"]))
         s["html_safe"] = markupsafe.Markup(text)
     return tpl.render(sections=sections, summary=summary, version=__version__, seed=ctx.seed, quick=ctx.quick,
+                      paper_title=PAPER_TITLE,
                       date=ctx.provenance["date_utc"], commit=ctx.provenance["git"]["commit"])
 
 

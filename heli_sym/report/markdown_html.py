@@ -35,9 +35,16 @@ def latex_to_mathml(tex: str, display: bool = False) -> str:
     from latex2mathml.converter import convert
 
     try:
-        return convert(tex.strip(), display="block" if display else "inline")
+        out = convert(tex.strip(), display="block" if display else "inline")
     except Exception:  # noqa: BLE001 - a formula latex2mathml cannot read stays readable as text
         return f'<code class="math-error">{esc(tex.strip())}</code>'
+    # a bracketed matrix is drawn by the page's CSS (mtable.bmatrix): a stretched "[" needs a math font with
+    # an OpenType MATH table, which many systems lack (the bracket then stays one line high beside the rows)
+    return _BRACKET_CLOSE.sub("</mtable>", _BRACKET_OPEN.sub('<mtable class="bmatrix">', out))
+
+
+_BRACKET_OPEN = re.compile(r"<mo(?: [^>]*)?>(?:\[|&#x0005B;)</mo><mtable>")
+_BRACKET_CLOSE = re.compile(r"</mtable><mo(?: [^>]*)?>(?:\]|&#x0005D;)</mo>")
 
 
 def _parser(link_map: dict[str, str], heading_offset: int) -> Any:

@@ -12,7 +12,7 @@ import numpy as np
 
 from heli_sym.report.jsonable import jsonable
 
-__all__ = ["esc", "slug", "num", "table", "status_badge", "verdict_badge", "kv", "compact",
+__all__ = ["printed", "esc", "slug", "num", "table", "status_badge", "verdict_badge", "kv", "compact",
            "render_generic"]
 
 
@@ -72,6 +72,24 @@ def num(v: Any, digits: int = 4) -> str:
     if 1e-3 <= abs(v) < 1e5:
         return f"{v:.{digits}g}"
     return f"{v:.{max(digits - 1, 1)}e}"
+
+
+def printed(v: Any) -> str:
+    """A number as the paper prints it: the shortest digits that read back as the same float.
+
+    Parameters
+    ----------
+    v : object
+        A transcribed value (``None`` is ``-``; anything else not a number passes through :func:`num`).
+
+    Returns
+    -------
+    str
+        ``1.2816`` stays ``1.2816`` (:func:`num` would round it to ``1.282``).
+    """
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(float(v)):
+        return num(v)
+    return repr(float(v)).removesuffix(".0")
 
 
 def table(headers: list[str], rows: list[list[str]], cls: str = "", row_ids: list[str] | None = None,

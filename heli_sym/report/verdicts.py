@@ -255,7 +255,8 @@ def _paper_checks(sections: dict[str, Any]) -> list[dict[str, Any]]:
     if der is not None:
         out += [claim_verdict(c) for c in der["claims"]]
     elif r is not None:
-        out += [claim_verdict(c, f"#cond-{slug(c['id'])}") for c in r["checks"] if c["id"].startswith("claim.")]
+        # section 3 leaves the claims to section 2, which failed: the verdicts themselves carry the claims' details
+        out += [claim_verdict(c, "#sec-derivations") for c in r["checks"] if c["id"].startswith("claim.")]
     else:
         out.append(make_verdict("claims", "paper", "not-checkable", "The printed equations (2)-(9) and section 2.2",
                                 why or why_c, "#sec-derivations"))
@@ -328,7 +329,8 @@ def compute_verdicts(sections: dict[str, dict[str, Any]], quick: bool = False) -
         fails = [c for c in cs if c["status"] == "fail"]
         warns = [c for c in cs if c["status"] == "warn"]
         verdict = "fails" if fails else "deviates" if warns else "holds"
-        reason = (f"{len(cs) - len(fails) - len(warns)} hold, {len(fails)} fail, {len(warns)} deviate"
+        reason = (f"of {len(cs)} gain conditions {len(cs) - len(fails) - len(warns)} hold, {len(fails)} fail, "
+                  f"{len(warns)} deviate"
                   + (f"; failing: {', '.join(c['id'] for c in fails)}" if fails else "")
                   + (f"; deviating: {', '.join(c['id'] for c in warns)}" if warns else ""))
         out.append(_v("gains_printed", claim, verdict, reason, "#conditions-table"))

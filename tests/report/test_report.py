@@ -115,6 +115,29 @@ def test_every_section_is_present_with_its_anchor(built: dict) -> None:
             assert ref[1:] in p.ids, ref
 
 
+def test_a_link_named_section_n_lands_in_section_n(built: dict) -> None:
+    html_text = built["html"]
+    starts = [(m.start(), m.group(1)) for m in re.finditer(r'<section class="report" id="sec-([a-z_]+)"', html_text)]
+    numbers = {sid: i + 1 for i, (sid, _, _) in enumerate(report.SECTIONS)}
+    links = re.findall(r'<a href="#([^"]+)">section (\d+)</a>', html_text)
+    assert links  # the conditions section points at the corrections
+    for target, n in links:
+        at = html_text.index(f'id="{target}"')
+        home = [sid for pos, sid in starts if pos <= at][-1]
+        assert numbers[home] == int(n), (target, n, home)
+
+
+def test_header_names_the_paper_and_tables_show_its_values_as_printed(built: dict) -> None:
+    from heli_sym.conventions import PAPER_TABLE1, PAPER_TABLE2, PAPER_TITLE
+
+    assert PAPER_TITLE in built["html"]
+    tables = built["html"][built["html"].index('id="sec-tables"'):built["html"].index('id="sec-montecarlo"')]
+    for paper in (PAPER_TABLE1, PAPER_TABLE2):
+        for row in paper.values():
+            for v in row.values():
+                assert f"<td>{v!r}</td>" in tables or f">{v!r}<" in tables, v  # 1.2816, not 1.282
+
+
 def test_every_figure_is_embedded_and_written(built: dict, png_size) -> None:
     assert built["json"]["sections"]["simulations"]["status"] == "ok"
     figs = built["json"]["sections"]["simulations"]["data"]["figures"]
@@ -478,7 +501,9 @@ def test_markdown_to_html() -> None:
     assert "a_b" in out and "$5" in out and "&lt;=" in out and "&lt;tag&gt;" in out
     assert '<math xmlns="http://www.w3.org/1998/Math/MathML" display="inline">' in out
     assert '<div class="math-block"><math xmlns="http://www.w3.org/1998/Math/MathML" display="block">' in out
-    assert "<mtable>" in out and "\\begin" not in out and "\\dot" not in out
+    assert "\\begin" not in out and "\\dot" not in out
+    # a bracketed matrix: the page's CSS draws the brackets (no one-line "[" beside the rows without a math font)
+    assert '<mtable class="bmatrix">' in out and "&#x0005B;" not in out and "&#x0005D;" not in out
     assert "<td><code>x</code></td>" in out and "1 | 2" in out
     assert '<a href="#deriv-02">page</a>' in out and 'href="https' not in out
     assert "heli-sym derive" in out and "<pre><code" in out

@@ -7,6 +7,7 @@ from typing import Any
 from heli_sym.report.constants import REFERENCE_ORDER_NEEDED
 from heli_sym.report.context import Context, error_message
 from heli_sym.report.markup import compact, esc, num, slug, table, verdict_badge
+from heli_sym.report.outline import NUMBER
 from heli_sym.report.verdicts import check_verdict
 
 __all__ = ["GAIN_SETS", "section_conditions"]
@@ -38,7 +39,7 @@ def _counts(gain_set: str, checks: list[dict[str, Any]]) -> str:
         n = {s: sum(v["kind"] == kind and v["status"] == s for v in vs) for s in statuses}
         if any(n.values()):
             parts.append(f"{kind} " + ", ".join(f"{k} {x}" for k, x in n.items() if x))
-    return "; ".join(parts)
+    return f"{len(checks)} checks, " + "; ".join(parts)
 
 
 def section_conditions(ctx: Context) -> dict[str, Any]:
@@ -65,19 +66,25 @@ def section_conditions(ctx: Context) -> dict[str, Any]:
     if results:
         ids: list[str] = []
         by: dict[str, dict[str, dict[str, Any]]] = {g: {} for g in results}
-        for g, r in results.items():
-            for c in r["checks"]:
+        # the derivation's claims do not depend on the gains: section 2 shows them once (and section 1 judges them)
+        shown = {g: [c for c in r["checks"] if not c["id"].startswith("claim.")] for g, r in results.items()}
+        for g, checks in shown.items():
+            for c in checks:
                 by[g][c["id"]] = c
                 if c["id"] not in ids:
                     ids.append(c["id"])
-        order = {g: [c["id"] for c in r["checks"]] for g, r in results.items()}
+        order = {g: [c["id"] for c in checks] for g, checks in shown.items()}
         ids.sort(key=lambda i: min((order[g].index(i) if i in order[g] else 10 ** 6) for g in results))
         summ = " &middot; ".join(
-            f"<strong>{esc(g)}</strong>: " + _counts(g, r["checks"]) for g, r in results.items())
+            f"<strong>{esc(g)}</strong>: " + _counts(g, checks) for g, checks in shown.items())
         parts.append(f'<h3 id="conditions-table">Design conditions, printed and default gains</h3><p>{summ}. '
                      "Every check of the printed gains, and the claims, proof bounds and premises of the paper in the default "
                      "column, are findings about the paper (flag badges: holds / deviates / fails); the other checks "
-                     "of <code>default</code> are heli-sym's own (square badges: pass / warn / fail).</p>")
+                     "of <code>default</code> are heli-sym's own (square badges: pass / warn / fail). These counts are of "
+                     "checks, one per row and gain set; section 1 counts findings, each of which gathers one or more of "
+                     "these checks (the printed-gains finding, for one, gathers every gain condition of "
+                     "<code>paper-printed</code>). The derivation's claims, the same for every gain set, are in "
+                     f'<a href="#claims">section {NUMBER["derivations"]}</a>.</p>')
         rows = []
         for i in ids:
             title = next(by[g][i]["title"] for g in results if i in by[g])
@@ -96,7 +103,7 @@ def section_conditions(ctx: Context) -> dict[str, Any]:
             parts.append("<p>Corrections in effect in <code>default</code>: " + "; ".join(
                 f"<code>{esc(c['section'])}.{esc(c['field'])}</code> {esc(compact(c['printed']))} &rarr; "
                 f"{esc(compact(c['corrected']))}" for c in results["default"]["corrections"])
-                + ' (see <a href="#corrections">section 8</a>).</p>')
+                + f' (see <a href="#corrections">section {NUMBER["assumptions"]}</a>).</p>')
     smooth: dict[str, Any] = {}
     try:
         smooth = _smoothness_data()

@@ -6,7 +6,7 @@ import hashlib
 from typing import Any
 
 from heli_sym.report.context import Context, error_message
-from heli_sym.report.markdown_html import markdown_to_html
+from heli_sym.report.markdown_html import latex_to_mathml, markdown_to_html
 from heli_sym.report.markup import esc, slug, table, verdict_badge
 from heli_sym.report.verdicts import claim_verdict
 
@@ -14,9 +14,10 @@ __all__ = ["section_derivations"]
 
 
 def _mathml(expr: Any) -> str:
-    from sympy.printing.mathml import mathml
+    """Display MathML of a closed form, by the derivation pages' own route (their LaTeX names, then latex2mathml)."""
+    from heli_sym.report.derivations import formula_latex
 
-    return f'<math display="block">{mathml(expr, printer="presentation")}</math>'
+    return latex_to_mathml(formula_latex(expr), display=True)
 
 
 def _key_formulas(der: Any) -> list[tuple[str, str, Any]]:
@@ -52,6 +53,20 @@ def _size(expr: Any) -> str:
     if isinstance(expr, sp.MatrixBase):
         return f"{expr.shape[0]} x {expr.shape[1]} matrix, {sp.count_ops(expr)} operations"
     return f"{sp.count_ops(expr)} operations"
+
+
+def _det_cell(det: str | None) -> str:
+    """det D as inline MathML (the sympy string when it does not parse back)."""
+    import sympy as sp
+
+    from heli_sym.report.derivations import formula_latex
+
+    if not det:
+        return "-"
+    try:
+        return latex_to_mathml(formula_latex(sp.sympify(det)))
+    except (sp.SympifyError, TypeError, ValueError, SyntaxError):
+        return f"<code>{esc(det)}</code>"
 
 
 def _page_summary(name: str, text: str) -> str:
@@ -91,7 +106,8 @@ def section_derivations(ctx: Context) -> dict[str, Any]:
     formulas["singular_set"] = {"description": "where the decoupling matrix is singular",
                                 "sympy": "; ".join(der.sympy_forms.get("singular_set", []))}
     parts = ['<h3 id="key-formulas">Key formulas (derived)</h3>',
-             "<p>Closed forms computed by heli-sym (sympy, MathML presentation markup). "
+             "<p>Closed forms computed by heli-sym (sympy; its LaTeX with the derivation pages' symbol names, shown as "
+             "MathML). "
              f"The decoupling matrix is singular where {esc(formulas['singular_set']['sympy'])}.</p>",
              table(["formula", "derived form"], rows, cls="formulas")]
     parts.append('<h3 id="claims">Printed equations vs the derivation</h3>')
@@ -104,7 +120,7 @@ def section_derivations(ctx: Context) -> dict[str, Any]:
                         [[esc(v["model"]), esc(v["n"]), esc(", ".join(map(str, v["degrees"]))), esc(v["total"]),
                           esc(v["zero_dynamics_dim"]), esc("{}-{}".format(*v["decoupling_rank"])),
                           esc("defined" if v["well_defined"] else "not defined"),
-                          f"<code>{esc(v['decoupling_det'] or '-')}</code>"] for v in rd.values()]))
+                          _det_cell(v["decoupling_det"])] for v in rd.values()]))
     pages: dict[str, str] = {}
     try:
         from heli_sym.report.derivations import render as render_pages

@@ -35,6 +35,35 @@ def _rows(verdicts: list[dict[str, Any]]) -> tuple[list[list[str]], list[str], l
     return rows, ids, attrs
 
 
+#: Characters of a finding's reason shown at a glance (its first clause, cut at a word).
+GLANCE_CHARS = 160
+
+
+def _first_clause(detail: str) -> str:
+    """The reason of a verdict up to its first ``;``, at most :data:`GLANCE_CHARS` characters (cut at a word)."""
+    text = detail.split("; ")[0].strip()
+    if len(text) <= GLANCE_CHARS:
+        return text
+    return text[:GLANCE_CHARS].rsplit(" ", 1)[0].rstrip(",:") + " ..."
+
+
+def _glance(verdicts: list[dict[str, Any]]) -> str:
+    """The findings that do not hold and heli-sym's checks that do not pass, one line each, linked to their rows."""
+    items = []
+    for kind, keep, label in (("paper", ("fails", "deviates"), "In the paper"),
+                              ("heli-sym", ("fail", "warn"), "In heli-sym")):
+        chosen = sorted((v for v in verdicts if v["kind"] == kind and v["status"] in keep),
+                        key=lambda v: keep.index(v["status"]))
+        if not chosen:
+            items.append(f"<li><strong>{label}</strong>: nothing that does not hold.</li>")
+            continue
+        lines = "".join(f'<li>{verdict_badge(kind, v["status"])} <a href="#summary-{slug(v["id"])}">{esc(v["title"])}'
+                        f'</a> &mdash; <span class="muted">{esc(_first_clause(v["detail"]))}</span></li>'
+                        for v in chosen)
+        items.append(f"<li><strong>{label}</strong> ({len(chosen)}):<ul>{lines}</ul></li>")
+    return '<div class="glance" id="summary-glance"><h3>At a glance</h3><ul>' + "".join(items) + "</ul></div>"
+
+
 def section_summary(ctx: Context) -> dict[str, Any]:
     """Section 1: the counts of every verdict, the paper's findings by topic, heli-sym's non-passing checks.
 
@@ -58,7 +87,7 @@ def section_summary(ctx: Context) -> dict[str, Any]:
                          f'<strong>{counts[kind][s]}</strong></span>' for s in statuses)
         boxes.append(f'<div class="countbox kind-{kind}"><p class="kindlabel">{label}</p><p>{cells}</p></div>')
     head = ('<div class="counts">' + "".join(boxes) + "</div>"
-            + '<p class="counts-note">section errors: <strong><span id="n-section-errors">{n_section_errors}'
+            + '<p class="counts-note">Section errors: <strong><span id="n-section-errors">{n_section_errors}'
               "</span></strong>. A flag badge is a finding about the paper (its equations, gains, proof, tables); "
               "a square badge is a check of heli-sym itself (default gains, completed runs, generated code). "
               "Only heli-sym failures and section errors make <code>heli-sym report</code> exit 1.</p>"
@@ -66,7 +95,7 @@ def section_summary(ctx: Context) -> dict[str, Any]:
                f"(hover {num(ctx.durations['hover'])} s, maneuver {num(ctx.durations['maneuver'])} s); "
                "simulation verdicts are a first look only.</p>" if ctx.quick else ""))
     paper = [v for v in verdicts if v["kind"] == "paper"]
-    parts = [head, '<h3 id="summary-paper">Findings about the paper</h3>']
+    parts = [head, _glance(verdicts), '<h3 id="summary-paper">Findings about the paper</h3>']
     for i, (_, heading) in enumerate(GROUPS):
         vs = [v for v in paper if _group(v["id"]) == i]
         if not vs:

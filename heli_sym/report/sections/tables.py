@@ -9,7 +9,7 @@ import math
 from heli_sym.report.constants import DURATIONS, PAPER_CONTROLLERS, T1_COLS, T2_COLS
 from heli_sym.report.context import Context, error_message
 from heli_sym.report.findings import findings_html, measured_findings
-from heli_sym.report.markup import esc, num, table, verdict_badge
+from heli_sym.report.markup import esc, num, printed, table, verdict_badge
 from heli_sym.report.reproduction import report_study, study_causes, study_figures, study_html
 from heli_sym.report.verdicts import RATIO_LIMIT
 
@@ -85,11 +85,11 @@ def _seed_runs(ctx: Context) -> list[dict[str, Any]]:
 def _cell(rep: Any, pap: Any) -> tuple[str, str, str]:
     """(reproduced, printed, ratio) cells; a ratio beyond RATIO_LIMIT is marked."""
     if rep is None or pap in (None, 0):
-        return esc(num(rep)), esc(num(pap)), "-"
+        return esc(num(rep)), esc(printed(pap)), "-"
     ratio = float(rep) / float(pap)
     far = not 1 / RATIO_LIMIT <= ratio <= RATIO_LIMIT
     cell = f'<span class="far-mark">{esc(num(ratio, 3))}</span>' if far else esc(num(ratio, 3))
-    return esc(num(rep)), esc(num(pap)), ("far:" if far else "") + cell
+    return esc(num(rep)), esc(printed(pap)), ("far:" if far else "") + cell
 
 
 def _ordering(rows: list[dict[str, Any]], cols: tuple[str, ...]) -> dict[str, Any]:
