@@ -15,7 +15,7 @@ import numpy as np
 from heli_sym.plots.flights import FIGURE_NUMBERS, figure_keys
 from heli_sym.plots.style import has_sliding_surface, is_switching
 
-__all__ = ["CAPTIONS", "figure_captions"]
+__all__ = ["CAPTIONS", "CHATTER_WINDOW_S", "CHATTER_QUANTILE", "figure_captions"]
 
 #: Caption templates per figure kind; ``{paper}`` becomes "the paper's Fig. N" (or "no paper figure").
 CAPTIONS: dict[str, str] = {
@@ -46,8 +46,19 @@ CAPTIONS: dict[str, str] = {
 }
 
 
+#: Moving-average window taken out of CSMC's d_2 estimation error before its chattering is measured [s].
+CHATTER_WINDOW_S = 0.01
+#: Share of the second half's samples whose chattering lies within the quoted amplitude.
+CHATTER_QUANTILE = 0.95
+
+
 def _d2_chatter(results: dict[str, Any]) -> float | None:
-    """Half the peak-to-peak of CSMC's d_2 estimation error over the second half of the run."""
+    """Chattering amplitude of CSMC's d_2 estimates over the second half of the run.
+
+    The error's :data:`CHATTER_WINDOW_S` moving average is taken out (what is left is the
+    sample-rate chattering, not a transient after a reference breakpoint), and the
+    :data:`CHATTER_QUANTILE` quantile of what remains is quoted, over the three axes.
+    """
     r = results.get("csmc")
     if r is None or r.t.size < 4:
         return None
@@ -55,7 +66,15 @@ def _d2_chatter(results: dict[str, Any]) -> float | None:
     err = np.asarray(r.d_hat[half:, 3:6], float) - np.asarray(r.d_true[half:, 3:6], float)
     if not np.all(np.isfinite(err)):
         return None
-    return float(0.5 * np.max(np.ptp(err, axis=0)))
+    n = int(round(CHATTER_WINDOW_S / float(r.t[1] - r.t[0])))
+    n += 1 - n % 2  # odd: the average is centred on a sample
+    if err.shape[0] <= 2 * n:
+        return None
+    kernel = np.ones(n)
+    kernel[[0, -1]] = 0.5  # trapezoidal weights: the average of a sample-rate alternation is exactly 0
+    kernel /= kernel.sum()
+    fast = [err[n // 2: err.shape[0] - n // 2, j] - np.convolve(err[:, j], kernel, mode="valid") for j in range(3)]
+    return float(max(np.quantile(np.abs(f), CHATTER_QUANTILE) for f in fast))
 
 
 def figure_captions(results: dict[str, Any], scenario_name: str) -> dict[str, str]:
@@ -81,9 +100,10 @@ def figure_captions(results: dict[str, Any], scenario_name: str) -> dict[str, st
         if kind == "disturbance":
             amp = _d2_chatter(results)
             if amp is not None:
-                text += (f" Here the d_2 estimates chatter about the truth by up to +-{amp:.2g} m/s^4 over the "
-                         "second half of the run (the first-order FTDO's discontinuous term at the 1 ms step), "
-                         "which the paper does not mention.")
+                text += (f" Here the d_2 estimates chatter about the truth by about +-{amp:.2g} m/s^4 over the "
+                         f"second half of the run ({CHATTER_QUANTILE:.0%} of the samples, once a "
+                         f"{CHATTER_WINDOW_S * 1e3:g} ms moving average is taken out; the first-order FTDO's "
+                         "discontinuous term at the 1 ms step), which the paper does not mention.")
         if kind == "surfaces":
             missing = [n for n in results if not has_sliding_surface(n)]
             if missing:

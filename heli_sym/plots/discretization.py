@@ -6,10 +6,12 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-__all__ = ["OKABE_ITO", "discretization_figure"]
+from heli_sym.plots.style import OKABE_ITO
 
-#: Okabe-Ito colour-blind-safe palette (orange, sky blue, bluish green, vermillion, blue, reddish purple).
-OKABE_ITO = ("#E69F00", "#56B4E9", "#009E73", "#D55E00", "#0072B2", "#CC79A7")
+__all__ = ["discretization_figure"]
+
+#: The colour of the i-th estimate (z_0, z_1, ...): the Okabe-Ito palette of plots.style.
+_COLOURS = tuple(OKABE_ITO[c] for c in ("orange", "sky blue", "bluish green", "vermillion", "blue", "reddish purple"))
 _LS = {"explicit-euler": "-", "implicit": "--", "livne-levant": ":"}
 _MARK = ("o", "s", "^", "D")
 
@@ -27,7 +29,7 @@ def discretization_figure(study: dict[str, Any]) -> Figure:
     matplotlib.figure.Figure
     """
     obs = study["observers"]
-    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    fig = Figure(figsize=(10, 6.2), layout="constrained")
     axes = fig.subplots(1, len(obs))
     for ax, (name, entry) in zip(axes, obs.items()):
         for method, d in entry["methods"].items():
@@ -35,12 +37,13 @@ def discretization_figure(study: dict[str, Any]) -> Figure:
                 pts = [(h, e) for h, e in zip(d["h_ms"], err) if e > 0]
                 if not pts:
                     continue
-                ax.loglog(*zip(*pts), color=OKABE_ITO[i], ls=_LS[method], marker=_MARK[i], ms=4,
+                ax.loglog(*zip(*pts), color=_COLOURS[i], ls=_LS[method], marker=_MARK[i], ms=4,
                           label=f"{d['estimates'][i]} {method} (slope {d['slope'][i]:.2f}, "
                                 f"Levant {d['expected_order'][i]})")
         ax.set_xlabel("sample time h [ms]")
         ax.set_ylabel("steady-state error max|estimate - f^(i)| [units of f^(i)]")
         ax.set_title(f"{name}, f = sin t")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
+        # below its panel: inside, the 6-12 entries covered the curves at h >= 1 ms
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), frameon=False)
     return fig

@@ -44,8 +44,8 @@ from heli_sym.fileio import atomic_write_bytes
 from heli_sym.plots.style import (REFERENCE_STYLE, SVG_HASHSALT, TRUTH_STYLE, controller_style, figure_file_bytes,
                                   has_sliding_surface, is_switching)
 
-__all__ = ["MAX_POINTS", "ZOOM_SECONDS", "FIGURE_NUMBERS", "DISTURBANCE_UNITS", "SIGMA_UNITS", "figure_keys",
-           "make_figures", "figure_bytes", "save_figures", "envelope"]
+__all__ = ["ESTIMATORS", "MAX_POINTS", "ZOOM_SECONDS", "FIGURE_NUMBERS", "DISTURBANCE_UNITS", "SIGMA_UNITS",
+           "drawn_controllers", "figure_keys", "make_figures", "figure_bytes", "save_figures", "envelope"]
 
 MAX_POINTS = 4000
 ZOOM_SECONDS = 1.0
@@ -124,8 +124,12 @@ def _legend(fig: Figure) -> None:
 
 
 def _zoom_window(t: np.ndarray) -> tuple[float, float]:
-    """A 1 s window in the middle of the run (the whole run if shorter)."""
-    T = float(t[-1]) if t.size else 0.0
+    """A 1 s window in the middle of the run (the whole run if shorter).
+
+    The run's length is its last sample plus one step (a 20 s run's samples end at 19.999 s), so the
+    window of a 20 s run is 9.5-10.5 s.
+    """
+    T = float(t[-1]) + (float(t[1] - t[0]) if t.size > 1 else 0.0) if t.size else 0.0
     if T <= ZOOM_SECONDS:
         return 0.0, T
     a = round(0.5 * T - 0.5 * ZOOM_SECONDS, 3)
@@ -145,8 +149,7 @@ def _fig_disturbance(results: dict[str, Any], title: str) -> Figure | None:
     fig, axes = _new(4, 2, title, (9.0, 8.5), sharex=True)
     flat = [axes[0, 0], axes[1, 0], axes[2, 0], axes[0, 1], axes[1, 1], axes[2, 1], axes[3, 0]]
     axes[3, 1].set_visible(False)
-    estimators = [(n, lab) for n, lab in (("csmc", "FTDO estimate (CSMC)"), ("endo-smc", "NDO estimate (ENDO-SMC)"))
-                  if n in results]
+    estimators = [(n, lab) for n, lab in ESTIMATORS if n in results]
     for i, (ax, n) in enumerate(zip(flat, names)):
         _plot(ax, ref.t, ref.d_true[:, i], **TRUTH_STYLE, label="true disturbance")
         for k, (c, lab) in enumerate(estimators):
@@ -252,6 +255,31 @@ def _freeze_layout(fig: Figure) -> None:
         ax.apply_aspect()
         ax.set_position(ax.get_position(original=False), which="both")
     fig.set_layout_engine("none")
+
+
+#: The controllers whose disturbance estimates the disturbance figure draws, and their legend labels.
+ESTIMATORS = (("csmc", "FTDO estimate (CSMC)"), ("endo-smc", "NDO estimate (ENDO-SMC)"))
+
+
+def drawn_controllers(results: dict[str, Any], kind: str) -> list[str]:
+    """The controllers of ``results`` a figure of ``kind`` draws (the disturbance and surface figures leave some out).
+
+    Parameters
+    ----------
+    results : dict
+        ``{controller name: SimulationResult}``.
+    kind : str
+        A kind of :func:`figure_keys` (``"disturbance"``, ``"surfaces"``, ...).
+
+    Returns
+    -------
+    list of str
+    """
+    if kind == "disturbance":
+        return [n for n, _ in ESTIMATORS if n in results]
+    if kind == "surfaces":
+        return [n for n in results if has_sliding_surface(n)]
+    return list(results)
 
 
 def figure_keys(results: dict[str, Any], scenario_name: str) -> dict[str, str]:

@@ -69,7 +69,7 @@ class LineStyle:
 CONTROLLER_STYLES: dict[str, LineStyle] = {
     "csmc": LineStyle("CSMC (proposed)", OKABE_ITO["blue"], "-", 1.4, 3.0),
     "endo-smc": LineStyle("ENDO-SMC (reconstr.)", OKABE_ITO["bluish green"], "--", 0.9, 2.2, 0.8, True),
-    "smc": LineStyle("traditional SMC", OKABE_ITO["vermillion"], ":", 0.8, 2.0, 0.6, True),
+    "smc": LineStyle("traditional SMC", OKABE_ITO["vermillion"], ":", 1.1, 2.0, 0.75, True),
     "mpc": LineStyle("NMPC", OKABE_ITO["orange"], "-.", 1.1, 2.8),
     "mpc-of": LineStyle("offset-free NMPC", OKABE_ITO["reddish purple"], (0, (5, 1.5, 1, 1.5, 1, 1.5)), 1.1, 2.7),
 }

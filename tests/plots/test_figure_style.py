@@ -25,7 +25,7 @@ def _run(name: str, n: int = 3000, chatter: float = 0.0) -> SimulationResult:
     mpc = name.startswith("mpc")
     sigma = np.zeros((n, 4)) if mpc else np.tanh(t)[:, None] * np.ones((1, 4))
     d_true = np.tile(np.sin(2 * t)[:, None], (1, 7))
-    d_hat = np.zeros((n, 7)) if mpc else d_true + 0.05 * np.sign(np.sin(700 * t))[:, None]
+    d_hat = np.zeros((n, 7)) if mpc else d_true + 0.05 * (-1.0) ** np.arange(n)[:, None]  # sample-rate chatter
     return SimulationResult("maneuver", name, t, x, u, sigma, np.ones(n), d_true, d_hat,
                             np.sin(t)[:, None] * np.ones((1, 3)), 0.1 * t, np.zeros((n, 1)), x[-1])
 
@@ -124,6 +124,14 @@ def test_captions_name_the_paper_figure_and_its_claim(runs, figs):
     assert "claims" in caps["fig11_inputs"] and "the paper's Fig. 11" in caps["fig11_inputs"]
     assert "+-0.05 m/s^4" in caps["fig7_disturbance"]  # the synthetic estimate is truth +- 0.05
     assert "mpc, mpc-of have no sliding surface" in caps["fig12_surfaces"]
+    # a transient of the error (after a reference breakpoint, 20 ms of +4.5) is not chattering: the amplitude stays
+    spiky = dict(runs)
+    r = runs["csmc"]
+    bumped = r.d_hat.copy()
+    bumped[2200:2220, 3:6] += 4.5
+    spiky["csmc"] = SimulationResult(r.scenario, r.controller, r.t, r.x, r.u, r.sigma, r.T_m, r.d_true, bumped, r.P_r,
+                                     r.psi_r, r.memory, r.x_final)
+    assert "+-0.05 m/s^4" in figure_captions(spiky, "maneuver")["fig7_disturbance"]
     own = figure_captions(runs, "my-flight")
     assert "no paper figure" in own["positions"]
 

@@ -153,10 +153,11 @@ def section_simulations(ctx: Context) -> dict[str, Any]:
             continue
         try:
             from heli_sym.plots.captions import figure_captions
-            from heli_sym.plots.flights import make_figures, save_figures
+            from heli_sym.plots.flights import drawn_controllers, figure_keys, make_figures, save_figures
 
             figs = make_figures(ok, sc)
             captions = figure_captions(ok, sc)
+            kinds = figure_keys(ok, sc)
             paths = save_figures(figs, fig_dir)
             by_name: dict[str, dict[str, Path]] = {}
             for p in paths:
@@ -167,7 +168,8 @@ def section_simulations(ctx: Context) -> dict[str, Any]:
                     raise RuntimeError(f"plots.save_figures wrote no PNG of {name}")
                 entry = {"name": name, "scenario": sc, "png": f"{FIG_DIR}/{files['png'].name}",
                          "svg": f"{FIG_DIR}/{files['svg'].name}" if "svg" in files else None,
-                         "caption": _caption(figs[name], name, captions.get(name, ""), list(ok))}
+                         "caption": _caption(figs[name], name, captions.get(name, ""),
+                                             drawn_controllers(ok, kinds.get(name, "")))}
                 figures.append(entry)
                 parts.append(figure_html(name, files["png"].read_bytes(), entry["caption"],
                                          [entry["png"], entry["svg"]]))
