@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 from heli_sym.control.registry import all_names
-from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError, write_error
-from heli_sym.fileio import atomic_write_bytes, atomic_write_text, folder_problem
+from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError
+from heli_sym.fileio import atomic_write_bytes, atomic_write_text, folder_problem, holds_bytes, write_user_target
 from heli_sym import heap, progress
 from heli_sym.progress import DELAY_S, Progress
 
@@ -45,16 +45,8 @@ def _emit_json(data: Any, target: str | None) -> None:
     text = json.dumps(data, indent=2, sort_keys=True, default=str) + "\n"
     if target == "-":
         sys.stdout.write(text)
-    elif Path(target).is_symlink() or (Path(target).exists() and not Path(target).is_file()):
-        # /dev/stdout (a link to a pipe or a terminal), a device, a link the user made: written through, in
-        # place; renaming a new file over it would replace the link itself (as root, /dev/stdout)
-        try:
-            with open(target, "w", encoding="utf-8") as f:
-                f.write(text)
-        except OSError as exc:  # a full device (/dev/full) fails the run (exit 1), a bad path is usage (2)
-            raise write_error(target, exc) from None
-    else:
-        atomic_write_text(Path(target), text)
+    else:  # /dev/stdout, a device, a link the user made: written through; a file: replaced whole
+        write_user_target(target, text.encode("utf-8"))
 
 
 # -- derive ---------------------------------------------------------------
@@ -76,6 +68,10 @@ def cmd_derive(args: argparse.Namespace) -> int:
             print(f"{v['status']:8} {v['id']:40} {v['detail']}")
     out = Path(args.out)
     if args.check:
+        if not out.is_dir():
+            print(f"heli-sym: {out}/ is not a folder: nothing to check; run 'heli-sym derive --out {args.out}' "
+                  "to write it", file=sys.stderr)
+            return 1
         stale = derivation_docs.stale(der, out)
         if stale:
             print(f"heli-sym: {out}/ is stale: {', '.join(stale)} differ from the derivation; run 'heli-sym derive'",
@@ -97,17 +93,13 @@ def cmd_docs(args: argparse.Namespace) -> int:
     path = Path(args.out)
     text = conventions_markdown()
     if args.check:
-        try:
-            current = path.read_text(encoding="utf-8")
-        except OSError:
-            current = None
-        if current != text:
+        if not holds_bytes(path, text.encode("utf-8")):
             print(f"heli-sym: {path} is stale or missing: it differs from heli_sym/data/conventions.toml; "
                   "run 'heli-sym docs'", file=sys.stderr)
             return 1
         print(f"{path} is up to date")
         return 0
-    atomic_write_text(path, text)
+    write_user_target(path, text.encode("utf-8"))  # a link stays a link (its target is rewritten)
     print(f"wrote {path}")
     return 0
 
@@ -292,6 +284,10 @@ def cmd_codegen(args: argparse.Namespace) -> int:
         raise ConfigError("the mpc export is double only (its QP solve needs double precision); "
                           "drop --real float or choose csmc, smc or endo-smc")
     if args.check:
+        if not Path(args.out).is_dir():
+            print(f"heli-sym: {args.out}/ is not a folder: nothing to check; run 'heli-sym codegen --out {args.out}' "
+                  "to write it", file=sys.stderr)
+            return 1
         stale = [f"{codegen.export_folder(n, args.real)}/{f}" for n in names
                  for f in codegen.check(n, args.out, real=args.real)]
         if stale:
@@ -430,8 +426,8 @@ def _common_campaign(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use an existing Dask scheduler (tcp://host:8786) instead of a local cluster")
-    p.add_argument("--out", default="reports/campaign", help="output folder (default reports/campaign)")
-    p.add_argument("--json", default=None, metavar="PATH|-", help="also write the summary JSON (- for stdout)")
+    p.add_argument("--out", type=_path, default="reports/campaign", help="output folder (default reports/campaign)")
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="also write the summary JSON (- for stdout)")
 
 
 def _common_sim(p: argparse.ArgumentParser, scenario_default: str) -> None:
@@ -443,7 +439,7 @@ def _common_sim(p: argparse.ArgumentParser, scenario_default: str) -> None:
     p.add_argument("--duration", type=float, default=None, help="override the scenario duration [s]")
     p.add_argument("--backend", default="auto", choices=["auto", "c", "casadi"],
                    help="auto compiles to C when a compiler is found (default)")
-    p.add_argument("--json", default=None, metavar="PATH|-", help="write the metrics JSON (- for stdout)")
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="write the metrics JSON (- for stdout)")
     p.add_argument("--plot", action="store_true", help="write the figures")
 
 
@@ -452,6 +448,13 @@ def _quiet(p: argparse.ArgumentParser) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     g.add_argument("--progress", action="store_true",
                    help="progress lines on stderr from the start (by default they start after a few seconds of work)")
+
+
+def _path(text: str) -> str:
+    """An ``--out`` or ``--json`` argument: any path but an empty one (which would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty path; name a file or folder")
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -465,14 +468,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     p = sub.add_parser("derive", help="derive eq. (2), (5)-(9), check the printed claims, write derivations/")
-    p.add_argument("--out", default="derivations", help="output folder (default derivations)")
+    p.add_argument("--out", type=_path, default="derivations", help="output folder (default derivations)")
     p.add_argument("--check", action="store_true", help="fail if the committed files are stale")
-    p.add_argument("--json", default=None, metavar="PATH|-",
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
                    help="write {claims: [{id, status, ...}]} (paper statuses, as in the report; - for stdout)")
     p.set_defaults(func=cmd_derive)
 
     p = sub.add_parser("docs", help="write docs/CONVENTIONS.md from heli_sym/data/conventions.toml")
-    p.add_argument("--out", default="docs/CONVENTIONS.md", help="output file (default docs/CONVENTIONS.md)")
+    p.add_argument("--out", type=_path, default="docs/CONVENTIONS.md", help="output file (default docs/CONVENTIONS.md)")
     p.add_argument("--check", action="store_true", help="fail if the committed file is stale")
     p.set_defaults(func=cmd_docs)
 
@@ -480,33 +483,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", default="default", help=GAINS_HELP)
     p.add_argument("--scenario", action="append", default=None, metavar="FILE",
                    help="also check this scenario's reference (finite, smooth) and first steps; repeatable")
-    p.add_argument("--json", default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
     _quiet(p)
     p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("simulate", help="fly one controller on a scenario")
     _common_sim(p, "hover")
     p.add_argument("--controller", default="csmc", help=CONTROLLERS_HELP)
-    p.add_argument("--out", default=None, help="folder for the .npz time series, metrics JSON and figures")
+    p.add_argument("--out", type=_path, default=None, help="folder for the .npz time series, metrics JSON and figures")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("compare", help="all controllers on one scenario: Tables 1 and 2 beside the paper's")
     _common_sim(p, "maneuver")
     p.add_argument("--controller", default="all", help=f"{CONTROLLERS_HELP}, comma-separated, or all (default)")
-    p.add_argument("--out", default="reports", help="folder for the figures (default reports)")
+    p.add_argument("--out", type=_path, default="reports", help="folder for the figures (default reports)")
     _quiet(p)
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("discretization", help="FTDO discretisation study: accuracy orders, chattering, targets")
     p.add_argument("--quick", action="store_true", help="short runs (for tests and a first look)")
-    p.add_argument("--json", default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
-    p.add_argument("--out", default="reports", help="folder for the figure (default reports)")
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
+    p.add_argument("--out", type=_path, default="reports", help="folder for the figure (default reports)")
     p.add_argument("--backend", default="auto", choices=("auto", "c", "casadi"), help="simulation backend")
     p.set_defaults(func=cmd_discretization)
 
     p = sub.add_parser("codegen", help="export controllers as standalone C99 (codegen/)")
     p.add_argument("--controller", default="csmc", help=f"{CONTROLLERS_HELP} or all (default csmc)")
-    p.add_argument("--out", default="codegen", help="output folder (default codegen)")
+    p.add_argument("--out", type=_path, default="codegen", help="output folder (default codegen)")
     p.add_argument("--check", action="store_true", help="fail if the committed export is stale")
     p.add_argument("--real", choices=("double", "float"), default="double",
                    help="floating-point type of the controller library (default double; float: single precision, "
@@ -514,7 +517,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_codegen)
 
     p = sub.add_parser("report", help="the verification report (HTML + JSON + figures)")
-    p.add_argument("--out", default="reports", help="output folder (default reports)")
+    p.add_argument("--out", type=_path, default="reports", help="output folder (default reports)")
     p.add_argument("--seed", type=int, default=0, help="disturbance seed (default 0)")
     p.add_argument("--quick", action="store_true", help="short runs (for tests and a first look)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -524,7 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="measured speed of the generated code vs the VM and numpy")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
-    p.add_argument("--json", default=None, metavar="PATH|-",
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
                    help="also write every measured figure as JSON (- for stdout, then no table)")
     p.add_argument("--strict", action="store_true",
                    help="exit 1 when a speed target is missed (default: report MISS, exit 0)")
@@ -553,8 +556,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fly on an existing Dask scheduler (tcp://host:8786) instead of a LocalCluster")
     p.add_argument("--backend", default="auto", choices=["auto", "c", "casadi"], help="simulation backend")
     p.add_argument("--no-cache", action="store_true", help="fly everything again (the cache is not read or written)")
-    p.add_argument("--out", default="reports/reproduce", help="folder for the JSON and figures (default reports/reproduce)")
-    p.add_argument("--json", default=None, metavar="PATH|-", help="also write the result JSON (- for stdout)")
+    p.add_argument("--out", type=_path, default="reports/reproduce", help="folder for the JSON and figures (default reports/reproduce)")
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="also write the result JSON (- for stdout)")
     p.set_defaults(func=cmd_reproduce)
     return parser
 
@@ -587,7 +590,50 @@ def _one_line(message: str) -> str:
     return message.replace("\r", "\\r").replace("\n", "\\n")
 
 
+def _unusable(fd: int) -> bool:
+    """Whether descriptor ``fd`` is closed, or (1 and 2) open for reading only."""
+    try:
+        os.fstat(fd)
+    except OSError:
+        return True
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return False
+    return fd != 0 and fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE == os.O_RDONLY
+
+
+def _open_standard_streams() -> list[int]:
+    """Put /dev/null on each of the descriptors 0, 1, 2 that is closed or cannot be written; return those.
+
+    A closed stderr would otherwise be the descriptor of the next file opened (a report's
+    output, say), which every warning line would then be written into; Python sets
+    ``sys.stdout`` / ``sys.stderr`` to None for a stream closed at start.  A launcher
+    run with ``2>&-`` may leave its own script open for reading there (pyenv's shims
+    do), where every write fails.
+    """
+    closed = []
+    for fd in (0, 1, 2):
+        if _unusable(fd):
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+            closed.append(fd)
+    if sys.stdout is None or 1 in closed:
+        sys.stdout = open(1, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
+    if sys.stderr is None or 2 in closed:
+        sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
+    return closed
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one ``heli-sym`` command line; the process's exit code (see the module docstring)."""
+    if 1 in _open_standard_streams():  # every command's results go to stdout: closed, they would be lost unseen
+        print("heli-sym: error: standard output is closed or not writable; run it with stdout open "
+              "(e.g. > /dev/null to discard it)",
+              file=sys.stderr)
+        return 2
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args, extra = parser.parse_known_args(argv)

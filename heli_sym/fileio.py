@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from heli_sym.errors import ConfigError
+from heli_sym.errors import ConfigError, write_error
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -30,7 +30,7 @@ else:  # pragma: no cover - Python 3.10
 
 __all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
            "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
-           "load_user_toml", "safe_filename"]
+           "write_user_target", "holds_bytes", "load_user_toml", "safe_filename"]
 
 
 #: A temporary entry of heli-sym: a folder ``.<kind>-<pid>-<host digest>-<random>`` (:func:`temp_prefix`), or an
@@ -267,6 +267,89 @@ def _set_aside(path: Path) -> Path | None:
             raise OSError(exc.errno, f"cannot keep the previous file to restore it ({exc.strerror or exc})",
                           str(path)) from None
     return old
+
+
+def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to a file the user names: through a link, a device or a FIFO in place, else atomically.
+
+    Renaming a new file over a link would replace the link itself (as root, over
+    ``/dev/stdout`` or ``/dev/full`` the device node), so a link, a device and a FIFO
+    are written through; a regular file or a new name is replaced whole
+    (:func:`atomic_write_bytes`).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The user's target.
+    data : bytes
+        Its new content.
+
+    Raises
+    ------
+    HeliSymError
+        One line naming ``path`` (:func:`heli_sym.errors.write_error`: exit 1 for a full disk, else 2).
+    """
+    target = Path(path)
+    try:
+        real = target.resolve() if target.is_symlink() else target  # a link's own file is the one replaced
+        if real.exists() and not real.is_file():
+            if real.is_dir():
+                raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(target))
+            _write_in_place(real, data)  # a device or a FIFO
+        else:
+            atomic_write_bytes(real, data)
+    except OSError as exc:
+        if exc.errno == errno.ENXIO:
+            raise write_error(path, OSError(exc.errno, "no process is reading this FIFO")) from None
+        raise write_error(path, exc) from None
+
+
+def _write_in_place(path: Path, data: bytes) -> None:
+    """Write into a device or a FIFO; a FIFO nobody reads fails at once (ENXIO) instead of blocking the open."""
+    fd = os.open(path, os.O_WRONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    os.set_blocking(fd, True)
+    with open(fd, "wb") as f:
+        f.write(data)
+
+
+def holds_bytes(path: str | os.PathLike[str], data: bytes) -> bool:
+    """Whether ``path`` is a regular file (links followed) holding exactly ``data`` (a ``--check``'s test).
+
+    Opened without blocking and checked on the descriptor, and read only when its size
+    is ``len(data)``: a FIFO, a device (``/dev/zero``), a folder or an unreadable file is
+    simply not up to date, instead of a hang, an endless read or a traceback.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A committed file.
+    data : bytes
+        What it should hold.
+
+    Returns
+    -------
+    bool
+    """
+    try:
+        fd = os.open(os.fspath(path), os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except OSError:
+        return False
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size != len(data):
+            return False
+        chunks, total = [], 0
+        while total <= len(data):
+            block = os.read(fd, 1 << 16)
+            if not block:
+                break
+            chunks.append(block)
+            total += len(block)
+        return b"".join(chunks) == data
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -19,7 +19,7 @@ from heli_sym.codegen.mpc import render_mpc
 from heli_sym.control.registry import CONTROLLERS
 from heli_sym.conventions import MPC_CONTROLLERS
 from heli_sym.errors import ConfigError
-from heli_sym.fileio import atomic_write_set
+from heli_sym.fileio import atomic_write_set, holds_bytes
 
 __all__ = ["MPC_NAMES", "canonical_name", "check", "controller_names", "export", "export_folder", "render",
            "write_files"]
@@ -195,7 +195,7 @@ def write_files(files: dict[Path, bytes]) -> list[Path]:
     OSError
         With ``filename`` the target that could not be written.
     """
-    changed = {p: d for p, d in files.items() if not (p.is_file() and p.read_bytes() == d)}
+    changed = {p: d for p, d in files.items() if not holds_bytes(p, d)}
     atomic_write_set(changed)
     for p in changed:
         p.chmod(0o644)
@@ -229,6 +229,6 @@ def check(controller: str = "csmc", out_dir: str | Path = "codegen", gains: Any 
     stale = []
     for fname, data in render(controller, gains, options, real).items():
         path = folder / fname
-        if not path.is_file() or path.read_bytes() != data:
+        if not holds_bytes(path, data):
             stale.append(fname)
     return stale

@@ -28,7 +28,7 @@ import sympy as sp
 from heli_sym.model import printed
 from heli_sym.model.derivation import simplify_trig, symbolic_zero
 from heli_sym.verify.claims import Derivation
-from heli_sym.fileio import atomic_write_set
+from heli_sym.fileio import atomic_write_set, holds_bytes
 from heli_sym.model.plant import (
     SYMPY,
     derived_Pi_sympy,
@@ -577,11 +577,7 @@ def stale(derivation: Derivation, out_dir: str | Path) -> list[str]:
     files = render(derivation)
     bad = set()
     for name, text in files.items():
-        path = out_dir / name
-        try:
-            if path.read_bytes() != text.encode("utf-8"):
-                bad.add(name)
-        except (FileNotFoundError, IsADirectoryError, NotADirectoryError):
+        if not holds_bytes(out_dir / name, text.encode("utf-8")):  # a FIFO or a device is stale, never read
             bad.add(name)
     if out_dir.is_dir():
         bad |= {p.name for p in out_dir.iterdir() if _NN_MD.match(p.name) and p.name not in files}

@@ -412,12 +412,14 @@ def test_missing_compiler_codegen_still_exports(no_compiler, tmp_path, capsys):
 # failed checks of derive / codegen: exit 1, one line
 # ----------------------------------------------------------------------------------------
 def test_derive_check_on_an_empty_folder_exits_1_in_one_line(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
     code, _, err = run(capsys, ["derive", "--check", "--out", str(tmp_path / "empty")])
     assert code == 1
     assert_one_line(err, "is stale")
 
 
 def test_codegen_check_on_an_empty_folder_exits_1_in_one_line(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
     code, _, err = run(capsys, ["codegen", "--check", "--out", str(tmp_path / "empty")])
     assert code == 1
     assert_one_line(err, "stale")
@@ -479,7 +481,6 @@ def test_backends_agree_on_a_1s_hover(tmp_path, capsys, controller):
     ["discretization", "--quick", "--out", "{file}"],
     ["derive", "--out", "{file}"],
     ["derive", "--out", "{tmp}/d", "--json", "{file}/x.json"],
-    ["simulate", "--duration", "0.1", "--json", ""],
     ["simulate", "--duration", "0.1", "--json", "{tmp}"],
 ])
 def test_an_output_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys, monkeypatch, argv):

@@ -1,0 +1,135 @@
+"""Hostile output targets and standard streams: ``--check`` on what is not a file, links, FIFOs, closed streams.
+
+Each case runs ``python -m heli_sym`` in a subprocess (the standard streams are the process's own), with a
+timeout: a hang is a failure, not a stuck suite.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from heli_sym import fileio
+from heli_sym.errors import HeliSymError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _shell(command: str, cwd: Path, timeout: float = 60) -> subprocess.CompletedProcess:
+    """``python -m heli_sym`` through a shell line (for ``>&-``, ``2>&-``, ``2<file``), this tree first."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    line = f"{shlex.quote(sys.executable)} -m heli_sym {command}"
+    return subprocess.run(["bash", "-c", line], capture_output=True, text=True, cwd=cwd, env=env, timeout=timeout)
+
+
+def _one_line(proc: subprocess.CompletedProcess) -> str:
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("target", ["fifo", "/dev/zero", "folder"])
+def test_docs_check_on_what_is_not_a_file_is_stale_at_once(tmp_path, target):
+    if target == "fifo":
+        os.mkfifo(tmp_path / "fifo")
+    elif target == "folder":
+        (tmp_path / "folder").mkdir()
+    proc = _shell(f"docs --check --out {target}", tmp_path, timeout=30)  # a FIFO used to block, /dev/zero to eat RAM
+    assert proc.returncode == 1
+    assert "is stale or missing" in _one_line(proc)
+
+
+def test_derive_check_with_a_fifo_among_the_pages_is_stale_at_once(tmp_path):
+    assert _shell("derive --out d", tmp_path, timeout=300).returncode == 0
+    (tmp_path / "d" / "README.md").unlink()
+    os.mkfifo(tmp_path / "d" / "README.md")
+    proc = _shell("derive --check --out d", tmp_path, timeout=300)
+    assert proc.returncode == 1 and "README.md" in proc.stderr + proc.stdout
+
+
+def test_holds_bytes_reads_no_more_than_it_compares(tmp_path):
+    (tmp_path / "a").write_bytes(b"abc")
+    assert fileio.holds_bytes(tmp_path / "a", b"abc")
+    assert not fileio.holds_bytes(tmp_path / "a", b"abcd") and not fileio.holds_bytes(tmp_path / "a", b"abd")
+    assert not fileio.holds_bytes("/dev/zero", b"\0" * 8)  # a device is never up to date, and is not read
+    assert not fileio.holds_bytes(tmp_path / "missing", b"")
+
+
+def test_docs_through_a_link_rewrites_the_link_s_file_and_keeps_the_link(tmp_path):
+    (tmp_path / "link.md").symlink_to("target.md")  # dangling: the file is made
+    proc = _shell("docs --out link.md", tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "link.md").is_symlink() and (tmp_path / "target.md").is_file()
+    assert (tmp_path / "target.md").read_text(encoding="utf-8").startswith("#")
+
+
+def test_a_fifo_nobody_reads_is_one_line_not_a_hang(tmp_path):
+    os.mkfifo(tmp_path / "f")
+    proc = _shell("docs --out f", tmp_path, timeout=30)
+    assert proc.returncode == 2 and "no process is reading this FIFO" in _one_line(proc)
+    with pytest.raises(HeliSymError, match="no process is reading"):
+        fileio.write_user_target(tmp_path / "f", b"x")
+
+
+def test_a_closed_stdout_is_one_line_not_a_silent_success(tmp_path):
+    proc = _shell("verify --quiet --json - >&-", tmp_path)
+    assert proc.returncode == 2 and "standard output is closed" in _one_line(proc)
+
+
+@pytest.mark.parametrize("redirect", ["2>&-", "2<input.txt"], ids=["closed", "read-only"])
+def test_a_closed_or_read_only_stderr_does_not_cost_the_run(tmp_path, redirect):
+    (tmp_path / "input.txt").write_text("x\n")
+    (tmp_path / "warned.toml").write_text("[csmc]\nalpha1 = -1.0\n")  # flies, with a warning line on stderr
+    proc = _shell(f"simulate --gains warned.toml --duration 0.2 {redirect}", tmp_path, timeout=300)
+    assert proc.returncode == 0 and "RMS error" in proc.stdout
+    assert _shell(f"simulate --duration -1 {redirect}", tmp_path).returncode == 2  # usage stays usage
+    assert (tmp_path / "input.txt").read_text() == "x\n"  # nothing written into what stood on descriptor 2
+
+
+# --------------------------------------------------------------------------
+# inputs that name themselves wrongly
+# --------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [["simulate", "--scenario"], ["verify", "--gains"]])
+@pytest.mark.parametrize("suffix", [".toml", ""])
+def test_a_link_loop_is_named_as_one(tmp_path, capsys, argv, suffix):
+    from heli_sym import cli
+
+    a, b = tmp_path / f"loopa{suffix}", tmp_path / f"loopb{suffix}"
+    a.symlink_to(b.name)
+    b.symlink_to(a.name)
+    assert cli.main([*argv, str(a)]) == 2
+    assert "Too many levels of symbolic links" in capsys.readouterr().err  # was "not found" / "unknown gain set"
+
+
+def test_a_scenario_s_disturbance_is_checked_at_load_naming_the_file(tmp_path, capsys):
+    from heli_sym import cli
+
+    bad = tmp_path / "gusty.toml"
+    bad.write_text('reference = "hover"\nduration = 1.0\n[disturbance]\ngust = { w20_knots = 1e300 }\n')
+    assert cli.main(["simulate", "--scenario", str(bad)]) == 2  # was an OverflowError traceback
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and str(bad) in err and "disturbance.gust.w20_knots" in err
+
+
+@pytest.mark.parametrize("argv", [["docs", "--out", ""], ["report", "--out", " "], ["codegen", "--out", ""],
+                                  ["verify", "--json", ""]])
+def test_an_empty_output_path_is_a_usage_error(capsys, argv):
+    from heli_sym import cli
+
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    assert info.value.code == 2 and "an empty path" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["derive", "codegen"])
+def test_check_of_a_missing_folder_says_so(tmp_path, capsys, command):
+    from heli_sym import cli
+
+    assert cli.main([command, "--check", "--out", str(tmp_path / "nowhere")]) == 1
+    assert "is not a folder: nothing to check" in capsys.readouterr().err
