@@ -515,7 +515,7 @@ def load_gains(name_or_path: str | Path | GainSet | None = None) -> GainSet:
     if text in NAMED_SETS:
         return NAMED_SETS[text]()
     path = Path(text)
-    if path.suffix != ".toml" and not path.exists():
+    if path.suffix != ".toml" and not (path.exists() or path.is_symlink()):
         raise ParameterError(
             f"unknown gain set {text!r}: give one of {', '.join(NAMED_SETS)} or a path to a .toml file"
         )

@@ -211,8 +211,8 @@ def space_from_dict(data: Any, source: str = "space", quick: bool = False) -> Sp
 
 def _space(data: Any, source: str, quick: bool) -> Space:
     check_keys(data, ("settings", "quick", "assumption"), "space")
+    check_keys(data.get("settings", {}), _SETTINGS, "settings")  # a table (not "x" or 5) before it is copied
     settings = dict(data.get("settings", {}))
-    check_keys(settings, _SETTINGS, "settings")
     q = data.get("quick", {})
     check_keys(q, _QUICK, "quick")
     if quick:
@@ -271,10 +271,10 @@ def _assumption(a: Any, where: str, scenario: Scenario) -> Assumption:
         raise ConfigError(f"{where}.options: {len(opts)} options, at most {MAX_OPTIONS}")
     options = {str(k): _effects(v, f"{where}.options.{k}", scenario) for k, v in opts.items()}
     default = a["default"]
-    if default not in options:
+    if not isinstance(default, str) or default not in options:
         raise ConfigError(f"{where}.default: {default!r} is not one of its options ({', '.join(options)})")
     qk = a.get("quick", [])
-    if not isinstance(qk, list) or any(k not in options for k in qk):
+    if not isinstance(qk, list) or any(not isinstance(k, str) or k not in options for k in qk):
         raise ConfigError(f"{where}.quick: expected a list of its options ({', '.join(options)}), got {qk!r}")
     if qk and default not in qk:
         raise ConfigError(f"{where}.quick: must include the default option {default!r}")

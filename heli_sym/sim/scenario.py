@@ -41,6 +41,7 @@ from heli_sym._validate import label, number
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import load_user_toml
 from heli_sym.sim.reference import PiecewiseReference, builtin_reference, parse_expression
+from heli_sym.sim.disturbance_config import DisturbanceConfig
 
 __all__ = [
     "MAX_DURATION",
@@ -228,8 +229,10 @@ def scenario_from_dict(data: Any, source: str = "scenario", default_name: str = 
             if not isinstance(vec, list) or len(vec) != 3:
                 raise ConfigError(f"initial.{key}: expected a list of 3 numbers, got {vec!r}")
             x0 += [_number(v, f"initial.{key}[{i}]") for i, v in enumerate(vec)]
+        disturbance = data.get("disturbance", {"kind": "paper"})
+        DisturbanceConfig.from_dict(disturbance)  # checked here, so its errors name this file
         return Scenario(name=name, description=data.get("description", ""), duration=data["duration"],
-                        x0=tuple(x0), reference=ref, disturbance=data.get("disturbance", {"kind": "paper"}))
+                        x0=tuple(x0), reference=ref, disturbance=disturbance)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
 
@@ -274,7 +277,7 @@ def load_scenario(name_or_path: str | PathLike[str]) -> Scenario:
         if not isinstance(name_or_path, (str, PathLike)):
             raise ConfigError(f"scenario: expected a name or a path, got {type(name_or_path).__name__}")
         path = Path(name_or_path)
-        if not path.exists():  # a FIFO or a device exists: load_user_toml says what it is
+        if not (path.exists() or path.is_symlink()):  # a FIFO, a device or a link loop: load_user_toml says what
             raise ConfigError(f"scenario {str(name_or_path)!r} not found: not a builtin "
                               f"({', '.join(builtins)}) and no such file")
         source, stem = str(path), path.stem

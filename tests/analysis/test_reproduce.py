@@ -280,6 +280,12 @@ BAD = {
                                   + "".join(f"o{k} = {{}}\n" for k in range(4)) for i in range(4)),
                         # 89 hypotheses (1 + 3 passes x 16 options, 2 x 16 neighbours, 8 attributions) x 64 seeds x 3
                         "could fly 17088 flights of 3600 s, more than 1e+07 s of flight"),
+    "settings not a table": ('settings = "x"\n', "settings"),
+    "settings a number": ("settings = 5\n", "settings"),
+    "default a list": ('[[assumption]]\nname="a"\njustification="j"\ndefault=[1]\n[assumption.options]\nx = {}\n',
+                       "is not one of its options"),
+    "quick of lists": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\nquick=[[1]]\n'
+                       '[assumption.options]\nx = {}\n', "quick: expected a list of its options"),
     "too many assumptions": ("".join(f'[[assumption]]\nname="a{i}"\njustification="j"\ndefault="x"\n'
                                      '[assumption.options]\nx = {}\n' for i in range(17)), "17 assumptions, at most 16"),
 }

@@ -403,6 +403,13 @@ def test_to_dict_summary(dist):
         ({"gust": {"omega_min": 5.0, "omega_max": 1.0}}, "disturbance.gust.omega_max"),
         ({"gust": {"omega_min": float("nan")}}, "disturbance.gust.omega_min"),
         ({"gust": {"n_v": -0.5}}, "disturbance.gust.n_v"),
+        # beyond what the model means: variances overflowed (1e300 knots), warnings, a diverging "disturbance"
+        ({"gust": {"w20_knots": 1e300}}, "disturbance.gust.w20_knots"),
+        ({"gust": {"mean_wind_mps": 1e-300}}, "disturbance.gust.mean_wind_mps"),
+        ({"gust": {"omega_max": 1e300}}, "disturbance.gust.omega_max"),
+        ({"gust": {"n_v": 1e300}}, "disturbance.gust.n_v"),
+        ({"delta_scale": 1e300}, "disturbance.delta_scale"),
+        ({"delta_block_scale": {"rate": 1e300}}, "disturbance.delta_block_scale.rate"),
     ],
 )
 def test_bad_config_raises(cfg, key):

@@ -41,14 +41,14 @@ def test_user_scenario_with_table_reference_and_expression(tmp_path):
         'duration = "3*pi"\n'
         'reference = {z = [{until = 2.0, expr = "-t**2/4"}, {expr = "-t + 1"}], psi = "pi/6"}\n'
         "[initial]\nattitude = [0, 0, \"pi/30\"]\nrates = [0.1, 0, 0]\n"
-        "[disturbance]\nkind = \"none\"\nscale = 0.5\n",
+        "[disturbance]\nkind = \"none\"\ndelta_scale = 0.5\n",
         encoding="utf-8",
     )
     sc = load_scenario(path)
     assert sc.name == "climb" and sc.description == ""
     np.testing.assert_allclose(sc.duration, 3 * math.pi)
     np.testing.assert_allclose(sc.x0, [0] * 8 + [math.pi / 30, 0.1, 0, 0])
-    assert sc.disturbance == {"kind": "none", "scale": 0.5}
+    assert sc.disturbance == {"kind": "none", "delta_scale": 0.5}
     P, psi = sc.reference.evaluate(3.0)
     np.testing.assert_allclose(P[:2, 2], [-2.0, -1.0])
     np.testing.assert_allclose(psi, [math.pi / 6, 0, 0])
