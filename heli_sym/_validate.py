@@ -17,7 +17,11 @@ import numpy as np
 
 from heli_sym.errors import ConfigError, HeliSymError
 
-__all__ = ["is_number", "number", "vector", "integer", "check_keys", "label", "int_digits", "MAX_NAME_LENGTH"]
+__all__ = ["is_number", "number", "vector", "integer", "seed", "workers", "check_keys", "label", "int_digits",
+           "MAX_NAME_LENGTH", "MAX_WORKERS"]
+
+#: Most local worker processes a campaign or the reproduction study starts.
+MAX_WORKERS = 256
 
 
 def is_number(value: Any) -> bool:
@@ -143,6 +147,42 @@ def integer(value: Any, where: str, *, minimum: int | None = None, maximum: int 
     if maximum is not None and out > maximum:
         raise error(f"{where}: must be <= {maximum}, got {out}")
     return out
+
+
+def seed(value: Any, where: str = "seed", *, error: type[HeliSymError] = ConfigError) -> int:
+    """A seed of the disturbance realisations: an integer >= 0 (the one rule of every command and API).
+
+    Parameters
+    ----------
+    value : object
+    where : str, default "seed"
+        Where it came from; starts the message.
+    error : type, default ConfigError
+        The error class to raise.
+
+    Returns
+    -------
+    int
+    """
+    return integer(value, where, minimum=0, error=error)
+
+
+def workers(value: Any, where: str = "workers", *, error: type[HeliSymError] = ConfigError) -> int:
+    """A number of local worker processes: an integer in [1, :data:`MAX_WORKERS`] (the one rule).
+
+    Parameters
+    ----------
+    value : object
+    where : str, default "workers"
+        Where it came from; starts the message.
+    error : type, default ConfigError
+        The error class to raise.
+
+    Returns
+    -------
+    int
+    """
+    return integer(value, where, minimum=1, maximum=MAX_WORKERS, error=error)
 
 
 def check_keys(data: Any, allowed: tuple[str, ...] | list[str], where: str, *,

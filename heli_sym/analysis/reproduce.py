@@ -84,6 +84,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from heli_sym import __version__, jit
+from heli_sym._validate import workers as check_workers
 from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_space
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
 from heli_sym.errors import ConfigError, SimulationError
@@ -592,8 +593,7 @@ def reproduce(space: Any = None, quick: bool = False, workers: int = 2, schedule
         Bad space file, paper tables, worker count or scheduler.
     """
     t0 = time.perf_counter()
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ConfigError(f"workers: expected an integer >= 1, got {workers!r}")
+    workers = check_workers(workers)
     sp = space if isinstance(space, Space) else load_space(space, quick=quick)
     if isinstance(space, Space) and quick:
         sp = space.quick()

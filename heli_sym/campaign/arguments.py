@@ -14,9 +14,11 @@ import os
 from pathlib import Path
 from typing import Any, Sequence
 
-import numpy as np
 
 from heli_sym import jit
+from heli_sym._validate import MAX_WORKERS, integer
+from heli_sym._validate import seed as check_seed
+from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import folder_problem
@@ -28,9 +30,8 @@ __all__ = ["MAX_TASKS", "MAX_WORKERS", "MAX_FLIGHT_S", "known_controllers", "pre
            "cap_workers",
            "usable_cores"]
 
-#: Largest campaign (tasks) and cluster accepted.
+#: Largest campaign (tasks) accepted; the largest cluster is :data:`heli_sym._validate.MAX_WORKERS`.
 MAX_TASKS = 100_000
-MAX_WORKERS = 256
 #: Seconds of flight a campaign may ask for at most (runs times their duration): 10^7 s is about
 #: three hours of compiled CSMC flights on one worker, days of NMPC ones.
 MAX_FLIGHT_S = 1e7
@@ -59,15 +60,6 @@ def check_size(n_tasks: int, duration: float, what: str = "campaign") -> None:
     if n_tasks * duration > MAX_FLIGHT_S:
         raise ConfigError(f"{what} of {n_tasks} runs of {duration:g} s is {n_tasks * duration:.3g} s of flight, more "
                           f"than {MAX_FLIGHT_S:g} s; use fewer or shorter runs")
-
-
-def _int(value: Any, what: str, lo: int, hi: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ConfigError(f"{what}: expected an integer, got {type(value).__name__} {value!r}")
-    v = int(value)
-    if v < lo or (hi is not None and v > hi):
-        raise ConfigError(f"{what}: must be in [{lo}, {hi if hi is not None else 'inf'}], got {v}")
-    return v
 
 
 def known_controllers() -> list[str]:
@@ -140,10 +132,10 @@ def prepare(controller: Any, scenario: Any, runs: Any, seed: Any, workers: Any, 
         if isinstance(duration, bool) or not isinstance(duration, (int, float)) or not math.isfinite(duration):
             raise ConfigError(f"duration: expected a finite number of seconds, got {duration!r}")
         sc = sc.with_duration(float(duration))
-    runs = _int(runs, "runs", 1, MAX_TASKS)
-    seed = _int(seed, "seed", 0)
+    runs = integer(runs, "runs", minimum=1, maximum=MAX_TASKS)
+    seed = check_seed(seed)
     if scheduler is None:
-        workers = _int(workers, "workers", 1, MAX_WORKERS)
+        workers = check_workers(workers)
     elif not isinstance(scheduler, str) or not scheduler.strip():
         raise ConfigError(f"scheduler: expected an address such as 'tcp://host:8786', got {scheduler!r}")
     gs = load_gains(gains)

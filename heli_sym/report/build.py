@@ -74,6 +74,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from heli_sym import __version__
+from heli_sym._validate import seed as check_seed
 from heli_sym.conventions import PAPER_TITLE
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
@@ -287,7 +288,7 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
     ValueError
         Unknown section id.
     ConfigError
-        ``seed`` not an integer in [0, 2^32), or ``out_dir`` a file or not writable
+        ``seed`` not an integer >= 0, or ``out_dir`` a file or not writable
         (checked before any section runs).
     KeyboardInterrupt
         Propagated after removing the partial build; ``out_dir`` is unchanged.
@@ -297,8 +298,7 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
     unknown = [s for s in wanted if s not in ids]
     if unknown:
         raise ValueError(f"unknown report section {unknown[0]!r}; choose from {', '.join(ids)}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
-        raise ConfigError(f"seed: expected an integer in [0, 2^32), got {seed!r}")
+    seed = check_seed(seed)
     out = Path(out_dir)
     build_dir = _start_build(out, str(out_dir))
     t_start = time.perf_counter()

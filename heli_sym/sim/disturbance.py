@@ -159,6 +159,7 @@ import casadi as ca
 import numpy as np
 
 from heli_sym._validate import number
+from heli_sym._validate import seed as check_seed
 from heli_sym.errors import ConfigError
 from heli_sym.sim.disturbance_inputs import N_DELTA, N_WIND, TERMS, lumped_from_inputs, sum_of_sines_grid
 from heli_sym.sim.disturbance_config import BLOCKS, KINDS, MAX_GUST_COMPONENTS, DisturbanceConfig, GustConfig
@@ -221,9 +222,7 @@ def _lumped_expr(x, t, delta, wind):
 
 
 def _check_seed(seed: Any) -> int:
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_)) or seed < 0:
-        raise ConfigError(f"disturbance seed: expected a non-negative integer, got {seed!r}; give e.g. seed = 0")
-    return int(seed)
+    return check_seed(seed, "disturbance seed")
 
 
 def _check_order(order: Any) -> int:

@@ -87,7 +87,7 @@ USAGE = [
     ("simulate --seed 1.5", "invalid int value"),
     ("simulate --duration abc", "invalid float value: 'abc'"),
     ("report --seed x", "invalid int value"),
-    ("simulate --seed -1 --duration 0.1", "seed: expected a non-negative integer"),
+    ("simulate --seed -1 --duration 0.1", "seed: must be >= 0, got -1"),
     # durations <= 0, absurd, non-finite, shorter than one step
     ("simulate --duration 0", r"duration: must be in \(0, 3600\] s"),
     ("simulate --duration -1", r"duration: must be in \(0, 3600\] s"),

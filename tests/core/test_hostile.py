@@ -410,11 +410,11 @@ def test_report_into_an_immutable_folder_fails_at_once(tmp_path):
     assert sorted(p.name for p in folder.iterdir()) == ["old.txt"]
 
 
-@pytest.mark.parametrize("seed", ["-1", str(2**32)])
-def test_report_seed_out_of_range_is_a_usage_error(tmp_path, seed):
+@pytest.mark.parametrize("seed,needle", [("-1", "seed: must be >= 0, got -1"), ("1.5", "invalid int value")])
+def test_report_seed_out_of_range_is_a_usage_error(tmp_path, seed, needle):
     proc = run_cli("report", "--quick", "--seed", seed, "--out", str(tmp_path / "r"), timeout=60)
     assert proc.returncode == 2
-    assert "seed: expected an integer in [0, 2^32)" in one_line_error(proc)
+    assert needle in one_line_error(proc)  # the one seed rule of every command (heli_sym._validate.seed)
     assert not (tmp_path / "r").exists()
 
 
