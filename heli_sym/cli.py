@@ -13,15 +13,17 @@ import contextlib
 import io
 import json
 import os
+import re
 import signal
 import sys
 import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError
-from heli_sym.fileio import atomic_write_bytes, atomic_write_text, folder_problem, holds_bytes, write_user_target
+from heli_sym.fileio import atomic_write_bytes, atomic_write_set, folder_problem, holds_bytes, write_user_target
 from heli_sym import heap, progress
 from heli_sym.progress import DELAY_S, Progress
 
@@ -170,7 +172,7 @@ def _check_writable(folder: str | None = None, json_file: str | None = None) -> 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from heli_sym.sim.loop import simulate
 
-    _check_writable(args.out, args.json)
+    _check_writable(args.out or ("reports" if args.plot else None), args.json)  # --plot alone writes reports/
     failing = _failing_conditions(args.gains, args.controller)
     try:
         res = simulate(scenario=args.scenario, controller=args.controller, gains=args.gains,
@@ -188,17 +190,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print("RMS error  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_error"].items()))
         print("RMS input  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_input"].items()))
         print("chattering " + "  ".join(f"{k}={v:.3g}" for k, v in m["chattering"].items()))
-    if args.out:
-        npz, js = res.save(args.out)
-        if args.json != "-":
-            print(f"wrote {npz} and {js}")
+    files = res.files(args.out) if args.out else {}
+    figs: dict[str, Any] = {}
     if args.plot:
-        from heli_sym.plots.flights import make_figures, save_figures
+        from heli_sym.plots.flights import figure_set, make_figures
 
         figs = make_figures({res.controller: res}, res.scenario)
-        paths = save_figures(figs, args.out or "reports")
-        if args.json != "-":
-            print(f"wrote {len(figs)} figures as PNG and SVG ({len(paths)} files) to {args.out or 'reports'}/")
+        figures = figure_set(figs, args.out or "reports")
+        files.update(figures)
+    atomic_write_set(files)  # the run's data and figures as one set: all written, or none changed (main() names it)
+    if args.json != "-":
+        if args.out:
+            npz, js = list(files)[:2]
+            print(f"wrote {npz} and {js}")
+        if args.plot:
+            print(f"wrote {len(figs)} figures as PNG and SVG ({len(figures)} files) to {args.out or 'reports'}/")
     _emit_json(m, args.json)
     return 0
 
@@ -342,8 +348,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from heli_sym.plots.reproduce import reproduce_figures
 
     _check_writable(args.out, args.json)
-    if args.workers < 1:
-        raise HeliSymError(f"--workers: expected an integer >= 1, got {args.workers}")
+    check_workers(args.workers, "--workers")
     result = reproduce(space=args.space, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
                        backend=args.backend, cache=not args.no_cache)
     if args.json != "-":
@@ -351,10 +356,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.out:
         out = Path(args.out)
         figs = reproduce_figures(result)
-        for stem, fig in figs.items():
-            for fmt, data in figure_files(fig).items():
-                atomic_write_bytes(out / f"{stem}.{fmt}", data)
-        atomic_write_text(out / "reproduce.json", json.dumps(result, indent=2, sort_keys=True) + "\n")
+        files = {out / f"{stem}.{fmt}": data for stem, fig in figs.items() for fmt, data in figure_files(fig).items()}
+        files[out / "reproduce.json"] = (json.dumps(result, indent=2, sort_keys=True) + "\n").encode("utf-8")
+        atomic_write_set(files)  # one set: a kill half-way left new figures beside the old ones and the old JSON
         if args.json != "-":
             print(f"wrote reproduce.json and {len(figs)} figures (PNG and SVG) to {out}/")
     _emit_json(result, args.json)
@@ -373,7 +377,11 @@ def _number_list(text: str) -> list[float]:
             a, b, n = text.split(":")
             if not 1 <= int(n) <= MAX_SWEEP_VALUES:  # bound before allocating (300000000 was a MemoryError)
                 raise argparse.ArgumentTypeError(f"start:stop:num needs num in [1, {MAX_SWEEP_VALUES}], got {n}")
-            return [float(v) for v in np.linspace(float(a), float(b), int(n))]
+            start, stop = float(a), float(b)
+            if not (np.isfinite(start) and np.isfinite(stop) and np.isfinite(stop - start)):
+                raise argparse.ArgumentTypeError(f"start:stop:num needs finite start, stop and stop - start, got "
+                                                 f"{a.strip()!r} and {b.strip()!r}")
+            return [float(v) for v in np.linspace(start, stop, int(n))]
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected numbers like 1,2,4 or start:stop:num, got {text!r}") from None
@@ -448,6 +456,25 @@ def _quiet(p: argparse.ArgumentParser) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     g.add_argument("--progress", action="store_true",
                    help="progress lines on stderr from the start (by default they start after a few seconds of work)")
+
+
+#: Options whose value is a list of numbers, which may start with a minus sign (``--values -5,-10``).
+_NUMBER_LIST_OPTIONS = ("--values", "--values2")
+_NUMBER_LIST = re.compile(r"^-[0-9.]")
+
+
+def _joined_number_lists(argv: list[str]) -> list[str]:
+    """``--values -5,-10`` as ``--values=-5,-10`` (argparse would take ``-5,-10`` for an option)."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in _NUMBER_LIST_OPTIONS and i + 1 < len(argv) and _NUMBER_LIST.match(argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out
 
 
 def _path(text: str) -> str:
@@ -636,7 +663,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
-    args, extra = parser.parse_known_args(argv)
+    args, extra = parser.parse_known_args(_joined_number_lists(argv))
     if extra:  # named by the parser they were given to, whose --help lists its options
         sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         before = argv[:argv.index(args.command)] if args.command in argv else argv

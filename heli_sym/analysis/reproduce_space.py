@@ -34,7 +34,7 @@ from importlib import resources
 from os import PathLike
 from typing import Any, Mapping
 
-from heli_sym._validate import check_keys, integer, number, vector
+from heli_sym._validate import check_keys, integer, label, number, vector
 from heli_sym.campaign.arguments import MAX_FLIGHT_S
 from heli_sym.conventions import PAPER_CONTROLLERS
 from heli_sym.fileio import load_user_toml
@@ -257,9 +257,7 @@ def _assumption(a: Any, where: str, scenario: Scenario) -> Assumption:
     for key in ("name", "justification", "default", "options"):
         if key not in a:
             raise ConfigError(f"{where}: missing key {key!r}")
-    name = a["name"]
-    if not isinstance(name, str) or not name:
-        raise ConfigError(f"{where}.name: expected a non-empty string, got {name!r}")
+    name = label(a["name"], f"{where}.name")  # shown in tables and figures: printable, bounded
     where = f"assumption {name!r}"
     just = a["justification"]
     if not isinstance(just, str) or not just.strip() or "\n" in just.strip():
@@ -269,7 +267,7 @@ def _assumption(a: Any, where: str, scenario: Scenario) -> Assumption:
         raise ConfigError(f"{where}.options: expected a table of at least one option")
     if len(opts) > MAX_OPTIONS:
         raise ConfigError(f"{where}.options: {len(opts)} options, at most {MAX_OPTIONS}")
-    options = {str(k): _effects(v, f"{where}.options.{k}", scenario) for k, v in opts.items()}
+    options = {label(k, f"{where}.options"): _effects(v, f"{where}.options.{k}", scenario) for k, v in opts.items()}
     default = a["default"]
     if not isinstance(default, str) or default not in options:
         raise ConfigError(f"{where}.default: {default!r} is not one of its options ({', '.join(options)})")

@@ -21,8 +21,22 @@ from heli_sym.campaign.runner import execute
 from heli_sym.campaign.summary import collect
 from heli_sym.campaign.tasks import make_spec
 from heli_sym.errors import ConfigError
+from heli_sym.control.registry import MPC_CONTROLLERS, controller_for
 
 __all__ = ["sweep"]
+
+
+def _reads(name: str, param: Any, values: Sequence[float], gains: Any) -> bool:
+    """Whether controller ``name`` flies differently for some of ``values`` of ``param`` (the plant always does)."""
+    if param.section == "helicopter":
+        return True
+    if name in MPC_CONTROLLERS:  # the NMPC baselines read none of the sweepable controller sections
+        return False
+    seen = set()
+    for v in values:
+        gs = param.apply(gains, v)
+        seen.add(json.dumps(controller_for(name, gs).used_gains(gs), sort_keys=True, default=str))
+    return len(seen) > 1
 
 
 def sweep(controller: str | Sequence[str] = "csmc", scenario: Any = "hover", param: str = "csmc.K_P[2]",
@@ -104,6 +118,10 @@ def sweep(controller: str | Sequence[str] = "csmc", scenario: Any = "hover", par
     check_size(n_tasks, prep["scenario"].duration, "sweep")  # before the grid is built (two long lists multiply)
     if v2:
         grid = [(a, b) for a in v1 for b in v2]
+    for p, vals in zip(params, (v1, v2) if v2 else (v1,)):
+        if not any(_reads(n, p, vals, prep["gains"]) for n in prep["names"]):
+            raise ConfigError(f"sweep: no controller flown ({', '.join(prep['names'])}) reads {p.text}; every row "
+                              f"would be the same: sweep a gain of its own section, or fly a controller that reads it")
     cap_workers(prep, n_tasks)
     out = check_out_dir(out_dir)
     gain_sets = []

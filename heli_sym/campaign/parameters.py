@@ -172,6 +172,9 @@ def sweep_values(values: Any, what: str) -> list[float]:
         out.append(float(v))
     if not out:
         raise ConfigError(f"{what}: give at least one value")
+    if not math.isfinite(max(out) - min(out)):  # finite values whose span is not (1e308, -1e308): no axis holds them
+        raise ConfigError(f"{what}: the values span more than the largest float ({min(out):g} to {max(out):g}); "
+                          "give a narrower range")
     if len(set(out)) != len(out):
         seen: set[float] = set()
         repeat = next(v for v in out if v in seen or seen.add(v))

@@ -40,12 +40,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from heli_sym.errors import ConfigError
-from heli_sym.fileio import atomic_write_bytes
+from heli_sym.fileio import atomic_write_set
 from heli_sym.plots.style import (REFERENCE_STYLE, SVG_HASHSALT, TRUTH_STYLE, controller_style, figure_file_bytes,
                                   has_sliding_surface, is_switching)
 
 __all__ = ["ESTIMATORS", "MAX_POINTS", "ZOOM_SECONDS", "FIGURE_NUMBERS", "DISTURBANCE_UNITS", "SIGMA_UNITS",
-           "drawn_controllers", "figure_keys", "make_figures", "figure_bytes", "save_figures", "envelope"]
+           "drawn_controllers", "figure_keys", "make_figures", "figure_bytes", "figure_set", "save_figures", "envelope"]
 
 MAX_POINTS = 4000
 ZOOM_SECONDS = 1.0
@@ -395,8 +395,39 @@ def figure_bytes(fig: Figure, fmt: str) -> bytes:
     return figure_file_bytes(fig, fmt, 110, _RC)
 
 
+def figure_set(figs: dict[str, Figure], out_dir: str | Path,
+               formats: Iterable[str] = ("png", "svg")) -> dict[Path, bytes]:
+    """The files of every figure in every format, rendered, not yet written: ``{path: bytes}``.
+
+    Parameters
+    ----------
+    figs : dict
+        What :func:`make_figures` returned.
+    out_dir : str or Path
+        The folder the paths are in.
+    formats : iterable of str, default ("png", "svg")
+        File formats, each of "png", "svg" and "pdf".
+
+    Returns
+    -------
+    dict of Path to bytes
+        In ``figs`` order then ``formats`` order (for :func:`heli_sym.fileio.atomic_write_set`).
+
+    Raises
+    ------
+    ConfigError
+        Unsupported format.
+    """
+    formats = tuple(formats)
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:
+        raise ConfigError(f"unsupported figure format {bad[0]!r}; choose one of {', '.join(FORMATS)}")
+    out = Path(out_dir)
+    return {out / f"{key}.{fmt}": figure_bytes(fig, fmt) for key, fig in figs.items() for fmt in formats}
+
+
 def save_figures(figs: dict[str, Figure], out_dir: str | Path, formats: Iterable[str] = ("png", "svg")) -> list[Path]:
-    """Write every figure in every format to ``out_dir`` atomically.
+    """Write every figure in every format to ``out_dir`` as one set (all written, or none changed).
 
     Parameters
     ----------
@@ -416,16 +447,9 @@ def save_figures(figs: dict[str, Figure], out_dir: str | Path, formats: Iterable
     ------
     ConfigError
         Unsupported format.
+    OSError
+        A file could not be written (the folder is as it was: :func:`heli_sym.fileio.atomic_write_set`).
     """
-    formats = tuple(formats)
-    bad = [f for f in formats if f not in FORMATS]
-    if bad:
-        raise ConfigError(f"unsupported figure format {bad[0]!r}; choose one of {', '.join(FORMATS)}")
-    out = Path(out_dir)
-    paths = []
-    for key, fig in figs.items():
-        for fmt in formats:
-            p = out / f"{key}.{fmt}"
-            atomic_write_bytes(p, figure_bytes(fig, fmt))
-            paths.append(p)
-    return paths
+    files = figure_set(figs, out_dir, formats)
+    atomic_write_set(files)
+    return list(files)

@@ -134,9 +134,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     ctrl = controller_for(controller, gs)
     backend = jit.resolve_backend(backend)
     dist = resolve_disturbance(sc, disturbance, seed, gs.helicopter.Z_w)
-    n_steps = int(round(sc.duration / H))
-    if n_steps < 1:
-        raise ConfigError(f"duration {sc.duration} s is shorter than one step of {H} s")
+    n_steps = int(round(sc.duration / H))  # >= 1: the scenario holds at least one step
     chunk = min(CHUNK, n_steps)
     n_chunks = -(-n_steps // chunk)
     # off a terminal (progress None): the flown seconds every few seconds, so a long flight is not silent

@@ -167,9 +167,7 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
     require_checks(o, params)
     backend = jit.resolve_backend(backend)
     dist = resolve_disturbance(sc, disturbance, seed, gs.helicopter.Z_w)
-    n_steps = int(round(sc.duration / H))
-    if n_steps < 1:
-        raise ConfigError(f"duration {sc.duration} s is shorter than one step of {H} s")
+    n_steps = int(round(sc.duration / H))  # >= 1: the scenario holds at least one step
     fault = sc.reference_fault(H)
     if fault:
         raise ConfigError(fault)

@@ -41,8 +41,8 @@ class SimulationResult:
         return {k: getattr(self, k) for k in ("t", "x", "u", "sigma", "T_m", "d_true", "d_hat", "P_r", "psi_r",
                                               "memory", "x_final")}
 
-    def save(self, out_dir: str | Path, stem: str | None = None) -> tuple[Path, Path]:
-        """Write ``<stem>.npz`` and ``<stem>.json`` (metrics) atomically, inside ``out_dir``.
+    def files(self, out_dir: str | Path, stem: str | None = None) -> dict[Path, bytes]:
+        """``<stem>.npz`` and ``<stem>.json`` (metrics), rendered, not yet written: ``{path: bytes}``.
 
         The stem (default ``<scenario>_<controller>``) goes through
         :func:`heli_sym.fileio.safe_filename`, so a scenario named ``../x`` or
@@ -51,7 +51,31 @@ class SimulationResult:
         Parameters
         ----------
         out_dir : str or Path
-            The folder written to (created when missing).
+            The folder of the paths.
+        stem : str, optional
+            File name without suffix.
+
+        Returns
+        -------
+        dict of Path to bytes
+            The ``.npz`` first, then the ``.json`` (for :func:`heli_sym.fileio.atomic_write_set`).
+        """
+        import io
+
+        out = Path(out_dir)
+        stem = safe_filename(stem or f"{self.scenario}_{self.controller}")
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **self.arrays())
+        metrics = json.dumps(self.metrics, indent=2, sort_keys=True) + "\n"
+        return {out / f"{stem}.npz": buf.getvalue(), out / f"{stem}.json": metrics.encode("utf-8")}
+
+    def save(self, out_dir: str | Path, stem: str | None = None) -> tuple[Path, Path]:
+        """Write :meth:`files` as one set inside ``out_dir`` (created when missing).
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            The folder written to.
         stem : str, optional
             File name without suffix.
 
@@ -60,14 +84,8 @@ class SimulationResult:
         tuple of Path
             The ``.npz`` and the ``.json`` written.
         """
-        import io
-
-        out = Path(out_dir)
-        stem = safe_filename(stem or f"{self.scenario}_{self.controller}")
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **self.arrays())
-        npz, js = out / f"{stem}.npz", out / f"{stem}.json"
+        files = self.files(out_dir, stem)
         # one set: a full disk while writing the JSON must not leave a new .npz beside the old .json
-        metrics = json.dumps(self.metrics, indent=2, sort_keys=True) + "\n"
-        atomic_write_set({npz: buf.getvalue(), js: metrics.encode("utf-8")})
+        atomic_write_set(files)
+        npz, js = files
         return npz, js

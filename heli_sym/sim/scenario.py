@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from heli_sym._validate import label, number
+from heli_sym.conventions import H
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import load_user_toml
 from heli_sym.sim.reference import PiecewiseReference, builtin_reference, parse_expression
@@ -110,6 +111,8 @@ class Scenario:
         d = _number(self.duration, "duration")
         if not 0.0 < d <= MAX_DURATION:
             raise ConfigError(f"duration: must be in (0, {MAX_DURATION:g}] s, got {d!r}")
+        if round(d / H) < 1:  # the one place: a campaign of such runs is refused before any task
+            raise ConfigError(f"duration: {d!r} s is shorter than one step of {H:g} s")
         if isinstance(self.x0, (str, bytes)) or not hasattr(self.x0, "__len__") or len(self.x0) != 12:
             raise ConfigError(f"x0: expected 12 numbers [P, V, Theta, Omega], got {self.x0!r}")
         x0 = tuple(_number(v, f"x0[{i}]") for i, v in enumerate(self.x0))
@@ -127,7 +130,7 @@ class Scenario:
         Parameters
         ----------
         duration : float
-            Simulated time [s], ``0 < duration <= MAX_DURATION``.
+            Simulated time [s], ``0 < duration <= MAX_DURATION``, at least one step (``h / 2``, rounded).
 
         Returns
         -------

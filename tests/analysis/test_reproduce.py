@@ -280,6 +280,8 @@ BAD = {
                                   + "".join(f"o{k} = {{}}\n" for k in range(4)) for i in range(4)),
                         # 89 hypotheses (1 + 3 passes x 16 options, 2 x 16 neighbours, 8 attributions) x 64 seeds x 3
                         "could fly 17088 flights of 3600 s, more than 1e+07 s of flight"),
+    "option name with a control character": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+                                             '[assumption.options]\n"x\\u0007" = {}\nx = {}\n', "control character"),
     "settings not a table": ('settings = "x"\n', "settings"),
     "settings a number": ("settings = 5\n", "settings"),
     "default a list": ('[[assumption]]\nname="a"\njustification="j"\ndefault=[1]\n[assumption.options]\nx = {}\n',

@@ -133,3 +133,17 @@ def test_check_of_a_missing_folder_says_so(tmp_path, capsys, command):
 
     assert cli.main([command, "--check", "--out", str(tmp_path / "nowhere")]) == 1
     assert "is not a folder: nothing to check" in capsys.readouterr().err
+
+
+def test_simulate_writes_its_data_and_figures_as_one_set(tmp_path, capsys):
+    from heli_sym import cli
+
+    out = tmp_path / "pl"
+    assert cli.main(["simulate", "--duration", "0.2", "--out", str(out), "--plot"]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    blocked = out / "fig3_disturbance.svg"
+    blocked.unlink()
+    blocked.mkdir()  # one figure cannot be replaced
+    assert cli.main(["simulate", "--duration", "0.3", "--seed", "3", "--out", str(out), "--plot"]) == 2
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == {k: v for k, v in before.items() if k != blocked.name}  # the old run whole: no new npz or figure

@@ -1,0 +1,54 @@
+"""Sweep arguments refused before any cluster starts: values argparse misread, values no axis holds, gains not read."""
+
+from __future__ import annotations
+
+import pytest
+
+from heli_sym import cli
+from heli_sym.campaign import sweep
+from heli_sym.errors import ConfigError
+
+
+def _fails(capsys, argv: list[str]) -> str:
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    assert info.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_negative_values_after_a_space_are_values_not_options(monkeypatch, capsys):
+    seen = {}
+    monkeypatch.setattr("heli_sym.campaign.sweep", lambda **k: seen.update(k) or (_ for _ in ()).throw(SystemExit(0)))
+    with pytest.raises(SystemExit):
+        cli.main(["sweep", "--param", "endo.pole_d1", "--values", "-5,-10", "--controller", "endo-smc",
+                  "--param2", "endo.pole_d2", "--values2", "-1:-3:3"])
+    assert seen["values"] == [-5.0, -10.0] and seen["values2"] == [-1.0, -2.0, -3.0]  # was "expected one argument"
+
+
+@pytest.mark.parametrize("values", ["1e400:2:3", "2:-1e400:3", "-1e308:1e308:3"])
+def test_a_range_with_no_finite_span_is_named(capsys, values):
+    err = _fails(capsys, ["sweep", "--param", "csmc.K_psi", "--values", values])
+    assert "needs finite start, stop and stop - start" in err and "nan" not in err
+
+
+def test_values_whose_span_overflows_are_refused_before_the_runs(tmp_path):
+    with pytest.raises(ConfigError, match="span more than the largest float"):
+        sweep("csmc", param="csmc.K_psi", values=[1e308, -1e308], duration=0.1, out_dir=tmp_path / "o")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_gain_no_flown_controller_reads_is_refused(tmp_path):
+    with pytest.raises(ConfigError, match=r"no controller flown \(smc\) reads csmc.K_psi"):
+        sweep("smc", param="csmc.K_psi", values=[1.0, 1e6], duration=0.1, out_dir=tmp_path / "o")
+    with pytest.raises(ConfigError, match="reads csmc.K_psi"):
+        sweep("mpc", param="csmc.K_psi", values=[1.0, 2.0], duration=0.1, out_dir=tmp_path / "o")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_duration_below_one_step_is_refused_before_the_cluster(tmp_path, monkeypatch):
+    from heli_sym.campaign import montecarlo
+
+    monkeypatch.setattr("heli_sym.campaign.runner.execute", lambda *a, **k: pytest.fail("a cluster was started"))
+    with pytest.raises(ConfigError, match="shorter than one step"):
+        montecarlo("csmc", runs=2, duration=1e-9, out_dir=tmp_path / "o")
+    assert not (tmp_path / "o").exists()
