@@ -1,26 +1,14 @@
-"""Run the heli-sym benchmarks (same as ``heli-sym bench``): ``python benchmarks/bench.py [--quick] [--json PATH]``."""
+"""The heli-sym benchmarks, from a checkout: ``python benchmarks/bench.py [ARGS]`` is ``heli-sym bench [ARGS]``.
+
+Kept for scripts that call it by path; every option, the JSON document (``--json PATH|-``) and the exit
+code (``--strict``) are those of ``heli-sym bench`` (see ``heli-sym bench --help``).
+"""
 
 from __future__ import annotations
 
-import argparse
-import json
+import sys
 
-from heli_sym.analysis.bench import format_report, run_benchmarks
-
-
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="fewer repetitions, shorter numpy runs")
-    parser.add_argument("--json", default=None, metavar="PATH", help="also write the raw numbers as JSON")
-    args = parser.parse_args()
-    res = run_benchmarks(quick=args.quick)
-    print(format_report(res))
-    if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            json.dump(res, fh, indent=2, sort_keys=True, default=float)
-            fh.write("\n")
-    return 0
-
+from heli_sym.cli import main
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(main(["bench", *sys.argv[1:]]))

@@ -35,13 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from heli_sym.sim.disturbance import make_disturbance
+from heli_sym.conventions import H
 from heli_sym.params import load_gains
+from heli_sym.sim.disturbance import make_disturbance
 from heli_sym.sim.scenario import load_scenario
 
 __all__ = ["H", "closed_loop", "agreement"]
-
-H = 1e-3
 
 
 def _sig(e: np.ndarray, a: float) -> np.ndarray:

@@ -63,8 +63,10 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import html
 import json
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -154,6 +156,9 @@ def _run_section(ctx: Context, sid: str) -> dict[str, Any]:
     return out
 
 
+_H3 = re.compile(r'<h3 id="([^"]+)"[^>]*>(.*?)</h3>', re.S)
+
+
 def _render_html(ctx: Context, sections: list[dict[str, Any]], summary: dict[str, Any]) -> str:
     import jinja2
     import markupsafe
@@ -166,6 +171,9 @@ def _render_html(ctx: Context, sections: list[dict[str, Any]], summary: dict[str
         if s["id"] == "summary":
             text = text.replace("{n_section_errors}", str(summary["n_section_errors"]))
         s["html_safe"] = markupsafe.Markup(text)
+        # the contents' second level: each <h3 id=...> of the section, its text without markup
+        s["subsections"] = [(anchor, html.unescape(re.sub(r"<[^>]+>", "", title)).strip())
+                            for anchor, title in _H3.findall(text)]
     return tpl.render(sections=sections, summary=summary, version=__version__, seed=ctx.seed, quick=ctx.quick,
                       paper_title=PAPER_TITLE,
                       date=ctx.provenance["date_utc"], commit=ctx.provenance["git"]["commit"])

@@ -99,6 +99,7 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 from heli_sym.checks import Check
+from heli_sym.conventions import H
 from heli_sym.errors import ParameterError
 from heli_sym.verify.ftdo_families import (LEVANT_2003, LEVANT_2005, LEVANT_2018, NONRECURSIVE_TABLE, OBSERVER_ORDERS,
                                          PRINTED_GAINS, FamilyGains, GainFamily,
@@ -129,7 +130,7 @@ _ASSUMPTION_NOTE = {
 }
 
 
-def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = 1e-3) -> list[Check]:
+def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = H) -> list[Check]:
     """All FTDO checks for a gain set (default: the printed gains).
 
     ``gains``: mapping or object with ``lambda1`` (4), ``L1``, ``lambda2`` (2),
@@ -144,7 +145,7 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = 1e-3
     gains : mapping, object or None, optional
         Mapping or object with ``lambda1`` (4), ``L1``, ``lambda2`` (2), ``L2``, ``lambda3`` (2), ``L3``
         (e.g. :class:`heli_sym.params.FTDOGains`); None means :data:`PRINTED_GAINS`.
-    h : float, default 1e-3
+    h : float, default :data:`heli_sym.conventions.H`
         Euler step of the simulations [s].
 
     Returns
@@ -167,7 +168,7 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = 1e-3
             raise ParameterError(f"lambda{idx} needs {order + 1} gains, got {len(lam)}")
         pos = positivity_check(lam, L, check_id=f"ftdo.{name}.positive")
         out.append(pos)
-        out.append(family_check(lam, order, L, check_id=f"ftdo.{name}.family"))
+        out.append(family_check(lam, order, L, check_id=f"ftdo.{name}.family", observer=name))
         if order == 1:
             out.append(supertwisting_check(lam, L, check_id=f"ftdo.{name}.supertwisting"))
         cid = f"ftdo.{name}.convergence"
@@ -191,7 +192,7 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = 1e-3
     return out
 
 
-def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = 1e-3) -> list[Check]:
+def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = H) -> list[Check]:
     """Show numerically that Assumption 1 as printed is one derivative too weak.
 
     For each observer (order ``n``, gains ``lambda``, ``L``) two sine
@@ -217,7 +218,7 @@ def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float 
     gains : mapping, object or None, optional
         Mapping or object with ``lambda1`` (4), ``L1``, ``lambda2`` (2), ``L2``, ``lambda3`` (2), ``L3``
         (e.g. :class:`heli_sym.params.FTDOGains`); None means :data:`PRINTED_GAINS`.
-    h : float, default 1e-3
+    h : float, default :data:`heli_sym.conventions.H`
         Euler step of the simulations [s].
 
     Returns

@@ -329,6 +329,7 @@ def family_check(
     *,
     check_id: str = "ftdo.family",
     rel_tol: float = 1e-9,
+    observer: str = "",
 ) -> Check:
     """Is the recursive gain set a known family, or one rescaled in ``L``?
 
@@ -356,6 +357,8 @@ def family_check(
         Id of the returned check.
     rel_tol : float, default 1e-9
         Relative spread allowed between the per-entry ``mu_i``.
+    observer : str, default ""
+        The observer's name in the check's title (``"d1"``): the observers' checks are told apart.
 
     Returns
     -------
@@ -371,9 +374,10 @@ def family_check(
     lam = [float(x) for x in lambdas]
     if len(lam) != n + 1:
         raise ParameterError(f"order {n} needs {n + 1} gains, got {len(lam)}")
+    title = f"FTDO {observer + ' ' if observer else ''}gains vs known Levant families"
     pos = positivity_check(lam, L)
     if pos.status == "fail":
-        return Check(check_id, "FTDO gains vs known Levant families", "fail", pos.detail, pos.data)
+        return Check(check_id, title, "fail", pos.detail, pos.data)
     Lval = None if L is None else float(L)
     per_family = []
     best = None
@@ -411,18 +415,18 @@ def family_check(
         data["L_eff"] = None if Lval is None else mu * Lval
         Ltxt = "" if Lval is None else f", L_eff = mu*L = {mu * Lval:.6g} (declared L = {Lval:g})"
         if best["exact"]:
-            return Check(check_id, "FTDO gains vs known Levant families", "pass",
+            return Check(check_id, title, "pass",
                          f"equals family {best['family']} exactly{Ltxt}", data)
         if mu >= 1.0 - 1e-12:
-            return Check(check_id, "FTDO gains vs known Levant families", "pass",
+            return Check(check_id, title, "pass",
                          f"equivalent to family {best['family']} with mu = {mu:.6g}{Ltxt}", data)
-        return Check(check_id, "FTDO gains vs known Levant families", "warn",
+        return Check(check_id, title, "warn",
                      f"equivalent to family {best['family']} only with mu = {mu:.6g} < 1, i.e. tuned "
                      f"for a smaller Lipschitz constant than declared{Ltxt}", data)
     summary = "; ".join(
         f"{r['family']}: mu_i = " + ", ".join(f"{m:.4g}" for m in r["mu_per_entry"]) for r in per_family
     )
-    return Check(check_id, "FTDO gains vs known Levant families", "warn",
+    return Check(check_id, title, "warn",
                  f"outside known families (per-entry mu disagree: {summary})", data)
 
 

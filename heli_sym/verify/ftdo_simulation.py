@@ -11,6 +11,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from heli_sym.conventions import H
 from heli_sym.errors import ParameterError
 
 from heli_sym.verify.ftdo_families import as_gains, check_order
@@ -121,7 +122,7 @@ def simulate_error(
     order: int,
     lambdas: Sequence[float],
     L: float,
-    h: float = 1e-3,
+    h: float = H,
     T: float | None = None,
     disturbance: str = "worst",
     *,
@@ -191,7 +192,7 @@ def simulate_error(
         Recursive gains ``lambda_0..lambda_n``, paper order (not required positive here).
     L : float
         Lipschitz constant of the observer (finite, > 0).
-    h : float, default 1e-3
+    h : float, default :data:`heli_sym.conventions.H`
         Euler step [s] (finite, > 0).
     T : float, optional
         Run length [s]; default as above.
