@@ -538,3 +538,17 @@ def test_a_killed_report_s_build_folder_is_swept_by_the_next_report(tmp_path: Pa
         assert made.parent == tmp_path and made.name.startswith(fileio.temp_prefix("report"))
     finally:
         shutil.rmtree(made)
+
+
+def test_benchmark_targets_are_a_table_with_met_and_missed() -> None:
+    from heli_sym.report.sections.codegen import _targets_table
+
+    out = _targets_table([
+        {"key": "a", "what": "loop speed-up", "op": ">=", "target": 400.0, "value": 276.4, "verdict": "MISS"},
+        {"key": "b", "what": "step [us]", "op": "<", "target": 2.0, "value": 0.59, "verdict": "PASS"},
+        {"key": "c", "what": "campaign", "op": ">=", "target": 1.8, "value": None, "verdict": "n/a"}])
+    rows = re.findall(r"<tr>(.*?)</tr>", out)[1:]
+    assert "276" in rows[0] and "&gt;= 400" in rows[0] and "missed" in rows[0]
+    assert "met" in rows[1] and "missed" not in rows[1]
+    assert "n/a" in rows[2] and "met" not in rows[2] and "missed" not in rows[2]
+    assert _targets_table([]) == ""

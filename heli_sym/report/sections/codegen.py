@@ -210,6 +210,16 @@ def _benchmarks(ctx: Context, data: dict[str, Any], errors: list[str]) -> list[s
     return parts + [res["html"]]
 
 
+def _targets_table(targets: list[dict[str, Any]]) -> str:
+    """The benchmark's speed targets, one row each: measured value, target, met or missed."""
+    if not targets:
+        return ""
+    shown = {"PASS": status_badge("pass") + " met", "MISS": status_badge("warn") + " missed"}
+    rows = [[esc(t["what"]), esc(num(t.get("value"), 3)), esc(f"{t['op']} {num(t['target'])}"),
+             shown.get(t["verdict"], esc(str(t["verdict"])))] for t in targets]
+    return table(["figure", "measured", "target", ""], rows, cls="numbers")
+
+
 def _measure() -> dict[str, Any]:
     """``run_benchmarks(quick=True)``: its HTML, data, errors and wall-clock timings."""
     from datetime import datetime, timezone
@@ -228,8 +238,11 @@ def _measure() -> dict[str, Any]:
         html = (f"<p>Measured on this machine on {esc(when)} "
                 "(<code>heli_sym.analysis.bench.run_benchmarks(quick=True)</code>; kept with the cached sections "
                 "until an input changes: <code>heli-sym report --no-cache</code> or <code>heli-sym bench</code> "
-                "measures again); wall-clock numbers vary between runs and are kept in the provenance block.</p>"
-                + (f"<pre>{esc(text)}</pre>" if text else render_generic(res)))
+                "measures again); wall-clock numbers vary between runs and are kept in the provenance block. "
+                "A missed target is a measurement, not a failed check.</p>"
+                + _targets_table(res.get("targets") or [])
+                + (f"<details><summary>every figure measured (the text of <code>heli-sym bench</code>)</summary>"
+                   f"<pre>{esc(text)}</pre></details>" if text else render_generic(res)))
         return {"html": html, "data": {"ran": True, "quick": True, "result": "in provenance.timings (wall-clock)"},
                 "errors": [], "timings": timings}
     except Exception as exc:  # noqa: BLE001
