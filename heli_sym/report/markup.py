@@ -92,6 +92,11 @@ def printed(v: Any) -> str:
     return repr(float(v)).removesuffix(".0")
 
 
+#: A cell that is one number (with an optional unit or x): right-aligned, in tabular figures.
+_NUMERIC = re.compile(r"^\s*[-+\u2212]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*(x|%|s|ms|us|m|rad)?\s*$")
+_TAGS = re.compile(r"<[^>]+>")
+
+
 def table(headers: list[str], rows: list[list[str]], cls: str = "", row_ids: list[str] | None = None,
           row_attrs: list[str] | None = None) -> str:
     """An HTML table; ``headers`` are text (escaped), ``rows`` cells are HTML.
@@ -112,13 +117,22 @@ def table(headers: list[str], rows: list[list[str]], cls: str = "", row_ids: lis
     Returns
     -------
     str
+        Cells that hold one number (after their markup) are ``<td class="num">``: right-aligned.
     """
-    head = "".join(f"<th>{esc(h)}</th>" for h in headers)
+    numeric = [[bool(_NUMERIC.match(_TAGS.sub("", c))) for c in r] for r in rows]
+    # a column of numbers (a dash for a missing one allowed) has its title right-aligned over them
+    number_column = [bool(rows) and all(numeric[i][j] or _TAGS.sub("", r[j]).strip() in ("-", "")
+                                        for i, r in enumerate(rows) if j < len(r))
+                     and any(j < len(n) and n[j] for n in numeric) for j in range(len(headers))]
+    head = "".join(f'<th class="num">{esc(h)}</th>' if number_column[j] else f"<th>{esc(h)}</th>"
+                   for j, h in enumerate(headers))
     body = []
     for i, r in enumerate(rows):
         rid = f' id="{esc(row_ids[i])}"' if row_ids and row_ids[i] else ""
         extra = f" {row_attrs[i]}" if row_attrs and row_attrs[i] else ""
-        body.append(f"<tr{rid}{extra}>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>")
+        body.append(f"<tr{rid}{extra}>" + "".join(
+            f'<td class="num">{c}</td>' if numeric[i][j] or (j < len(number_column) and number_column[j])
+            else f"<td>{c}</td>" for j, c in enumerate(r)) + "</tr>")
     c = f' class="{esc(cls)}"' if cls else ""
     return f"<table{c}><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
