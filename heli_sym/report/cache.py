@@ -41,7 +41,7 @@ CACHE_VERSION = 1
 KEEP = 6
 #: The distributions whose version is part of the key (what the sections import).
 LIBRARIES = ("casadi", "numpy", "scipy", "sympy", "matplotlib", "pillow", "jinja2", "markupsafe", "markdown-it-py",
-             "mdit-py-plugins", "latex2mathml", "dask", "distributed", "pandas", "pyarrow", "fastparquet")
+             "mdit-py-plugins", "latex2mathml", "docutils", "dask", "distributed", "pandas", "pyarrow", "fastparquet")
 #: Environment variables that change what heli-sym computes (the cache folder itself does not).
 _ENV = ("CC", "HELI_SYM_REQUIRE_CC")
 _FINGERPRINT: list[dict[str, Any]] = []

@@ -14,7 +14,7 @@ from typing import Any
 
 from heli_sym.report.markup import esc
 
-__all__ = ["markdown_to_html", "latex_to_mathml"]
+__all__ = ["markdown_to_html", "latex_to_mathml", "rst_to_html"]
 
 
 def latex_to_mathml(tex: str, display: bool = False) -> str:
@@ -117,3 +117,36 @@ def markdown_to_html(md: str, link_map: dict[str, str] | None = None, heading_of
     """
     env: dict[str, Any] = {}
     return _parser(link_map or {}, heading_offset).render(md, env).strip()
+
+
+_SPHINX_ROLE = re.compile(r":(?:py:)?(?:mod|func|class|meth|data|attr|exc|obj):`~?([^`]+)`")
+
+
+def rst_to_html(text: str) -> str:
+    """HTML of a reStructuredText docstring (docutils), for a module's documentation shown in the report.
+
+    Raw HTML and file inclusion are off and docutils' own warnings are not printed into the page;
+    headings start at ``<h4>`` (inside a report section).
+
+    Parameters
+    ----------
+    text : str
+        The docstring.
+
+    Returns
+    -------
+    str
+        The body's HTML (``<div class="rst">``), or the text escaped in a ``<pre>`` when docutils cannot read it.
+    """
+    from docutils.core import publish_parts
+
+    settings = {"raw_enabled": False, "file_insertion_enabled": False, "report_level": 5, "halt_level": 5,
+                "initial_header_level": 4, "doctitle_xform": False, "warning_stream": False,
+                "syntax_highlight": "none"}
+    text = _SPHINX_ROLE.sub(r"``\1``", text)  # Sphinx's cross-reference roles, which docutils lacks: literals
+    try:
+        body = publish_parts(text, writer_name="html5", settings_overrides=settings)["body"]
+    except Exception:  # noqa: BLE001 - an unreadable docstring stays readable as text
+        return f'<pre class="doc">{esc(text)}</pre>'
+    return f'<div class="rst">{body}</div>'
+

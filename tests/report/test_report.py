@@ -552,3 +552,13 @@ def test_benchmark_targets_are_a_table_with_met_and_missed() -> None:
     assert "met" in rows[1] and "missed" not in rows[1]
     assert "n/a" in rows[2] and "met" not in rows[2] and "missed" not in rows[2]
     assert _targets_table([]) == ""
+
+
+def test_a_docstring_is_rendered_not_shown_as_raw_rest() -> None:
+    from heli_sym.report.markdown_html import rst_to_html
+
+    out = rst_to_html("A *reconstruction* of ``K_P`` (:mod:`heli_sym.control.base`)::\n\n    p_1' = -l_1 e\n\n"
+                      ".. raw:: html\n\n   <script>x</script>\n")
+    assert "<em>reconstruction</em>" in out and "heli_sym.control.base" in out and ":mod:" not in out
+    assert "<pre" in out and "p_1' = -l_1 e" in out  # the literal block
+    assert "<script>" not in out and "``" not in out  # raw HTML is off

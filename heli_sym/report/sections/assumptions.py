@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 from heli_sym.report.constants import CONVENTIONS
 from heli_sym.report.context import Context, error_message
 from heli_sym.report.jsonable import jsonable
+from heli_sym.report.markdown_html import rst_to_html
 from heli_sym.report.markup import compact, esc, kv, slug, status_badge, table
 
 __all__ = ["section_assumptions"]
@@ -42,7 +44,7 @@ def section_assumptions(ctx: Context) -> dict[str, Any]:
         data["endo_smc_note"] = note
         parts.append("<p>The paper prints only the switching gains of its comparator [28]; heli-sym's ENDO-SMC is a "
                      "documented reconstruction (<code>heli_sym.control.endo_smc</code>):</p>")
-        parts.append(f'<pre class="doc">{esc(note)}</pre>')
+        parts.append(rst_to_html(inspect.cleandoc(endo_smc.__doc__ or "")))  # the docstring rendered, not raw RST
     except Exception as exc:  # noqa: BLE001
         errors.append(f"ENDO-SMC note: {error_message(exc)}")
     # disturbance
