@@ -413,7 +413,8 @@ class _Study:
             plans[self._key(h)] = (h, plan, keys)
         if todo:
             self.batches += 1
-            self.flights.run(specs, f"{label} ({len(todo)} hypotheses)")
+            new = f"{len(todo)} of {len(hyps)} hypotheses" if len(todo) < len(hyps) else f"{len(todo)} hypotheses"
+            self.flights.run(specs, f"{label} ({new} to fly)")  # the others were flown already: not "15" for 16
         for hk, (h, plan, keys) in plans.items():
             cells = self._cells(plan, keys)
             d, cols = cells_distance(cells)

@@ -20,8 +20,24 @@ __all__ = ["DEPENDENCIES", "TIMING_KEYS", "git_commit", "versions", "provenance"
 
 #: Keys of wall-clock measurements (moved from the data to ``provenance.timings``: they differ between runs).
 TIMING_KEYS = frozenset({"wall_s", "solve_ms", "real_time_factor"})
-#: Packages whose versions the provenance lists.
-DEPENDENCIES = ("casadi", "numpy", "sympy", "matplotlib", "jinja2", "tqdm")
+
+
+def _requirements() -> tuple[str, ...]:
+    """The distributions heli-sym requires on this Python: its installed metadata (pyproject.toml), extras left out."""
+    from importlib import metadata
+
+    from packaging.requirements import Requirement
+
+    try:
+        reqs = [Requirement(r) for r in metadata.requires("heli-sym") or ()]
+    except metadata.PackageNotFoundError:  # run from a source tree that is not installed
+        return ("casadi", "numpy", "sympy", "matplotlib")
+    return tuple(r.name for r in reqs if r.marker is None or r.marker.evaluate({"extra": ""}))
+
+
+#: Packages whose versions the provenance lists: every runtime requirement of heli-sym (the one list is
+#: pyproject.toml's ``dependencies``).
+DEPENDENCIES = _requirements()
 
 
 def git_commit() -> dict[str, Any]:
