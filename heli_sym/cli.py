@@ -23,7 +23,8 @@ from typing import Any, Callable
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError
-from heli_sym.fileio import atomic_write_bytes, atomic_write_set, folder_problem, holds_bytes, write_user_target
+from heli_sym.fileio import (atomic_write_bytes, atomic_write_set, folder_problem, holds_bytes, open_standard_streams,
+                             write_user_target)
 from heli_sym import heap, progress
 from heli_sym.progress import DELAY_S, Progress
 
@@ -435,7 +436,8 @@ def _common_campaign(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use an existing Dask scheduler (tcp://host:8786) instead of a local cluster")
     p.add_argument("--out", type=_path, default="reports/campaign", help="output folder (default reports/campaign)")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="also write the summary JSON (- for stdout)")
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
+                   help="also write the summary JSON (- for stdout)")
 
 
 def _common_sim(p: argparse.ArgumentParser, scenario_default: str) -> None:
@@ -578,13 +580,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="infer which unstated assumptions reproduce the paper's Tables 1-2")
     p.add_argument("--space", default=None, metavar="FILE", help="hypothesis space .toml (default: the shipped one)")
     p.add_argument("--quick", action="store_true", help="the small study (the space's quick options)")
-    p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes, capped to the flights and cores (default 2; 1: in this process)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="LocalCluster worker processes, capped to the flights and cores (default 2; 1: in this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="fly on an existing Dask scheduler (tcp://host:8786) instead of a LocalCluster")
     p.add_argument("--backend", default="auto", choices=["auto", "c", "casadi"], help="simulation backend")
     p.add_argument("--no-cache", action="store_true", help="fly everything again (the cache is not read or written)")
-    p.add_argument("--out", type=_path, default="reports/reproduce", help="folder for the JSON and figures (default reports/reproduce)")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="also write the result JSON (- for stdout)")
+    p.add_argument("--out", type=_path, default="reports/reproduce",
+                   help="folder for the JSON and figures (default reports/reproduce)")
+    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
+                   help="also write the result JSON (- for stdout)")
     p.set_defaults(func=cmd_reproduce)
     return parser
 
@@ -617,46 +622,9 @@ def _one_line(message: str) -> str:
     return message.replace("\r", "\\r").replace("\n", "\\n")
 
 
-def _unusable(fd: int) -> bool:
-    """Whether descriptor ``fd`` is closed, or (1 and 2) open for reading only."""
-    try:
-        os.fstat(fd)
-    except OSError:
-        return True
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
-        return False
-    return fd != 0 and fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE == os.O_RDONLY
-
-
-def _open_standard_streams() -> list[int]:
-    """Put /dev/null on each of the descriptors 0, 1, 2 that is closed or cannot be written; return those.
-
-    A closed stderr would otherwise be the descriptor of the next file opened (a report's
-    output, say), which every warning line would then be written into; Python sets
-    ``sys.stdout`` / ``sys.stderr`` to None for a stream closed at start.  A launcher
-    run with ``2>&-`` may leave its own script open for reading there (pyenv's shims
-    do), where every write fails.
-    """
-    closed = []
-    for fd in (0, 1, 2):
-        if _unusable(fd):
-            null = os.open(os.devnull, os.O_RDWR)
-            if null != fd:
-                os.dup2(null, fd)
-                os.close(null)
-            closed.append(fd)
-    if sys.stdout is None or 1 in closed:
-        sys.stdout = open(1, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
-    if sys.stderr is None or 2 in closed:
-        sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
-    return closed
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run one ``heli-sym`` command line; the process's exit code (see the module docstring)."""
-    if 1 in _open_standard_streams():  # every command's results go to stdout: closed, they would be lost unseen
+    if 1 in open_standard_streams():  # every command's results go to stdout: closed, they would be lost unseen
         print("heli-sym: error: standard output is closed or not writable; run it with stdout open "
               "(e.g. > /dev/null to discard it)",
               file=sys.stderr)

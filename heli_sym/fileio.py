@@ -30,7 +30,7 @@ else:  # pragma: no cover - Python 3.10
 
 __all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
            "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
-           "write_user_target", "holds_bytes", "load_user_toml", "safe_filename"]
+           "write_user_target", "holds_bytes", "open_standard_streams", "load_user_toml", "safe_filename"]
 
 
 #: A temporary entry of heli-sym: a folder ``.<kind>-<pid>-<host digest>-<random>`` (:func:`temp_prefix`), or an
@@ -274,8 +274,11 @@ def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
 
     Renaming a new file over a link would replace the link itself (as root, over
     ``/dev/stdout`` or ``/dev/full`` the device node), so a link, a device and a FIFO
-    are written through; a regular file or a new name is replaced whole
-    (:func:`atomic_write_bytes`).
+    are written through, opened by the kernel on the user's own path (so its link
+    protections hold, a loop is ELOOP, and no folder is made for a dangling link);
+    a link to this process's own standard output or error (``/dev/stdout`` into a pipe
+    or a file opened for appending) is that stream, written, not reopened or
+    truncated.  A regular file or a new name is replaced whole (:func:`atomic_write_bytes`).
 
     Parameters
     ----------
@@ -291,25 +294,42 @@ def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
     """
     target = Path(path)
     try:
-        real = target.resolve() if target.is_symlink() else target  # a link's own file is the one replaced
-        if real.exists() and not real.is_file():
-            if real.is_dir():
-                raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(target))
-            _write_in_place(real, data)  # a device or a FIFO
-        else:
-            atomic_write_bytes(real, data)
+        if not (target.is_symlink() or (target.exists() and not target.is_file())):
+            atomic_write_bytes(target, data)
+            return
+        try:
+            st: os.stat_result | None = os.stat(target)  # the kernel follows the link
+        except FileNotFoundError:
+            st = None  # a dangling link: its file is made where it points, if that folder exists
+        if st is not None and stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(target))
+        stream = _own_stream(st) if st is not None else None
+        if stream is not None:
+            stream.flush()
+            stream.buffer.write(data) if hasattr(stream, "buffer") else stream.write(data.decode("utf-8"))
+            stream.flush()
+            return
+        fd = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NONBLOCK", 0)
+                     | getattr(os, "O_NOCTTY", 0), 0o644)
+        os.set_blocking(fd, True)  # non-blocking only for the open: a FIFO nobody reads is ENXIO, not a hang
+        with open(fd, "wb") as f:
+            f.write(data)
     except OSError as exc:
-        if exc.errno == errno.ENXIO:
+        if exc.errno == errno.ENXIO and target.exists() and stat.S_ISFIFO(os.stat(target).st_mode):
             raise write_error(path, OSError(exc.errno, "no process is reading this FIFO")) from None
         raise write_error(path, exc) from None
 
 
-def _write_in_place(path: Path, data: bytes) -> None:
-    """Write into a device or a FIFO; a FIFO nobody reads fails at once (ENXIO) instead of blocking the open."""
-    fd = os.open(path, os.O_WRONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
-    os.set_blocking(fd, True)
-    with open(fd, "wb") as f:
-        f.write(data)
+def _own_stream(st: os.stat_result) -> Any:
+    """``sys.stdout`` or ``sys.stderr`` when ``st`` is the file behind its descriptor (1 or 2), else None."""
+    for fd, stream in ((1, sys.stdout), (2, sys.stderr)):
+        try:
+            own = os.fstat(fd)
+        except OSError:
+            continue
+        if stream is not None and (own.st_dev, own.st_ino) == (st.st_dev, st.st_ino):
+            return stream
+    return None
 
 
 def holds_bytes(path: str | os.PathLike[str], data: bytes) -> bool:
@@ -531,3 +551,45 @@ def safe_filename(name: str, max_length: int = 120) -> str:
     safe = "".join(c if (c.isascii() and c.isalnum()) or c in "._+-" else "_" for c in str(name))
     safe = safe.lstrip(".")[:max_length]
     return safe if safe.strip("_") else "unnamed"
+
+
+def _unusable(fd: int) -> bool:
+    """Whether descriptor ``fd`` is closed, or (1 and 2) open for reading only."""
+    try:
+        os.fstat(fd)
+    except OSError:
+        return True
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return False
+    return fd != 0 and fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE == os.O_RDONLY
+
+
+def open_standard_streams() -> list[int]:
+    """Put /dev/null on each of the descriptors 0, 1, 2 that is closed or cannot be written; return those.
+
+    A closed stderr would otherwise be the descriptor of the next file opened (a report's
+    output, say), which every warning line would then be written into; Python sets
+    ``sys.stdout`` / ``sys.stderr`` to None for a stream closed at start.  A launcher
+    run with ``2>&-`` may leave its own script open for reading there (pyenv's shims
+    do), where every write fails.
+
+    Returns
+    -------
+    list of int
+        The descriptors that were closed or not writable (now /dev/null).
+    """
+    closed = []
+    for fd in (0, 1, 2):
+        if _unusable(fd):
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+            closed.append(fd)
+    if sys.stdout is None or 1 in closed:
+        sys.stdout = open(1, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
+    if sys.stderr is None or 2 in closed:
+        sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
+    return closed

@@ -147,3 +147,24 @@ def test_simulate_writes_its_data_and_figures_as_one_set(tmp_path, capsys):
     assert cli.main(["simulate", "--duration", "0.3", "--seed", "3", "--out", str(out), "--plot"]) == 2
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     assert after == {k: v for k, v in before.items() if k != blocked.name}  # the old run whole: no new npz or figure
+
+
+def test_json_to_dev_stdout_goes_into_the_pipe_or_the_appended_file(tmp_path):
+    piped = _shell("verify --quiet --json /dev/stdout | tail -c 3", tmp_path)
+    assert piped.returncode == 0 and piped.stdout.strip().endswith("}"), piped.stderr
+    (tmp_path / "log.txt").write_text("kept\n")
+    appended = _shell("verify --quiet --json /dev/stdout >> log.txt", tmp_path)
+    assert appended.returncode == 0, appended.stderr
+    text = (tmp_path / "log.txt").read_text()
+    assert text.startswith("kept\n") and text.rstrip().endswith("}")  # written to the stream, not truncated
+
+
+def test_output_links_are_followed_by_the_kernel_not_by_us(tmp_path):
+    (tmp_path / "a").symlink_to("b")
+    (tmp_path / "b").symlink_to("a")
+    loop = _shell("docs --out a", tmp_path)
+    assert loop.returncode == 2 and "Too many levels of symbolic links" in _one_line(loop)  # was a traceback
+    (tmp_path / "l.md").symlink_to(tmp_path / "nowhere" / "deep" / "c.md")
+    dangling = _shell("docs --out l.md", tmp_path)
+    assert dangling.returncode == 2 and "cannot write l.md" in _one_line(dangling)
+    assert not (tmp_path / "nowhere").exists()  # no folder made where a link points
