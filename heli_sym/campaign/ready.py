@@ -20,13 +20,16 @@ _READY: dict[str, float] = {}
 
 
 def prime_process() -> None:
-    """Import what the tasks run and build the built-in hover scenario (sympy's first use), once per process.
+    """Import what the tasks run, build the built-in hover scenario (sympy's first use), set the heap policy; once.
 
     The imports are of the stages below the campaign (the task module itself comes
     with the first task: importing the campaign package here would import the runner).
     """
     if "ready_s" in _READY:
         return
+    from heli_sym import heap
+
+    heap.keep_freed_memory()  # the cli's heap policy, whatever MALLOC_* the nanny or the user's shell passed on
     from heli_sym.control import registry  # noqa: F401 - the imports are the point
     from heli_sym.control.mpc import solver  # noqa: F401
     from heli_sym.sim import loop, mpc_loop  # noqa: F401

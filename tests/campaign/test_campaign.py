@@ -247,9 +247,11 @@ def test_local_cluster_leaves_this_process_environment_alone():
             env = list(client.run(lambda: {k: os.environ.get(k) for k in ("MALLOC_MMAP_THRESHOLD_",
                                                                            "MALLOC_TRIM_THRESHOLD_")}).values())[0]
             callbacks = list(client.run(lambda dask_worker: sorted(dask_worker.periodic_callbacks)).values())[0]
+            applied = list(client.run(lambda: __import__("heli_sym.heap", fromlist=["APPLIED"]).APPLIED[0]).values())
         # heli-sym's heap policy, not the nanny's eager trimming; a variable this process already has (the user's,
         # or one an earlier raw LocalCluster of the suite left behind) is the worker's too
         assert env == {k: before.get(k, v) for k, v in heap.worker_environ().items()}
+        assert applied == [True]  # and the preload set the policy itself, whatever the environment said
         assert "heartbeat" in callbacks and "profile" not in callbacks  # the statistical profiler is off
     finally:
         cluster.close()
