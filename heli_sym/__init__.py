@@ -1,19 +1,13 @@
 """heli-sym: symbolic derivation, verification, simulation and C export of the
 CSMC + FTDO helicopter controller (see README.md).
 
-The public entry points are imported lazily so that ``import heli_sym`` stays
-fast; each lives in the module of its pipeline stage (``_LAZY`` below, the one
-list; this facade is the only import that names later stages from the core):
-
-* :func:`derive`       -- :mod:`heli_sym.verify.claims` (the derivation with every printed equation
-  checked; the terms alone are :func:`heli_sym.model.derivation.derive_terms`)
-* :func:`verify`       -- :mod:`heli_sym.verify.run`
-* :func:`simulate`     -- :mod:`heli_sym.sim.loop`
-* :func:`compare`      -- :mod:`heli_sym.analysis.compare`
-* :func:`export`       -- :mod:`heli_sym.codegen.export`
-* :func:`build_report` -- :mod:`heli_sym.report.build`
-* :func:`montecarlo`, :func:`sweep` -- :mod:`heli_sym.campaign`
-* :func:`reproduce`    -- :mod:`heli_sym.analysis.reproduce`
+The public entry points (``heli_sym.derive``, ``verify``, ``simulate``, ``compare``, ``export``,
+``build_report``, ``montecarlo``, ``sweep``, ``reproduce``, ``load_gains``, ``load_scenario``,
+``HeliSymError``) are imported lazily, on first use, from the module of their pipeline stage, so
+that ``import heli_sym`` stays fast; ``_LAZY`` below is the one list of where each lives (``derive``
+is :mod:`heli_sym.verify.claims`: the derivation with every printed equation checked; the terms
+alone are :func:`heli_sym.model.derivation.derive_terms`).  This facade is the only import that
+names later stages from the core.
 """
 
 from __future__ import annotations

@@ -20,23 +20,33 @@ from heli_sym.campaign.result import CampaignResult
 from heli_sym.campaign.runner import execute
 from heli_sym.campaign.summary import collect
 from heli_sym.campaign.tasks import make_spec
-from heli_sym.errors import ConfigError
+from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.control.registry import MPC_CONTROLLERS, controller_for
 
 __all__ = ["sweep"]
 
 
 def _reads(name: str, param: Any, values: Sequence[float], gains: Any) -> bool:
-    """Whether controller ``name`` flies differently for some of ``values`` of ``param`` (the plant always does)."""
+    """Whether controller ``name`` flies differently when ``param`` changes (the plant always does).
+
+    The swept values, the base gain set and a few probes away from them are compared
+    (a single swept value shows no change by itself); a probe the field refuses is
+    skipped, and when nothing can be compared the gain counts as read.
+    """
     if param.section == "helicopter":
         return True
     if name in MPC_CONTROLLERS:  # the NMPC baselines read none of the sweepable controller sections
         return False
-    seen = set()
-    for v in values:
-        gs = param.apply(gains, v)
+    base = values[0]
+    seen, compared = set(), 0
+    for v in (*values, 2.0 * base + 1.0, 0.5 * base, base + 1.0):
+        try:
+            gs = param.apply(gains, v)
+        except HeliSymError:  # e.g. a probe outside the field's range
+            continue
+        compared += 1
         seen.add(json.dumps(controller_for(name, gs).used_gains(gs), sort_keys=True, default=str))
-    return len(seen) > 1
+    return len(seen) > 1 or compared < 2
 
 
 def sweep(controller: str | Sequence[str] = "csmc", scenario: Any = "hover", param: str = "csmc.K_P[2]",

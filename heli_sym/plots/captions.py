@@ -99,7 +99,7 @@ def figure_captions(results: dict[str, Any], scenario_name: str) -> dict[str, st
         text = CAPTIONS[kind].format(paper=paper)
         if kind == "disturbance":
             amp = _d2_chatter(results)
-            if amp is not None:
+            if amp:  # None (too short to measure) or 0 (nothing chatters, e.g. no disturbance): no sentence
                 text += (f" Here the d_2 estimates chatter about the truth by about +-{amp:.2g} m/s^4 over the "
                          f"second half of the run ({CHATTER_QUANTILE:.0%} of the samples, once a "
                          f"{CHATTER_WINDOW_S * 1e3:g} ms moving average is taken out; the first-order FTDO's "

@@ -18,7 +18,7 @@ from heli_sym.errors import ConfigError
 from heli_sym.sim.dryden import MAX_ALTITUDE_M
 
 __all__ = ["KINDS", "BLOCKS", "MAX_GUST_COMPONENTS", "MAX_W20_KNOTS", "MIN_MEAN_WIND_MPS", "MAX_OMEGA",
-           "MAX_N_V", "MAX_DELTA_SCALE", "GustConfig", "DisturbanceConfig"]
+           "MAX_N_V", "MAX_DELTA_SCALE", "MAX_BLOCK_SCALE", "GustConfig", "DisturbanceConfig"]
 
 #: Disturbance kinds.
 KINDS = ("none", "paper")
@@ -37,9 +37,11 @@ MIN_MEAN_WIND_MPS = 0.01
 MAX_OMEGA = math.pi / H
 #: Largest yaw-from-sideslip derivative N_v [rad/s^2 per m/s] (the default is 0.5).
 MAX_N_V = 100.0
-#: Largest size of Delta's entries and of each block multiplier (100x the default 0.01; beyond it the
-#: "disturbance" is a different helicopter, and flights diverge for any gains).
+#: Largest size of Delta's entries (100x the default 0.01; beyond it the "disturbance" is a different
+#: helicopter, and flights diverge for any gains).
 MAX_DELTA_SCALE = 1.0
+#: Largest extra multiplier of one column block of Delta (:attr:`DisturbanceConfig.delta_block_scale`).
+MAX_BLOCK_SCALE = 100.0
 
 
 def _num(path: str, v: Any, *, minimum: float | None = None, maximum: float | None = None,
@@ -134,7 +136,8 @@ class DisturbanceConfig:
     delta_scale : float
         Overall size of the entries of Delta (0 to :data:`MAX_DELTA_SCALE`; default 0.01, see module docstring).
     delta_block_scale : tuple of 4 float
-        Extra multipliers for the position, velocity, attitude, rate columns (0 to 100).  From a
+        Extra multipliers for the position, velocity, attitude, rate columns (0 to
+        :data:`MAX_BLOCK_SCALE`).  From a
         dict either a list of 4 numbers or a table with keys among :data:`BLOCKS`
         (missing keys = 1).
     gust : GustConfig
@@ -161,7 +164,7 @@ class DisturbanceConfig:
                 f"or a table of them, got {bs!r}"
             )
         vals = tuple(
-            _num(f"disturbance.delta_block_scale.{name}", v, minimum=0.0, maximum=100.0)
+            _num(f"disturbance.delta_block_scale.{name}", v, minimum=0.0, maximum=MAX_BLOCK_SCALE)
             for name, v in zip(BLOCKS, bs)
         )
         object.__setattr__(self, "delta_block_scale", vals)

@@ -120,6 +120,7 @@ class Scenario:
             raise ConfigError(f"reference: expected a PiecewiseReference, got {type(self.reference).__name__}")
         if not isinstance(self.disturbance, dict):
             raise ConfigError(f"disturbance: expected a table, got {type(self.disturbance).__name__}")
+        DisturbanceConfig.from_dict(self.disturbance)  # checked with the scenario (a file's errors name the file)
         object.__setattr__(self, "duration", d)
         object.__setattr__(self, "x0", x0)
         object.__setattr__(self, "disturbance", copy.deepcopy(self.disturbance))
@@ -233,7 +234,6 @@ def scenario_from_dict(data: Any, source: str = "scenario", default_name: str = 
                 raise ConfigError(f"initial.{key}: expected a list of 3 numbers, got {vec!r}")
             x0 += [_number(v, f"initial.{key}[{i}]") for i, v in enumerate(vec)]
         disturbance = data.get("disturbance", {"kind": "paper"})
-        DisturbanceConfig.from_dict(disturbance)  # checked here, so its errors name this file
         return Scenario(name=name, description=data.get("description", ""), duration=data["duration"],
                         x0=tuple(x0), reference=ref, disturbance=disturbance)
     except ConfigError as exc:

@@ -45,6 +45,15 @@ def test_a_gain_no_flown_controller_reads_is_refused(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_a_single_value_of_a_gain_that_is_read_is_a_sweep():
+    from heli_sym.campaign import gain_sweep, parameters
+    from heli_sym.params import default_gains
+
+    gains = default_gains()
+    assert gain_sweep._reads("csmc", parameters.parse_parameter("csmc.K_P[2]"), [20.0], gains)  # was refused
+    assert not gain_sweep._reads("smc", parameters.parse_parameter("csmc.K_psi"), [5.0], gains)
+
+
 def test_a_duration_below_one_step_is_refused_before_the_cluster(tmp_path, monkeypatch):
     from heli_sym.campaign import montecarlo
 

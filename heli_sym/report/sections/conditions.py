@@ -78,7 +78,7 @@ def section_conditions(ctx: Context) -> dict[str, Any]:
         summ = " &middot; ".join(
             f"<strong>{esc(g)}</strong>: " + _counts(g, checks) for g, checks in shown.items())
         parts.append(f'<h3 id="conditions-table">Design conditions, printed and default gains</h3><p>{summ}. '
-                     "Every check of the printed gains, and the claims, proof bounds and premises of the paper in the default "
+                     "Every check of the printed gains, and the proof bounds and premises of the paper in the default "
                      "column, are findings about the paper (flag badges: holds / deviates / fails); the other checks "
                      "of <code>default</code> are heli-sym's own (square badges: pass / warn / fail). These counts are of "
                      "checks, one per row and gain set; section 1 counts findings, each of which gathers one or more of "

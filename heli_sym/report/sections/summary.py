@@ -48,18 +48,19 @@ def _first_clause(detail: str) -> str:
 
 
 def _glance(verdicts: list[dict[str, Any]]) -> str:
-    """The findings that do not hold and heli-sym's checks that do not pass, one line each, linked to their rows."""
+    """The findings that do not hold (or could not be checked) and heli-sym's checks that do not pass, one line each."""
     items = []
-    for kind, keep, label in (("paper", ("fails", "deviates"), "In the paper"),
-                              ("heli-sym", ("fail", "warn"), "In heli-sym")):
+    for kind, keep, label, none in (("paper", ("fails", "deviates", "not-checkable"), "In the paper",
+                                     "every finding holds"),
+                                    ("heli-sym", ("fail", "warn"), "In heli-sym", "every check passes")):
         chosen = sorted((v for v in verdicts if v["kind"] == kind and v["status"] in keep),
                         key=lambda v: keep.index(v["status"]))
         if not chosen:
-            items.append(f"<li><strong>{label}</strong>: nothing that does not hold.</li>")
+            items.append(f"<li><strong>{label}</strong>: {none}.</li>")
             continue
         lines = "".join(f'<li>{verdict_badge(kind, v["status"])} <a href="#summary-{slug(v["id"])}">{esc(v["title"])}'
-                        f'</a> &mdash; <span class="muted">{esc(_first_clause(v["detail"]))}</span></li>'
-                        for v in chosen)
+                        "</a>" + (f' &mdash; <span class="muted">{esc(_first_clause(v["detail"]))}</span>'
+                                  if v["detail"].strip() else "") + "</li>" for v in chosen)
         items.append(f"<li><strong>{label}</strong> ({len(chosen)}):<ul>{lines}</ul></li>")
     return '<div class="glance" id="summary-glance"><h3>At a glance</h3><ul>' + "".join(items) + "</ul></div>"
 
