@@ -59,6 +59,7 @@ def test_the_section_embeds_three_figures_written_as_png_and_svg(tmp_path, monke
         assert f["svg"] in res["html"] and html.escape(f["caption"]) in res["html"]
         assert "4 disturbance realisations (seeds 0-3)" in f["caption"]
     assert "rows" not in res["data"]  # the runs feed the figures, not the section's data
+    assert "What this measures: every run starts 1.5 m from the reference" in res["html"]  # the hover's start
 
 
 def test_default_campaign_rows_leave_out_what_changes_between_calls(monkeypatch):

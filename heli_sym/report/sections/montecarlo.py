@@ -18,6 +18,25 @@ __all__ = ["CAMPAIGN_RUNTIME_KEYS", "section_montecarlo"]
 CAMPAIGN_RUNTIME_KEYS = ("workers", "warmup", "compiled_once_per_worker", "timing", "files", "text", "scheduler")
 
 
+def _what_it_measures(summ: dict[str, Any]) -> str:
+    """One paragraph on what the campaign's spread means: the start's offset from the reference, the same in every run."""
+    import numpy as np
+
+    from heli_sym.sim.scenario import load_scenario
+
+    try:
+        sc = load_scenario(str(summ.get("scenario")))
+        rP, _ = sc.reference.evaluate(0.0)  # row 0: the reference position at t = 0
+        offset = float(np.linalg.norm(np.asarray(sc.x0[0:3]) - rP[0]))
+    except Exception:  # noqa: BLE001 - the paragraph is an explanation, not a result
+        return ""
+    start = (f"every run starts {esc(num(offset, 3))} m from the reference and lasts {esc(num(summ.get('duration')))}"
+             " s, so the RMS values hold the same initial transient in every realisation; " if offset > 1e-9 else
+             "every run starts on the reference; ")
+    return (f"<p>What this measures: {start}their spread across the runs (the 95th percentile and maximum against "
+            "the mean) is the disturbance's effect, not each controller's whole tracking error of Tables 1-2.</p>")
+
+
 def section_montecarlo(ctx: Context) -> dict[str, Any]:
     """Section 6: Monte-Carlo over disturbance realisations (``heli_sym.campaign.monte_carlo.default_campaign``).
 
@@ -51,6 +70,7 @@ def section_montecarlo(ctx: Context) -> dict[str, Any]:
              f"for every controller (<code>heli_sym.campaign.monte_carlo.default_campaign</code>, Dask): "
              f"{esc(summ['n_runs'])} runs, {esc(summ['n_diverged'])} diverged, {esc(summ['n_errors'])} errors. "
              "Cells: mean / 95th percentile / maximum over the runs that finished.</p>"]
+    parts.append(_what_it_measures(summ))
     for group, entries, unit in (("rms_error", T1_COLS, "m, m, m, rad"), ("rms_input", T2_COLS, "rad")):
         parts.append(f'<h3 id="mc-{group}">{esc(group.replace("_", " "))} ({esc(unit)})</h3>')
         rows = []
