@@ -13,12 +13,14 @@ import contextlib
 import os
 import signal
 import subprocess
+import tempfile
 import threading
+from typing import Any
 
 from heli_sym.errors import CompileError
 from heli_sym.progress import Ticker
 
-__all__ = ["COMPILE_TIMEOUT_S", "COMPILE_TIMEOUT_S_PER_MB", "compile_timeout", "run_compiler"]
+__all__ = ["COMPILE_TIMEOUT_S", "COMPILE_TIMEOUT_S_PER_MB", "MAX_OUTPUT_BYTES", "compile_timeout", "run_compiler"]
 
 #: Seconds a compile may take at least, and more per MB of C source (:func:`compile_timeout`).
 COMPILE_TIMEOUT_S = 300.0
@@ -73,21 +75,35 @@ def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subp
     # its temporary files in the build folder (removed with it); its own process group, so an interrupt or a
     # timeout stops the driver and what it started (cc1, as; a wrapper's children) together: SIGTERM to the
     # group first, so gcc deletes its files (a SIGKILL of the driver alone orphaned cc1 and its /tmp files)
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "TMPDIR": tmpdir}, start_new_session=True)
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        _stop(proc)
-        raise CompileError(f"{what.split(' (')[0]}: the compiler did not finish in {timeout:.4g} s "
-                           f"({' '.join(cmd[:1])}); check the compiler (CC) or run with --backend casadi") from None
-    except BaseException:
-        _stop(proc)
-        raise
-    finally:
-        if ticker is not None:
-            ticker.close()
+    # its output into files, and the wait is for the compiler's own exit: a wrapper that leaves a child in the
+    # background (a cache daemon, say) holds pipes open long after the compile, and communicate() waited for it
+    with tempfile.TemporaryFile(dir=tmpdir) as fo, tempfile.TemporaryFile(dir=tmpdir) as fe:
+        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, env={**os.environ, "TMPDIR": tmpdir},
+                                start_new_session=True)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            _stop(proc)
+            raise CompileError(f"{what.split(' (')[0]}: the compiler did not finish in {timeout:.4g} s "
+                               f"({' '.join(cmd[:1])}); check the compiler (CC) or run with --backend casadi") from None
+        except BaseException:
+            _stop(proc)
+            raise
+        finally:
+            if ticker is not None:
+                ticker.close()
+        out, err = (_text(f) for f in (fo, fe))
     return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+#: Bytes of a compiler's output kept (its messages; a runaway one is cut).
+MAX_OUTPUT_BYTES = 1 << 20
+
+
+def _text(f: Any) -> str:
+    """The first :data:`MAX_OUTPUT_BYTES` of a compiler output file, as text."""
+    f.seek(0)
+    return f.read(MAX_OUTPUT_BYTES).decode("utf-8", errors="replace")
 
 
 def _stop(proc: subprocess.Popen) -> None:

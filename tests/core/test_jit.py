@@ -174,3 +174,19 @@ def test_an_interrupted_compile_stops_the_compiler_and_its_children_and_its_file
     while running(int(child)) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not running(int(child))  # the child was stopped with its group
+
+
+def test_a_compiler_wrapper_that_leaves_a_child_behind_is_not_waited_for(tmp_path):
+    """The compile is over when the compiler exits: a background child holding the output open is not the build."""
+    import subprocess
+
+    from heli_sym.compiler import run_compiler
+
+    marker = "61.2345"  # a sleep no other process runs
+    try:
+        # with pipes, the wait lasted until the child's exit (61 s): past the 20 s bound, a CompileError
+        res = run_compiler(["sh", "-c", f"(sleep {marker} &) ; echo compiled; echo note >&2"], "compiling x", 20.0,
+                           str(tmp_path))
+    finally:
+        subprocess.run(["pkill", "-f", f"sleep {marker}"], capture_output=True)
+    assert (res.returncode, res.stdout, res.stderr) == (0, "compiled\n", "note\n")
