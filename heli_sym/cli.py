@@ -23,8 +23,8 @@ from typing import Any, Callable
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError
-from heli_sym.fileio import (atomic_write_bytes, atomic_write_set, folder_problem, holds_bytes, open_standard_streams,
-                             write_user_target)
+from heli_sym.fileio import (atomic_write_bytes, atomic_write_set, folder_problem, holds_bytes, json_text,
+                             open_standard_streams, write_user_target)
 from heli_sym import heap, progress
 from heli_sym.progress import DELAY_S, Progress
 
@@ -45,7 +45,7 @@ class _Parser(argparse.ArgumentParser):
 def _emit_json(data: Any, target: str | None) -> None:
     if target is None:
         return
-    text = json.dumps(data, indent=2, sort_keys=True, default=str) + "\n"
+    text = json_text(data)  # strict JSON: NaN and inf are null (json.dumps wrote NaN / Infinity tokens)
     if target == "-":
         sys.stdout.write(text)
     else:  # /dev/stdout, a device, a link the user made: written through; a file: replaced whole

@@ -9,6 +9,8 @@ from __future__ import annotations
 import contextlib
 import errno
 import hashlib
+import json
+import math
 import os
 import re
 import secrets
@@ -21,6 +23,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from heli_sym.errors import ConfigError, write_error
 
 if sys.version_info >= (3, 11):
@@ -30,7 +34,7 @@ else:  # pragma: no cover - Python 3.10
 
 __all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
            "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
-           "write_user_target", "holds_bytes", "open_standard_streams", "load_user_toml", "safe_filename"]
+           "write_user_target", "holds_bytes", "open_standard_streams", "jsonable", "json_text", "load_user_toml", "safe_filename"]
 
 
 #: A temporary entry of heli-sym: a folder ``.<kind>-<pid>-<host digest>-<random>`` (:func:`temp_prefix`), or an
@@ -535,7 +539,9 @@ def safe_filename(name: str, max_length: int = 120) -> str:
 
     Every character outside ``A-Z a-z 0-9 . _ + -`` becomes ``_`` (so ``/``, ``\\``
     and ``..`` cannot leave the output folder), leading dots are dropped and the
-    result is cut to ``max_length`` characters.
+    result is cut to ``max_length`` characters; a name that had to change ends in
+    ``-`` and 8 hex digits of its SHA-256, so ``"Flug ü"`` and ``"Flug ö"`` do not
+    write the same file.
 
     Parameters
     ----------
@@ -548,9 +554,14 @@ def safe_filename(name: str, max_length: int = 120) -> str:
     -------
     str
     """
-    safe = "".join(c if (c.isascii() and c.isalnum()) or c in "._+-" else "_" for c in str(name))
-    safe = safe.lstrip(".")[:max_length]
-    return safe if safe.strip("_") else "unnamed"
+    text = str(name)
+    safe = "".join(c if (c.isascii() and c.isalnum()) or c in "._+-" else "_" for c in text).lstrip(".")
+    core = safe if safe.strip("_") else "unnamed"
+    if core == text and len(core) <= max_length:
+        return core
+    # characters were replaced or dropped, or the name is long: two names must not share a file
+    tag = "-" + hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    return core[:max(max_length - len(tag), 1)] + tag
 
 
 def _unusable(fd: int) -> bool:
@@ -593,3 +604,43 @@ def open_standard_streams() -> list[int]:
     if sys.stderr is None or 2 in closed:
         sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
     return closed
+
+
+def jsonable(v: Any) -> Any:
+    """``v`` with NaN and inf as None, tuples as lists, numpy scalars as Python numbers, paths as text.
+
+    Parameters
+    ----------
+    v : Any
+
+    Returns
+    -------
+    Any
+        What :func:`json.dumps` writes as strict JSON.
+    """
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, (np.floating, np.integer)):
+        return jsonable(v.item())
+    if isinstance(v, Path):
+        return str(v)
+    return v
+
+
+def json_text(data: Any) -> str:
+    """Strict JSON of ``data`` (:func:`jsonable`: NaN and inf as ``null``), indented, keys sorted, one final newline.
+
+    Parameters
+    ----------
+    data : Any
+        A result (dicts, lists, numbers, numpy scalars, paths; anything else as its ``str``).
+
+    Returns
+    -------
+    str
+    """
+    return json.dumps(jsonable(data), indent=2, sort_keys=True, default=str, allow_nan=False) + "\n"

@@ -11,14 +11,13 @@ is its plain-text report.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from heli_sym.campaign.result import ROW_METRICS, STAT_METRICS, STATS, CampaignResult
 
-__all__ = ["stats_table", "worker_records", "jsonable", "collect", "format_summary"]
+__all__ = ["stats_table", "worker_records", "collect", "format_summary"]
 
 
 def _stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -100,31 +99,6 @@ def worker_records(rows: list[dict[str, Any]], specs: list[dict[str, Any]], info
             w.setdefault(k, 0)
         w.setdefault("task_wall_s", 0.0)
     return all(n <= 1 for n in builds.values())
-
-
-def jsonable(v: Any) -> Any:
-    """``v`` with NaN and inf as None, tuples as lists, numpy scalars as Python numbers, paths as text.
-
-    Parameters
-    ----------
-    v : Any
-
-    Returns
-    -------
-    Any
-        What :func:`json.dumps` writes as strict JSON.
-    """
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    if isinstance(v, dict):
-        return {str(k): jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [jsonable(x) for x in v]
-    if isinstance(v, (np.floating, np.integer)):
-        return jsonable(v.item())
-    if isinstance(v, Path):
-        return str(v)
-    return v
 
 
 def collect(kind: str, prep: dict[str, Any], specs: list[dict[str, Any]], rows: list[dict[str, Any]],

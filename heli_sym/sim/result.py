@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from heli_sym.fileio import atomic_write_set, safe_filename
+from heli_sym.fileio import atomic_write_set, json_text, safe_filename
 
 __all__ = ["SimulationResult"]
 
@@ -66,7 +65,7 @@ class SimulationResult:
         stem = safe_filename(stem or f"{self.scenario}_{self.controller}")
         buf = io.BytesIO()
         np.savez_compressed(buf, **self.arrays())
-        metrics = json.dumps(self.metrics, indent=2, sort_keys=True) + "\n"
+        metrics = json_text(self.metrics)
         return {out / f"{stem}.npz": buf.getvalue(), out / f"{stem}.json": metrics.encode("utf-8")}
 
     def save(self, out_dir: str | Path, stem: str | None = None) -> tuple[Path, Path]:

@@ -284,7 +284,12 @@ def test_cli_reports_deep_nesting_and_bad_base_in_one_line(tmp_path):
                                            ("a\\b", "a_b"), (".hidden", "hidden"), ("höhe 1", "h_he_1"),
                                            ("hover", "hover")])
 def test_safe_filename_is_one_plain_name(name, expected):
-    assert fileio.safe_filename(name) == expected
+    import re
+
+    got = fileio.safe_filename(name)
+    # a name that had to change carries 8 hex digits of its hash: "Flug ü" and "Flug ö" are two files
+    assert got == expected if name == expected else re.fullmatch(re.escape(expected) + r"-[0-9a-f]{8}", got), got
+    assert fileio.safe_filename("Flug \u00fc") != fileio.safe_filename("Flug \u00f6")
 
 
 @pytest.mark.parametrize("name", ["../escaped", "../../escaped", "ABSOLUTE"])
@@ -302,7 +307,7 @@ def test_a_scenario_name_never_writes_outside_out(tmp_path, name):
     outside = [p for p in everything if not p.startswith("work/out/") and p not in ("work", "work/out", "work/s.toml")]
     assert outside == []
     written = sorted(p.name for p in out.iterdir())
-    assert len(written) == 2 and all(n.endswith(("_csmc.npz", "_csmc.json")) for n in written)
+    assert len(written) == 2 and all("_csmc" in n and n.endswith((".npz", ".json")) for n in written)
 
 
 # --------------------------------------------------------------------------

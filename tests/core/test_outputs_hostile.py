@@ -168,3 +168,17 @@ def test_output_links_are_followed_by_the_kernel_not_by_us(tmp_path):
     dangling = _shell("docs --out l.md", tmp_path)
     assert dangling.returncode == 2 and "cannot write l.md" in _one_line(dangling)
     assert not (tmp_path / "nowhere").exists()  # no folder made where a link points
+
+
+def test_json_outputs_are_strict_json(capsys):
+    import json
+    import math
+
+    import numpy as np
+
+    from heli_sym import cli
+
+    text = fileio.json_text({"a": float("nan"), "b": [np.float64("inf"), 1.5], "c": np.int64(3)})
+    assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": 3} and "NaN" not in text and "Infinity" not in text
+    cli._emit_json({"x": -math.inf}, "-")  # was the token -Infinity, which strict JSON readers refuse
+    assert json.loads(capsys.readouterr().out) == {"x": None}
