@@ -218,8 +218,12 @@ def _fly(sc: Scenario, ctrl: Any, gs: GainSet, dist: Any, backend: str, n_steps:
         P_r=log[:, LOG_SLICES["P_r"]], psi_r=log[:, LOG_SLICES["psi_r"].start],
         memory=states[:, NX:-1], x_final=x_final,
     )
-    metrics = compute_metrics(t, res.x, res.u, res.P_r, res.psi_r, H, res.d_true, res.d_hat,
-                              ctrl.estimate_floor(gs, H))
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below, in one line
+        metrics = compute_metrics(t, res.x, res.u, res.P_r, res.psi_r, H, res.d_true, res.d_hat,
+                                  ctrl.estimate_floor(gs, H))
+    if not all(np.isfinite(v) for v in metrics["rms_error"].values()):  # a flight within bounds, a reference not
+        raise ConfigError(sc.reference_fault(H) or f"scenario {sc.name!r}: the run's RMS errors are not finite "
+                          f"({metrics['rms_error']}); check the reference's magnitude")
     res.metrics = {
         "scenario": sc.name, "controller": ctrl.name, "gains": {"name": gs.name, **ctrl.used_gains(gs)},
         "disturbance": dist.to_dict(), "seed": int(seed), "duration": sc.duration,

@@ -41,6 +41,7 @@ from heli_sym._validate import int_digits
 from heli_sym.errors import ConfigError
 
 __all__ = [
+    "MAX_MAGNITUDE",
     "T",
     "AXES",
     "MAX_ORDER",
@@ -60,6 +61,9 @@ __all__ = [
     "maneuver_reference",
     "builtin_reference",
 ]
+
+#: Largest |value| of a reference or of a derivative the laws use: its square (a run's RMS error) stays finite.
+MAX_MAGNITUDE = 1e150
 
 #: The time symbol every reference expression is written in.
 T = sp.Symbol("t", real=True)
@@ -468,7 +472,7 @@ class PiecewiseReference:
         return (P[0], psi[0]) if tt.ndim == 0 else (P, psi)
 
     def first_nonfinite(self, t: np.ndarray) -> dict[str, Any] | None:
-        """The first sample of ``t`` where the reference or a derivative the laws use is NaN or inf.
+        """The first sample of ``t`` where the reference or a derivative the laws use is NaN, inf or beyond 1e150.
 
         Parameters
         ----------
@@ -485,8 +489,9 @@ class PiecewiseReference:
         ts = np.atleast_1d(np.asarray(t, dtype=float))
         with np.errstate(all="ignore"):
             P, psi = self.evaluate(ts)
-        bad_P = ~np.isfinite(P)  # (N, 5, 3)
-        bad_psi = ~np.isfinite(psi)  # (N, 3)
+        with np.errstate(invalid="ignore"):  # beyond MAX_MAGNITUDE a run's squared errors overflow: not finite either
+            bad_P = ~(np.abs(P) <= MAX_MAGNITUDE)  # (N, 5, 3); NaN fails the comparison
+            bad_psi = ~(np.abs(psi) <= MAX_MAGNITUDE)  # (N, 3)
         rows = np.nonzero(bad_P.any(axis=(1, 2)) | bad_psi.any(axis=1))[0]
         if not rows.size:
             return None

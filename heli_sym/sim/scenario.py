@@ -168,7 +168,7 @@ class Scenario:
         axis = f"{bad['axis']}_r"
         what = axis if bad["order"] == 0 else f"derivative {bad['order']} of {axis}"
         return (f"scenario {self.name!r}: the reference {what} is not finite at t = {bad['t']:.3f} s "
-                f"({bad['expr']!r}); a reference must be finite, with the derivatives the law uses, "
+                f"({bad['expr']!r}); a reference must be finite (within 1e150), with the derivatives the law uses, "
                 f"over the whole flight (0..{self.duration:g} s): change the expression or shorten the run")
 
     def to_dict(self) -> dict[str, Any]:

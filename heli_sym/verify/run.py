@@ -31,6 +31,7 @@ from typing import Any, Callable
 from heli_sym.checks import STATUSES, Check
 from heli_sym.control.mpc.checks import mpc_checks
 from heli_sym.control.mpc.options import MPCOptions
+from heli_sym.errors import ConfigError
 from heli_sym.params import GainSet, load_gains
 from heli_sym.verify.claims import derive
 from heli_sym.verify.conditions import condition_checks
@@ -109,8 +110,12 @@ def verify(gains: GainSet | str | Path | None = None, *, include_claims: bool = 
     from heli_sym.sim.scenario import load_scenario
 
     flights = [load_scenario(s) for s in ("hover", "maneuver")]
-    flights += [s for s in (load_scenario(x) if not hasattr(x, "reference") else x for x in scenarios)
-                if s.name not in {f.name for f in flights}]
+    for sc in (load_scenario(x) if not hasattr(x, "reference") else x for x in scenarios):
+        same = next((f for f in flights if f.name == sc.name), None)
+        if same is None:
+            flights.append(sc)
+        elif same != sc:  # the checks' ids carry the name: two flights under one name would share them
+            raise ConfigError(f"two different scenarios are named {sc.name!r}; give each its own name = \"...\"")
     checks += reference_checks()
     for sc in flights[2:]:
         checks += reference_checks(sc.reference, sc.name)

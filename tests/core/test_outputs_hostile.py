@@ -182,3 +182,25 @@ def test_json_outputs_are_strict_json(capsys):
     assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": 3} and "NaN" not in text and "Infinity" not in text
     cli._emit_json({"x": -math.inf}, "-")  # was the token -Infinity, which strict JSON readers refuse
     assert json.loads(capsys.readouterr().out) == {"x": None}
+
+
+def test_a_reference_beyond_float_range_of_its_squares_is_the_scenario_s_error(tmp_path, capsys):
+    from heli_sym import cli
+
+    sc = tmp_path / "disc.toml"
+    sc.write_text('duration = 0.5\nreference = { x = [{until = 0.1, expr = "0"}, {expr = "1e300"}] }\n')
+    assert cli.main(["simulate", "--scenario", str(sc)]) == 2  # flew with exit 0 and RMS error x = inf
+    err = capsys.readouterr().err
+    assert "reference x_r is not finite at t = 0.101 s" in err and err.count("\n") == 1
+
+
+def test_two_different_scenarios_of_one_name_are_refused_by_verify(tmp_path, capsys):
+    from heli_sym import cli
+
+    for folder, z in (("a", "-0.5"), ("b", "-1.5")):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "ok.toml").write_text(f'duration = 1.0\nreference = "hover"\n[initial]\n'
+                                                    f"position = [0.0, 0.0, {z}]\n")
+    assert cli.main(["verify", "--quiet", "--scenario", str(tmp_path / "a" / "ok.toml"),
+                     "--scenario", str(tmp_path / "b" / "ok.toml")]) == 2  # their checks' ids would collide
+    assert "two different scenarios are named 'ok'" in capsys.readouterr().err
