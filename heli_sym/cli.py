@@ -637,6 +637,7 @@ def main(argv: list[str] | None = None) -> int:
         before = argv[:argv.index(args.command)] if args.command in argv else argv
         owner = parser if any(a in before for a in extra) else sub.choices[args.command]
         owner.error(f"unrecognized arguments: {' '.join(extra)}")
+    silent_before = progress.SILENT
     progress.SILENT = bool(getattr(args, "quiet", False))  # --quiet: no ticker lines from the library either
     heap.keep_freed_memory()  # flights one after another reuse freed arrays instead of faulting in fresh pages
     func: Callable[[argparse.Namespace], int] = args.func
@@ -658,6 +659,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("heli-sym: interrupted", file=sys.stderr)
         return 130
+    finally:  # a command's --quiet is its own: main() called in-process must not silence later work
+        progress.SILENT = silent_before
 
 
 if __name__ == "__main__":  # pragma: no cover

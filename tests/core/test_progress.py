@@ -94,3 +94,11 @@ def test_a_quiet_command_silences_the_tickers_and_the_next_command_does_not(monk
     monkeypatch.setattr(cli, "build_parser", lambda: parser)
     assert cli.main(["bench", "--quiet"]) == 0 and cli.main(["bench"]) == 0
     assert seen == [True, False]
+
+
+def test_a_quiet_command_does_not_silence_what_runs_after_it(capsys, tmp_path):
+    from heli_sym import cli, progress
+
+    assert progress.SILENT is False
+    assert cli.main(["verify", "--quiet", "--json", str(tmp_path / "v.json")]) == 0
+    assert progress.SILENT is False  # the flag leaked: every later Ticker in the process stayed silent
