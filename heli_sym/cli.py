@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import json
 import os
 import re
 import signal
@@ -358,7 +357,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         out = Path(args.out)
         figs = reproduce_figures(result)
         files = {out / f"{stem}.{fmt}": data for stem, fig in figs.items() for fmt, data in figure_files(fig).items()}
-        files[out / "reproduce.json"] = (json.dumps(result, indent=2, sort_keys=True) + "\n").encode("utf-8")
+        files[out / "reproduce.json"] = json_text(result).encode("utf-8")
         atomic_write_set(files)  # one set: a kill half-way left new figures beside the old ones and the old JSON
         if args.json != "-":
             print(f"wrote reproduce.json and {len(figs)} figures (PNG and SVG) to {out}/")

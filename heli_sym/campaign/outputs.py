@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from heli_sym.campaign.result import ROW_METRICS, CampaignResult
-from heli_sym.fileio import jsonable
+from heli_sym.fileio import json_text, jsonable
 from heli_sym.errors import write_error
 from heli_sym.fileio import atomic_write_set
 from heli_sym.plots.campaign import figure_files, montecarlo_figures, sweep_figures
@@ -117,7 +117,7 @@ def write_outputs(result: CampaignResult, out: Path) -> list[Path]:
     names = [*blobs, f"{kind}_summary.json"]
     result.summary["files"] = names
     result.summary["parquet"] = pq is not None
-    blobs[f"{kind}_summary.json"] = (json.dumps(jsonable(result.summary), indent=2, sort_keys=True) + "\n").encode()
+    blobs[f"{kind}_summary.json"] = json_text(result.summary).encode()
     return swap_in(out, blobs, names)
 
 
