@@ -11,7 +11,10 @@ elsewhere (each row is still counted once: one future per task, each run in one
 task).  The warm-up's builds are ordinary
 tasks; the loads on every worker are one ``client.run`` of a coroutine that
 works in a thread (a compile or load of seconds in the worker's event-loop
-thread would stall its heartbeats).
+thread would stall its heartbeats).  A worker that runs other heli-sym code (another
+checkout or version on a given scheduler) is refused before any task
+(:func:`same_code_everywhere`), and every task checks it on its worker
+(:func:`heli_sym.identity.run_checked`: a worker that joins later).
 """
 
 from __future__ import annotations
@@ -33,11 +36,12 @@ from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
+from heli_sym.identity import WorkerCodeError, package_hash, run_checked
 from heli_sym.progress import Ticker
 
 __all__ = ["SCHEDULER_TIMEOUT_S", "WATCH_S", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
            "batch_results", "scheduler_workers",
-           "cluster_client", "local_cluster", "warm_workers", "warm_here"]
+           "cluster_client", "same_code_everywhere", "local_cluster", "warm_workers", "warm_here"]
 
 #: Seconds to wait for a given scheduler and its first worker.
 SCHEDULER_TIMEOUT_S = 20.0
@@ -131,7 +135,8 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
     """
     from distributed import wait
 
-    futures = [client.submit(func, [specs[i] for i in g], pure=False, key=f"{key}-{g[0]}-{g[-1]}") for g in groups]
+    code = package_hash()  # every task checks it runs this code (a worker that joins later too)
+    futures = [client.submit(run_checked, code, func, [specs[i] for i in g], pure=False, key=f"{key}-{g[0]}-{g[-1]}") for g in groups]
     index = {f.key: g for f, g in zip(futures, groups)}
     pending = set(futures)
     no_worker_since: float | None = None
@@ -191,7 +196,7 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
                 if len(group) > 1 and client.status == "running":  # (not to a lost scheduler)
                     # one run may keep killing its workers: fly them one to a task, so only it fails
                     try:
-                        alone = [client.submit(func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
+                        alone = [client.submit(run_checked, code, func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
                                  for i in group]
                     except Exception:  # noqa: BLE001 - the client closed meanwhile: the batch fails as one
                         alone = []
@@ -368,7 +373,37 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
             # a scheduler lost mid-campaign: the client logs its reconnection attempts with tracebacks, while
             # each run it took becomes an error row of the summary (one place, one line each)
             mute()
+        same_code_everywhere(client)
         yield client
+
+
+def same_code_everywhere(client: Any) -> None:
+    """Raise :class:`~heli_sym.identity.WorkerCodeError` unless every worker of ``client`` runs this code.
+
+    A worker started from another checkout or version would fly the campaign's runs
+    with other numbers and nothing would show it; each worker's
+    :func:`~heli_sym.identity.package_hash` is compared with this process's (every
+    task checks it too, for a worker that joins later: :func:`batch_results`).
+
+    Parameters
+    ----------
+    client : distributed.Client
+
+    Raises
+    ------
+    WorkerCodeError
+        Naming the first worker that differs or cannot tell.
+    """
+    mine = package_hash()
+    theirs = client.run(package_hash, on_error="return")
+    for addr in sorted(theirs):
+        h = theirs[addr]
+        if not isinstance(h, str):
+            raise WorkerCodeError(f"worker {addr} cannot tell which heli-sym code it runs ({type(h).__name__}: "
+                                  f"{h}); start the workers from the same installation as the client")
+        if h != mine:
+            raise WorkerCodeError(f"worker {addr} runs different heli-sym code (package hash {h[:12]}, this "
+                                  f"client's {mine[:12]}); start the workers from the same installation as the client")
 
 
 def local_cluster(workers: int) -> Any:
@@ -568,7 +603,7 @@ def warm_workers(client: Any, specs: list[dict[str, Any]]) -> list[dict[str, Any
     for s in specs:
         firsts.setdefault(s["build_key"], s)
     token = uuid.uuid4().hex[:8]  # keys of their own on a shared scheduler
-    builds = [client.submit(warm_task, {**f, "return_artefact": True}, pure=False, key=f"warm-build-{token}-{i}")
+    builds = [client.submit(run_checked, package_hash(), warm_task, {**f, "return_artefact": True}, pure=False, key=f"warm-build-{token}-{i}")
               for i, f in enumerate(firsts.values())]
     records: list[dict[str, Any]] = []
     shipped: dict[str, dict[str, Any]] = {}
