@@ -55,10 +55,12 @@ def _emit_json(data: Any, target: str | None) -> None:
 def cmd_derive(args: argparse.Namespace) -> int:
     from heli_sym.report import derivations as derivation_docs
     from heli_sym.report.verdicts import claim_verdict
-    from heli_sym.verify.claims import derive
+    from heli_sym.verify.claims import STAGES, derive
 
     _check_writable(None if args.check else args.out, args.json)
-    der = derive()
+    bar = Progress("heli-sym derive", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
+    der = derive(progress=bar)
+    bar.close()
     verdicts = [claim_verdict(c.to_dict()) for c in der.claims]
     if args.json is not None:
         claims = [{"id": v["id"], "status": v["status"], "kind": v["kind"], "title": v["title"],
@@ -500,6 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check", action="store_true", help="fail if the committed files are stale")
     p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
                    help="write {claims: [{id, status, ...}]} (paper statuses, as in the report; - for stdout)")
+    _quiet(p)
     p.set_defaults(func=cmd_derive)
 
     p = sub.add_parser("docs", help="write docs/CONVENTIONS.md from heli_sym/data/conventions.toml")

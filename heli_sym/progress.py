@@ -15,7 +15,7 @@ import threading
 import time
 from typing import Any, TextIO
 
-__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker"]
+__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
 DELAY_S = 2.0
@@ -238,3 +238,34 @@ class Ticker:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+def count_bar(label: str, total: int, unit: str, progress: bool | None, min_total: int = 4) -> Any:
+    """A count of ``total`` items as a flight shows it: a :class:`Ticker` off a terminal, a tqdm bar on one.
+
+    Parameters
+    ----------
+    label : str
+        What is counted, e.g. ``"heli-sym simulate hover/mpc"``.
+    total : int
+        Items to do.
+    unit : str
+        What they are.
+    progress : bool or None
+        True: a tqdm bar; False: nothing; None: a bar on a terminal, plain lines every
+        :data:`TICK_S` s off one.
+    min_total : int, default 4
+        Fewer items than this show nothing (they end before a line would).
+
+    Returns
+    -------
+    object or None
+        With ``update(n)`` and ``close()``; None when nothing is shown.
+    """
+    if progress is False or total < min_total:
+        return None
+    if progress is None and not sys.stderr.isatty():
+        return Ticker(label, total, unit)
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit=unit, leave=False, file=sys.stderr)

@@ -125,7 +125,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
         from heli_sym.sim.mpc_loop import simulate_mpc
 
         return simulate_mpc(scenario, gains=gains, disturbance=disturbance, seed=seed, duration=duration,
-                            backend=backend, offset_free=str(controller).lower() == "mpc-of")
+                            backend=backend, offset_free=str(controller).lower() == "mpc-of", progress=progress)
     t0 = time.perf_counter()  # wall_s: the whole call (loading, set-up, the flight, the result and its metrics)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if duration is not None:

@@ -20,6 +20,7 @@ from heli_sym.errors import ConfigError, SimulationError
 from heli_sym.model.derivation import derive_terms
 from heli_sym.model.plant import NU, NX, thrust
 from heli_sym.params import GainSet, HelicopterParams, load_gains
+from heli_sym.progress import count_bar
 from heli_sym.sim.disturbance import resolve_disturbance
 from heli_sym.sim.disturbance_inputs import N_DELTA, N_WIND, TERMS
 from heli_sym.sim.metrics import compute_metrics
@@ -119,7 +120,7 @@ def mpc_solver_source(gains: Any = None) -> tuple[str, str]:
 
 def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturbance: str | dict | None = None,
                  seed: int = 0, duration: float | None = None, options: MPCOptions | None = None,
-                 backend: str = "casadi", offset_free: bool | None = None) -> Any:
+                 backend: str = "casadi", offset_free: bool | None = None, progress: bool | None = False) -> Any:
     """Fly the NMPC baseline on a scenario.
 
     Parameters
@@ -139,6 +140,9 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
         Solver and plant in CasADi's VM or compiled to C.
     offset_free : bool, optional
         Overrides ``options.offset_free`` ("mpc-of" when true).
+    progress : bool or None, default False
+        Count the MPC samples flown (:func:`heli_sym.progress.count_bar`): None shows a bar on a
+        terminal and a plain line every few seconds off one (as ``heli-sym simulate``).
 
     Returns
     -------
@@ -195,45 +199,54 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
     solve_t, iters, statuses = [], [], []
     failures, max_iter_hits = 0, 0
     node_dt = o.dt * np.arange(mpc.N + 1)
-    for k in range(n_samples):
-        t_k = k * m * H
-        x_meas = S[0:NX].copy()
-        d_hat = obs.update(x_meas) if obs is not None else np.zeros(6)
-        x_ref = reference_states(sc, t_k + node_dt, params.g)
-        u, info = mpc.step(x_meas, x_ref, d_hat)
-        solve_t.append(info["time_s"])
-        iters.append(info["iter"])
-        if u is None:
-            failures += 1
-            statuses.append(info["status"])
-            u = u_last
-        max_iter_hits += int(bool(info.get("max_iter_hit")))
-        u = np.clip(u, o.u_lower, o.u_upper)
-        if obs is not None:
-            obs.record(x_meas, u)
-        S_in[:] = S
-        u_in[:] = u
-        plant_buf.set_arg(3, memoryview(wind[k * m:(k + 1) * m]))
-        plant_eval()
-        S_all = S_out.T  # a view of the reused output buffer: copied below where kept
-        states = np.hstack([S[:, None], S_all[:, :-1]]).T
-        if not np.all(np.isfinite(S_all)) or np.max(np.abs(S_all[0:3])) > 1e4:
-            raise SimulationError(f"run stopped at t = {t_k:.3f} s: the MPC flight diverged "
-                                  "(non-finite state or |P| > 1e4 m)")
-        xs.append(states)
-        us.append(np.tile(u, (m, 1)))
-        dts.append(d_out.copy())
-        if obs is not None:
-            T_m = float(thrust(params, x_meas[5], u[0]))
-            dh = np.concatenate([d_hat[0:3], np.array(der.d2(x_meas[6:9], x_meas[9:12], T_m, d_hat[0:3],
-                                                              d_hat[3:6])).ravel(),
-                                 np.array(der.d3(x_meas[6:9], x_meas[9:12], T_m, d_hat[0:3], d_hat[3:6])).ravel()])
-        else:
-            dh = np.zeros(N_DHAT)
-        dhs.append(np.tile(dh, (m, 1)))
-        raw.append(np.tile(d_hat, (m, 1)))
-        S = S_out[-1].copy()
-        u_last = u
+    # a long flight (85 s of CPU for an hour) is never silent: a count of its samples
+    bar = count_bar(f"heli-sym simulate {sc.name}/{'mpc-of' if o.offset_free else 'mpc'}", n_samples,
+                    f"MPC samples of {m * H:g} s flown", progress)
+    try:
+        for k in range(n_samples):
+            t_k = k * m * H
+            x_meas = S[0:NX].copy()
+            d_hat = obs.update(x_meas) if obs is not None else np.zeros(6)
+            x_ref = reference_states(sc, t_k + node_dt, params.g)
+            u, info = mpc.step(x_meas, x_ref, d_hat)
+            solve_t.append(info["time_s"])
+            iters.append(info["iter"])
+            if u is None:
+                failures += 1
+                statuses.append(info["status"])
+                u = u_last
+            max_iter_hits += int(bool(info.get("max_iter_hit")))
+            u = np.clip(u, o.u_lower, o.u_upper)
+            if obs is not None:
+                obs.record(x_meas, u)
+            S_in[:] = S
+            u_in[:] = u
+            plant_buf.set_arg(3, memoryview(wind[k * m:(k + 1) * m]))
+            plant_eval()
+            S_all = S_out.T  # a view of the reused output buffer: copied below where kept
+            states = np.hstack([S[:, None], S_all[:, :-1]]).T
+            if not np.all(np.isfinite(S_all)) or np.max(np.abs(S_all[0:3])) > 1e4:
+                raise SimulationError(f"run stopped at t = {t_k:.3f} s: the MPC flight diverged "
+                                      "(non-finite state or |P| > 1e4 m)")
+            xs.append(states)
+            us.append(np.tile(u, (m, 1)))
+            dts.append(d_out.copy())
+            if obs is not None:
+                T_m = float(thrust(params, x_meas[5], u[0]))
+                dh = np.concatenate([d_hat[0:3], np.array(der.d2(x_meas[6:9], x_meas[9:12], T_m, d_hat[0:3],
+                                                                  d_hat[3:6])).ravel(),
+                                     np.array(der.d3(x_meas[6:9], x_meas[9:12], T_m, d_hat[0:3], d_hat[3:6])).ravel()])
+            else:
+                dh = np.zeros(N_DHAT)
+            dhs.append(np.tile(dh, (m, 1)))
+            raw.append(np.tile(d_hat, (m, 1)))
+            S = S_out[-1].copy()
+            u_last = u
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
     states = np.vstack(xs)
     x_final = states[n_steps, 0:NX] if len(states) > n_steps else S[0:NX]
     states = states[:n_steps]

@@ -9,9 +9,8 @@ failing entries and the size of the difference are part of the result.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -24,7 +23,7 @@ from heli_sym.model.derivation import (RelativeDegree, derive_terms, eval_many, 
 from heli_sym.model.plant import SYMPY, attitude_kinematics, rotation_matrix
 from heli_sym.params import HelicopterParams
 
-__all__ = ["TOL", "Derivation", "derive", "build_claims"]
+__all__ = ["TOL", "STAGES", "Derivation", "derive", "build_claims"]
 
 TOL = 1e-9  # relative tolerance of the numerical comparison
 
@@ -264,28 +263,43 @@ class Derivation:
         return all(c.status == "pass" for c in self.claims)
 
 
-@functools.lru_cache(maxsize=4)
-def _derive_cached(params: HelicopterParams, n_points: int, symbolic: bool) -> Derivation:
+#: Stages of a derivation, as :func:`derive` reports them to its ``progress``.
+STAGES = ("deriving the model terms (dynamic extension, f_p, K(T_m), f_psi)", "relative degrees",
+          "sympy closed forms", "checking the printed claims")
+
+
+def _derive_uncached(params: HelicopterParams, n_points: int, symbolic: bool,
+                     stage: Callable[[str], Any] | None = None) -> Derivation:
+    stage = stage or (lambda _: None)
+    stage(STAGES[0])
     t = derive_terms(params)
     pieces = t.pieces
     ext = pieces["ext"]
     X = ext.X
 
     pts = sample_points(n_points)
-
+    stage(STAGES[1])
     ext_rd, D_ext = relative_degree("extended", X, ext.f, ext.G, [X[0], X[1], X[2], X[8]],
                                      ["x", "y", "z", "psi"], pts["X"])
     rd = {"nominal": nominal_relative_degree(params, pts["X"]), "extended": ext_rd}
+    if symbolic:
+        stage(STAGES[2])
     sym = sympy_forms(params) if symbolic else {}
     if sym:
         rd["extended"].decoupling_det = sp.sstr(sym["decoupling_det"])
         rd["extended"].singular_set = sym["singular_set"]
+    stage(STAGES[3])
     claims = build_claims(params, pieces, pts, sym, rd)
     return Derivation(params, t.f_p, t.K, t.f_psi, t.g_psi, t.xi3, t.xi4, t.psi_dot, t.d1, t.d2, t.d3,
                       rd, claims, sym)
 
 
-def derive(params: HelicopterParams | None = None, *, n_points: int = 1000, symbolic: bool = True) -> Derivation:
+_DERIVED: dict[tuple[Any, ...], Derivation] = {}
+_DERIVED_MAX = 4
+
+
+def derive(params: HelicopterParams | None = None, *, n_points: int = 1000, symbolic: bool = True,
+           progress: Callable[[str], Any] | None = None) -> Derivation:
     """Derive f_p, K(T_m), f_psi, the disturbance channels and the relative degrees.
 
     Parameters
@@ -296,6 +310,10 @@ def derive(params: HelicopterParams | None = None, *, n_points: int = 1000, symb
         Random points for the numerical claim checks (>= 1).
     symbolic : bool, default True
         Also run the sympy checks and build the closed forms.
+    progress : callable, optional
+        Called with the name of each stage (:data:`STAGES`) as it starts, e.g. a
+        :class:`heli_sym.progress.Progress`; a derivation already made in this process
+        (the last four are kept) calls nothing.
 
     Returns
     -------
@@ -307,4 +325,9 @@ def derive(params: HelicopterParams | None = None, *, n_points: int = 1000, symb
         raise TypeError(f"params must be HelicopterParams, got {type(params).__name__}")
     if int(n_points) < 1:
         raise ValueError(f"n_points must be >= 1, got {n_points}")
-    return _derive_cached(params, int(n_points), bool(symbolic))
+    key = (params, int(n_points), bool(symbolic))
+    if key not in _DERIVED:
+        if len(_DERIVED) >= _DERIVED_MAX:
+            del _DERIVED[next(iter(_DERIVED))]
+        _DERIVED[key] = _derive_uncached(params, int(n_points), bool(symbolic), progress)
+    return _DERIVED[key]

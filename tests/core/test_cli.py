@@ -106,3 +106,17 @@ def test_the_report_s_command_line_holds_any_path_as_utf_8(monkeypatch):
     shown = cli._shown_command()
     shown.encode("utf-8")  # no surrogate left
     assert shown == "heli-sym report --out '/tmp/r\\xff\\xfe y'"
+
+
+def test_derive_shows_its_stages_and_quiet_silences_them(capsys):
+    """A cold `heli-sym derive` was silent for 9 s: it names each stage of the derivation."""
+    from heli_sym.verify import claims
+
+    claims._DERIVED.clear()
+    assert cli.main(["derive", "--check", "--progress"]) == 0
+    err = capsys.readouterr().err
+    for stage in claims.STAGES:
+        assert f"] {stage} done" in err, err
+    claims._DERIVED.clear()
+    assert cli.main(["derive", "--check", "--quiet"]) == 0
+    assert "heli-sym derive: [" not in capsys.readouterr().err

@@ -296,7 +296,7 @@ def test_decoupling_det_matches_numeric_det(d):
 # mutation: a wrong printed form must make its claim fail
 # --------------------------------------------------------------------------
 def _fresh(n_points=20, symbolic=True):
-    return {c.id: c for c in derivation._derive_cached.__wrapped__(P, n_points, symbolic).claims}
+    return {c.id: c for c in derivation._derive_uncached(P, n_points, symbolic).claims}
 
 
 def test_mutated_f_p_claim_fails(monkeypatch):

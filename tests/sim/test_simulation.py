@@ -183,3 +183,18 @@ def test_a_flight_off_a_terminal_counts_its_seconds_every_few_seconds(progress, 
         assert any(ln.endswith("chunks of 1 s flown done") for ln in lines), lines
     else:
         assert lines == []
+
+
+@pytest.mark.parametrize("progress", [None, False])
+def test_an_mpc_flight_off_a_terminal_counts_its_samples(progress, monkeypatch, capsys):
+    """`simulate --controller mpc` of an hour was silent for 85 s: it now counts its MPC samples."""
+    from heli_sym import progress as prog
+
+    monkeypatch.setattr(prog, "TICK_S", 0.01)
+    simulate("hover", "mpc", duration=1.0, disturbance="none", backend="casadi", progress=progress)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("heli-sym simulate hover/mpc: [")]
+    if progress is None:
+        assert lines and all("/20, " in ln for ln in lines), lines
+        assert any(ln.endswith("MPC samples of 0.05 s flown done") for ln in lines), lines
+    else:
+        assert lines == []
