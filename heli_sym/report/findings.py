@@ -184,17 +184,94 @@ def measured_findings(ctx: Context, data: dict[str, Any]) -> dict[str, Any]:
             "source": "report counterfactual runs (CSMC, maneuver)"}
 
 
-def _headline(f: dict[str, Any]) -> str:
-    """The main measured cause in plain words, before the message."""
-    if not f["causes"]:
-        return esc(f["message"])
-    main = f["causes"][0]["text"]
-    col = f["column"]
-    return f"<strong>{esc(col)}</strong>: {esc(main)}. <span class=\"muted\">({esc(f['message'])})</span>"
+def _groups(findings: list[dict[str, Any]]) -> list[list[dict[str, Any]]]:
+    """The findings by (scenario, table, column), in the order each column first appears."""
+    out: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for f in findings:
+        out.setdefault((f.get("scenario"), f.get("table"), f.get("column")), []).append(f)
+    return list(out.values())
+
+
+def _unique(items: Any) -> list[Any]:
+    return list(dict.fromkeys(items))
+
+
+def _caveats(items: Any) -> list[str]:
+    """Caveats once each: of those that say the same before their first ';' (one per controller), the longest."""
+    best: dict[str, str] = {}
+    for c in items:
+        key = c.split(";")[0]
+        if len(c) > len(best.get(key, "")):
+            best[key] = c
+    return list(best.values())
+
+
+def _column_table(group: list[dict[str, Any]], shares: dict[str, Any], cells: dict[str, Any]) -> str:
+    """One row per controller the column's findings name: the study's default and best cells, error shares."""
+    col = group[0].get("column")
+    names = _unique(n for f in group for n in f.get("controllers") or [])
+    have_shares = [n for n in names if col in shares.get(n, {})]
+    names = [n for n in names if n in cells or n in have_shares]
+    if not names:
+        return ""
+    times = _unique(t for n in have_shares for t in shares[n][col].get("jump_times") or [])
+    head = ["controller"]
+    if cells:
+        head += ["paper (printed)", "study: heli-sym's assumptions", "study: best set"]
+    if have_shares:
+        after = (f"3 s after the {esc(col)}<sub>r</sub> jumps at {esc(', '.join(num(t) + ' s' for t in times))}"
+                 if times else "after the reference jumps")
+        head += [f"squared error: first {WINDOW:g} s (initial step)", f"squared error: {after}",
+                 "squared error: elsewhere (steady)"]
+    rows = []
+    for n in names:
+        r = [f"<td><code>{esc(n)}</code></td>"]
+        if cells:
+            c = cells.get(n) or {}
+            r += [f'<td class="num">{esc(c.get(k, "-"))}</td>' for k in ("printed", "default", "best")]
+        if have_shares:
+            s = shares.get(n, {}).get(col)
+            vals = (s["start"], s["jumps"], 1.0 - s["start"] - s["jumps"]) if s else None
+            r += ([f'<td class="num">{100 * v:.0f} %</td>' for v in vals] if vals else ['<td class="num">-</td>'] * 3)
+        rows.append("<tr>" + "".join(r) + "</tr>")
+    ths = [f"<th>{head[0]}</th>"] + [f'<th class="num">{h}</th>' for h in head[1:]]
+    return f'<table class="numbers"><thead><tr>{"".join(ths)}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
+
+
+def _group_html(group: list[dict[str, Any]], shares: dict[str, Any]) -> str:
+    """One column's findings: the reproduction study's causes once, each discrepancy, one table of controllers."""
+    col = group[0].get("column")
+    table_name = {"table1": "Table 1", "table2": "Table 2"}.get(group[0].get("table"), group[0].get("table") or "")
+    study = [c for f in group for c in f["causes"] if str(c.get("source", "")).startswith("reproduction")]
+    verdicts = _unique(c.get("column_text", c["text"]) for c in study)
+    cells: dict[str, Any] = {}
+    for c in study:
+        cells.update(c.get("cells") or {})
+    other = _unique(c["text"] for f in group for c in f["causes"]
+                    if str(c.get("source", "")).startswith("counterfactual"))
+    head = (f"<strong>{esc(col)}</strong> <span class=\"muted\">({esc(table_name)}, "
+            f"{esc(group[0].get('scenario'))})</span>")
+    if verdicts:
+        head += ": " + "; ".join(esc(t) for t in verdicts) + "."
+    items = "".join(f'<li id="finding-{esc(f["id"])}">{esc(f["message"])}</li>' for f in group)
+    body = f'<p class="cause">{head}</p><ul class="discrepancies">{items}</ul>'
+    body += _column_table(group, shares, cells)
+    if other:
+        body += "<p>Counterfactual runs: " + "; ".join(esc(t) for t in other) + ".</p>"
+    cav = _caveats(c for f in group for c in f["caveats"])
+    if cav:
+        body += '<ul class="causes">' + "".join(f"<li>{esc(c)}</li>" for c in cav) + "</ul>"
+    return f'<li id="findings-{esc(group[0]["id"].rsplit(".", 2)[0])}">{body}</li>'
 
 
 def findings_html(data: dict[str, Any]) -> str:
-    """HTML of the findings: shared caveats once, then each finding with its main measured cause first.
+    """HTML of the findings: shared caveats once, then one item per column with its measured causes.
+
+    Each column (of a table and scenario) says the reproduction study's main causes
+    once, lists its discrepancies (ordering, magnitudes; each keeps its ``finding-<id>``
+    anchor), the counterfactual runs' verdict for CSMC, and one table of where each
+    named controller's squared error lies (first seconds, after the reference jumps,
+    elsewhere).
 
     Parameters
     ----------
@@ -207,30 +284,24 @@ def findings_html(data: dict[str, Any]) -> str:
     """
     m = data.get("measured") or {}
     parts = ['<h3 id="findings">Findings and their measured causes</h3>',
-             '<p>Each finding names its main measured cause first: the assumption of the reproduction study '
-             '(<a href="#reproduction">below</a>) that moves the column most, with the measured numbers; then the '
-             'counterfactual runs and where the squared error lies.</p>']
+             '<p>One item per column that differs from the paper: first the assumption of the reproduction study '
+             '(<a href="#reproduction">below</a>) that moves the column most, with the measured numbers; then each '
+             'discrepancy, the counterfactual runs of CSMC and where each controller\'s squared error lies.</p>']
     fl = m.get("findings") or []
     if not fl:
         return parts[0] + "<p>No findings: the reproduction agrees with the paper's tables in ordering and magnitude.</p>"
     cf = m.get("counterfactuals") or {}
     if cf:
         rows = "".join(f"<tr><td>{esc(k.replace('_', ' '))}</td>"
-                       + "".join(f"<td>{esc(num(v[c], 3))}</td>" for c in T1_COLS) + "</tr>" for k, v in cf.items())
+                       + "".join(f'<td class="num">{esc(num(v[c], 3))}</td>' for c in T1_COLS) + "</tr>"
+                       for k, v in cf.items())
         parts.append("<p>Counterfactual runs of CSMC on the maneuver (same seed and duration): RMS tracking error "
                      "per axis.</p><table class=\"numbers\"><thead><tr><th>run</th>"
-                     + "".join(f"<th>{c} [{_UNITS[c]}]</th>" for c in T1_COLS) + f"</tr></thead><tbody>{rows}"
-                     "</tbody></table>")
+                     + "".join(f'<th class="num">{c} [{_UNITS[c]}]</th>' for c in T1_COLS)
+                     + f"</tr></thead><tbody>{rows}</tbody></table>")
     if m.get("shared_caveats"):
         parts.append("<p>Possible causes shared by every finding (not measured one by one):</p><ul class=\"causes\">"
                      + "".join(f"<li>{esc(c)}</li>" for c in m["shared_caveats"]) + "</ul>")
-    items = []
-    for f in fl:
-        more = "".join(f"<li>{esc(c['text'])} <span class=\"muted\">[{esc(c['source'])}]</span></li>"
-                       for c in f["causes"][1:])
-        cav = "".join(f"<li>{esc(c)}</li>" for c in f["caveats"])
-        items.append(f'<li id="finding-{esc(f["id"])}"><p class="cause">{_headline(f)}</p>'
-                     + (f"<ul>{more}</ul>" if more else "")
-                     + (f'<ul class="causes">{cav}</ul>' if cav else "") + "</li>")
-    parts.append(f"<ol class=\"findings\">{''.join(items)}</ol>")
+    shares = m.get("shares") or {}
+    parts.append('<ol class="findings">' + "".join(_group_html(g, shares) for g in _groups(fl)) + "</ol>")
     return "\n".join(parts)

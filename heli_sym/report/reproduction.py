@@ -127,7 +127,9 @@ def study_causes(study: Mapping[str, Any], table_key: str, column: str,
     Returns
     -------
     list of dict
-        ``{"effect", "text", "source", "assumption", "option"}``; ``effect`` is the mean of the
+        ``{"effect", "text", "source", "assumption", "option", "column_text", "cells"}`` (``text`` is
+        ``column_text``, the column's verdict, followed by the named controllers' ``cells``:
+        ``{name: {"default", "best", "printed"}}``, as text); ``effect`` is the mean of the
         column distance gained when the assumption alone is applied to the default and lost
         when it alone is reverted from the best set (log10 units); causes below
         :data:`MIN_CAUSE` are left out.  When none is left, one entry says that no
@@ -142,6 +144,8 @@ def study_causes(study: Mapping[str, Any], table_key: str, column: str,
              if c["table"] == table_key and c["column"] == column}
     quoted = "; ".join(f"{n} {_cell_text(cells[n][0])} -> {_cell_text(cells[n][1])} (printed {num(cells[n][0]['printed'], 3)})"
                        for n in controllers if n in cells)
+    named = {n: {"default": _cell_text(cells[n][0]), "best": _cell_text(cells[n][1]),
+                 "printed": num(cells[n][0]["printed"], 3)} for n in controllers if n in cells}
     out = []
     for c in ranked:
         if c["effect"] < MIN_CAUSE:
@@ -149,19 +153,19 @@ def study_causes(study: Mapping[str, Any], table_key: str, column: str,
         a = att["assumptions"][c["assumption"]]
         alone = a["applied_alone"]["columns"][col_key]
         rev = a["reverted"]["columns"][col_key]
+        what = (f"the unstated '{c['assumption']}' taken as '{c['option']}' instead of heli-sym's "
+                f"'{a['default_option']}': applied alone it brings the {column} column from "
+                f"{num(d0, 3)} to {num(alone, 3)} (mean |log10 reproduced/printed| over the three "
+                f"controllers), reverted from the best set it goes from {num(b, 3)} to {num(rev, 3)}")
         out.append({"effect": float(c["effect"]), "assumption": c["assumption"], "option": c["option"],
-                    "source": "reproduction study: attribution of the best set",
-                    "text": (f"the unstated '{c['assumption']}' taken as '{c['option']}' instead of heli-sym's "
-                             f"'{a['default_option']}': applied alone it brings the {column} column from "
-                             f"{num(d0, 3)} to {num(alone, 3)} (mean |log10 reproduced/printed| over the three "
-                             f"controllers), reverted from the best set it goes from {num(b, 3)} to {num(rev, 3)}"
-                             + (f"; default -> best: {quoted}" if quoted else ""))})
+                    "source": "reproduction study: attribution of the best set", "column_text": what,
+                    "cells": named, "text": what + (f"; default -> best: {quoted}" if quoted else "")})
     if not out:
+        what = (f"no assumption of the study's space moves the {column} column by {MIN_CAUSE:g} or more "
+                f"(distance {num(d0, 3)} default, {num(b, 3)} best)")
         out.append({"effect": 0.0, "assumption": None, "option": None,
-                    "source": "reproduction study: attribution of the best set",
-                    "text": (f"no assumption of the study's space moves the {column} column by {MIN_CAUSE:g} or more "
-                             f"(distance {num(d0, 3)} default, {num(b, 3)} best)"
-                             + (f"; default -> best: {quoted}" if quoted else ""))})
+                    "source": "reproduction study: attribution of the best set", "column_text": what,
+                    "cells": named, "text": what + (f"; default -> best: {quoted}" if quoted else "")})
     return out
 
 

@@ -282,6 +282,23 @@ def test_tables_have_ratios_seed_statistics_and_findings_with_causes(built: dict
         assert html_f.count(html.escape(c)) == 1, c
 
 
+def test_findings_are_one_item_per_column_each_verdict_once(built: dict) -> None:
+    """The findings repeated the study's verdict and the error shares for every controller of a column."""
+    m = built["json"]["sections"]["tables"]["data"]["measured"]
+    page = built["html"]
+    html_f = page[page.index('id="findings"'):page.index('id="reproduction"')]
+    columns = {(f["scenario"], f["table"], f["column"]) for f in m["findings"]}
+    assert len(columns) < len(m["findings"])  # some column has several findings (ordering and magnitudes)
+    assert html_f.count('<li id="findings-') == len(columns)
+    for f in m["findings"]:
+        assert html_f.count(f'id="finding-{html.escape(f["id"])}"') == 1, f["id"]
+        assert html.escape(f["message"]) in html_f
+        for c in f["causes"]:
+            if "column_text" in c:
+                assert html_f.count(html.escape(c["column_text"])) == 1, c["column_text"]
+                assert html.escape(c["text"]) not in html_f or c["text"] == c["column_text"]
+
+
 def test_reproduction_study_gives_default_best_figures_and_conclusions(built: dict) -> None:
     st = built["json"]["sections"]["tables"]["data"]["reproduction"]
     assert len(st["hypotheses"]) == 4 and st["seeds"] == [0]  # the tiny study of --quick
