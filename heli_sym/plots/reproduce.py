@@ -19,7 +19,7 @@ import numpy as np
 
 from heli_sym.plots.style import OKABE_ITO
 
-__all__ = ["distance_figure", "ratio_heatmap", "reproduce_figures"]
+__all__ = ["DARK_LOG10", "distance_figure", "ratio_heatmap", "reproduce_figures"]
 
 
 def _label(h: Mapping[str, str], default: Mapping[str, str]) -> str:
@@ -57,7 +57,7 @@ def distance_figure(result: Mapping[str, Any]) -> Any:
     for bar, r in zip(bars, role):
         bar.set_hatch(look[r][1])
     ax.set_yticks(np.arange(n))
-    ax.set_yticklabels([_label(h["assumptions"], d0) for h in hyps], fontsize=6)
+    ax.set_yticklabels([_label(h["assumptions"], d0) for h in hyps], fontsize=8)
     ax.invert_yaxis()
     ax.axvline(math.log10(2.0), color="k", lw=0.8, ls="--")
     ax.set_xlabel("distance: mean |log10(reproduced / printed)| over 24 cells [-]\n(dashed: a factor 2 per cell)")
@@ -65,6 +65,15 @@ def distance_figure(result: Mapping[str, Any]) -> Any:
                  fontsize=9)
     fig.tight_layout()
     return fig
+
+
+#: |log10 ratio| beyond which a cell's colour is dark enough for white text (RdBu_r on [-2, 2]).
+DARK_LOG10 = 1.1
+
+
+def _ratio_text(r: float) -> str:
+    """A cell's ratio in at most 4 characters where it can be: ``160``, ``2.5``, ``0.013``."""
+    return f"{r:.0f}" if r >= 99.5 else f"{r:.2g}"
 
 
 def ratio_heatmap(result: Mapping[str, Any]) -> Any:
@@ -82,7 +91,7 @@ def ratio_heatmap(result: Mapping[str, Any]) -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11.0, 3.4))
+    fig = Figure(figsize=(10.0, 3.6), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(1, 2)
     im = None
@@ -99,14 +108,15 @@ def ratio_heatmap(result: Mapping[str, Any]) -> Any:
         ax.set_facecolor("0.7")
         for i in range(len(ctrls)):
             for j in range(len(cols)):
-                txt = "div" if np.isnan(grid[i, j]) else f"{10 ** grid[i, j]:.2g}"
-                ax.text(j, i, txt, ha="center", va="center", fontsize=7)
+                txt = "div" if np.isnan(grid[i, j]) else _ratio_text(10 ** grid[i, j])
+                dark = not np.isnan(grid[i, j]) and abs(grid[i, j]) > DARK_LOG10  # white on the dark ends
+                ax.text(j, i, txt, ha="center", va="center", fontsize=7.5, color="white" if dark else "black")
         ax.set_xticks(range(len(cols)))
         ax.set_xticklabels(cols)
         ax.set_yticks(range(len(ctrls)))
         ax.set_yticklabels(ctrls if key == "default" else [])
-        ax.set_title(f"{key}: distance {result[key]['distance']:.3f}", fontsize=9)
-    fig.colorbar(im, ax=list(axes), label="log10(reproduced / printed)")
+        ax.set_title(f"{key}: distance {result[key]['distance']:.3f} (cells: reproduced / printed)", fontsize=9)
+    fig.colorbar(im, ax=list(axes), label="log10(reproduced / printed) [-]")
     return fig
 
 

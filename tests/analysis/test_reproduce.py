@@ -232,6 +232,18 @@ def test_figures_are_drawn(study):
     assert all(figure_png(f).startswith(b"\x89PNG") for f in figs.values())
 
 
+def test_ratio_heat_map_cells_are_readable():
+    """Black 1.6e+02 on dark red was unreadable: dark cells get white text, big ratios whole numbers."""
+    from heli_sym.plots.reproduce import DARK_LOG10, ratio_heatmap
+
+    cells = [{"controller": "csmc", "column": c, "ratio": r} for c, r in (("x", 160.3), ("y", 0.0131), ("z", 1.9))]
+    cells.append({"controller": "csmc", "column": "psi", "ratio": None})
+    fig = ratio_heatmap({"default": {"cells": cells, "distance": 1.0}, "best": {"cells": cells, "distance": 0.5}})
+    texts = {t.get_text(): t.get_color() for t in fig.axes[0].texts}
+    assert texts == {"160": "white", "0.013": "white", "1.9": "black", "div": "black"}
+    assert abs(math.log10(1.9)) < DARK_LOG10 < abs(math.log10(0.0131))
+
+
 def test_default_space_is_valid_and_quick_has_eight_hypotheses():
     full = load_space()
     assert {a.name for a in full.assumptions} >= {"lambda", "initial", "delta_scale", "gust", "window", "endo_poles"}
