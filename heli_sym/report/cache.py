@@ -27,7 +27,7 @@ import shutil
 import subprocess
 import sys
 from importlib import metadata
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any, Callable
 
 from heli_sym import jit
@@ -204,14 +204,18 @@ def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: 
     """
     if not use_cache:
         return compute(), False
+    key = section_key(name, seed, quick)
     path = entry_path(name, seed, quick)
     blob = jit.read_cached(path, f"cached report section {name!r}")
     if blob is not None:
         try:
             rec = pickle.loads(blob)
             result, files = rec["result"], rec["files"]
+            why = _not_this_entry(rec, name, key)
         except Exception:  # noqa: BLE001 - a checksummed entry of an older layout: rebuilt
-            jit.note(f"cached report section {name!r} {path} cannot be read: rebuilding it")
+            why = "cannot be read"
+        if why:
+            jit.note(f"cached report section {name!r} {path} {why}: rebuilding it")
         else:
             for rel, content in files.items():
                 target = build_dir / rel
@@ -225,12 +229,30 @@ def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: 
         files = {rel: (build_dir / rel).read_bytes() for rel, st in sorted(after.items()) if before.get(rel) != st}
         buf = io.BytesIO()
         try:
-            pickle.dump({"result": result, "files": files}, buf, protocol=4)
+            pickle.dump({"section": name, "key": key, "result": result, "files": files}, buf, protocol=4)
         except Exception:  # noqa: BLE001 - a result that cannot be pickled is simply not cached
             return result, False
         if jit.write_cached(path, buf.getvalue()):
             _prune(name)
     return result, False
+
+
+def _not_this_entry(rec: Any, name: str, key: str) -> str | None:
+    """Why a checksummed record is not ``name``'s entry of ``key`` (another section's, a stray file), or None.
+
+    A checksum only says the bytes are those written: an entry copied over another
+    one's name with its checksum passed, and its section was shown in place of this one.
+    """
+    if not isinstance(rec, dict) or rec.get("section") != name or rec.get("key") != key:
+        return "holds another section or key"
+    result, files = rec.get("result"), rec.get("files")
+    if not isinstance(result, dict) or not {"html", "data", "errors"} <= set(result):
+        return "holds no section result"
+    if not isinstance(files, dict) or not all(
+            isinstance(rel, str) and isinstance(b, bytes) and rel and not PurePosixPath(rel).is_absolute()
+            and ".." not in PurePosixPath(rel).parts and "\0" not in rel for rel, b in files.items()):
+        return "names files outside the report"
+    return None
 
 
 def _prune(name: str) -> None:

@@ -213,19 +213,6 @@ def test_implicit_outputs_are_exact_on_a_cubic_where_the_states_lag():
     assert np.max(np.abs(np.diff(ys[2, tail]) - h)) < 1e-6  # no chattering: every step is the true increment
 
 
-def test_implicit_output_coefficients_are_newtons_backward_formula():
-    """y_i = sum_j b_ij h^(j-i) z_j with b from (-ln(1 - x))^i, written out independently for n = 3 and n = 1."""
-    h = 0.01
-    z = [ca.SX.sym(f"z{i}") for i in range(4)]
-    y = ca.Function("y", z, implicit_outputs(z, h))
-    vals = [1.3, -0.7, 2.1, 0.4]
-    got = [float(v) for v in y(*vals)]
-    want = [vals[0], vals[1] + h / 2 * vals[2] + h ** 2 / 3 * vals[3], vals[2] + h * vals[3], vals[3]]
-    assert np.allclose(got, want, rtol=1e-15, atol=0)
-    y1 = ca.Function("y1", z[:2], implicit_outputs(z[:2], h))
-    assert [float(v) for v in y1(*vals[:2])] == vals[:2]  # first order: the outputs are the states
-
-
 # -- Livne-Levant (2014): explicit Euler plus Taylor terms ----------------------------------------------------------
 def _ll_run(f, n: int, h: float = H):
     """The third-order observer (d_1 gains) advanced by livne_levant_step from z = (f(0), 0, 0, 0)."""

@@ -16,7 +16,8 @@ import pytest
 
 from heli_sym.control import observers as obs
 from heli_sym.control.observers import (NEWTON_ITERATIONS, euler_step, ftdo_function, ftdo_outputs, ftdo_rhs,
-                                        implicit_first_order_residual, implicit_first_order_step, implicit_residual,
+                                        implicit_first_order_residual, implicit_first_order_step, implicit_outputs,
+                                        implicit_residual,
                                         implicit_step, livne_levant_step, nonrecursive_gains, sig)
 
 RNG = np.random.default_rng(19)
@@ -358,3 +359,43 @@ def test_newton_iteration_count_and_public_names():
     assert {"sig", "ftdo_outputs", "ftdo_rhs", "euler_step", "livne_levant_step", "implicit_first_order_step",
             "implicit_first_order_residual", "nonrecursive_gains", "implicit_step", "implicit_outputs", "implicit_residual",
             "ftdo_function", "NEWTON_ITERATIONS"} == set(obs.__all__)
+
+
+def test_implicit_output_coefficients_are_newtons_backward_formula():
+    """y_i = sum_j b_ij h^(j-i) z_j with b from (-ln(1 - x))^i, written out independently for n = 3 and n = 1."""
+    h = 0.01
+    z = [ca.SX.sym(f"z{i}") for i in range(4)]
+    y = ca.Function("y", z, implicit_outputs(z, h))
+    vals = [1.3, -0.7, 2.1, 0.4]
+    got = [float(v) for v in y(*vals)]
+    want = [vals[0], vals[1] + h / 2 * vals[2] + h ** 2 / 3 * vals[3], vals[2] + h * vals[3], vals[3]]
+    assert np.allclose(got, want, rtol=1e-15, atol=0)
+    y1 = ca.Function("y1", z[:2], implicit_outputs(z[:2], h))
+    assert [float(v) for v in y1(*vals[:2])] == vals[:2]  # first order: the outputs are the states
+    y2 = ca.Function("y2", z[:3], implicit_outputs(z[:3], h))  # second order: y_1 = z_1 + h/2 z_2
+    assert np.allclose([float(v) for v in y2(*vals[:3])], [vals[0], vals[1] + h / 2 * vals[2], vals[2]],
+                       rtol=1e-15, atol=0)
+    # the exact coefficients themselves, up to n = 4: [x^j] (-ln(1 - x))^i
+    F = obs.Fraction
+    assert obs._log_series_powers(4) == [
+        [1, 0, 0, 0, 0],
+        [0, 1, F(1, 2), F(1, 3), F(1, 4)],
+        [0, 0, 1, 1, F(11, 12)],
+        [0, 0, 0, 1, F(3, 2)],
+        [0, 0, 0, 0, 1],
+    ]
+
+
+def test_constant_root_exponents_are_square_roots():
+    """|e|^(1/2), ^(1/4), ^(3/4) are built from sqrt (issue 16: pow was 22 % of the compiled step), other
+    exponents and symbolic ones stay pow; the values are the powers'."""
+    x = ca.SX.sym("x")
+    for a in (0.5, 0.25, 0.75, 2 / 3, 0.3):
+        f = ca.Function("p", [x], [obs._root_power(x, a, ca.sqrt)])
+        ops = {f.instruction_id(k) for k in range(f.n_instructions())}
+        by_sqrt = a in (0.5, 0.25, 0.75)
+        assert (ca.OP_SQRT in ops) == by_sqrt and (bool(ops & {ca.OP_POW, ca.OP_CONSTPOW}) != by_sqrt), a
+        assert abs(float(f(0.37)) - 0.37 ** a) < 1e-15, a
+    assert float(obs._root_power(np.float64(0.37), 0.75, np.sqrt)) == pytest.approx(0.37 ** 0.75, rel=1e-15)
+
+

@@ -142,3 +142,40 @@ def test_old_entries_beyond_keep_are_removed(folder: Path, tmp_path: Path) -> No
     assert len(list(folder.glob("fake_*.pkl"))) == cache.KEEP
     assert len(list(folder.glob("fake_*.pkl.sha256"))) == cache.KEEP
     assert cache.cached_section("fake", cache.KEEP + 1, True, tmp_path, ok)[1]  # the newest stays
+
+
+def _fake(name: str, key: str, files: dict | None = None, **over) -> bytes:
+    import pickle
+
+    rec = {"section": name, "key": key, "result": {"html": "<p>x</p>", "data": {}, "errors": []},
+           "files": files if files is not None else {}}
+    rec.update(over)
+    return pickle.dumps(rec, protocol=4)
+
+
+@pytest.mark.parametrize("case", ["other section", "other key", "no result", "escaping file", "absolute file"])
+def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: Path, tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture) -> None:
+    """Another section's entry copied over this one's name with its checksum was shown in its place."""
+    from heli_sym import jit
+
+    key = cache.section_key("montecarlo", 0, True)
+    blob = {"other section": _fake("assumptions", key), "other key": _fake("montecarlo", "0" * 64),
+            "no result": _fake("montecarlo", key, result=[1, 2]),
+            "escaping file": _fake("montecarlo", key, files={"../../escaped.txt": b"x"}),
+            "absolute file": _fake("montecarlo", key, files={str(tmp_path / "abs.txt"): b"x"})}[case]
+    path = cache.entry_path("montecarlo", 0, True)
+    path.parent.mkdir(parents=True)
+    assert jit.write_cached(path, blob)
+    calls = []
+    build = tmp_path / "build"
+    build.mkdir()
+    result, hit = cache.cached_section("montecarlo", 0, True, build, lambda: calls.append(1) or
+                                       {"html": "<p>fresh</p>", "data": {}, "errors": []})
+    assert not hit and calls == [1] and result["html"] == "<p>fresh</p>"
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "rebuilding it" in err
+    assert not (tmp_path / "escaped.txt").exists() and not (tmp_path / "abs.txt").exists()
+    # the entry written instead is this section's and is a hit next time
+    result, hit = cache.cached_section("montecarlo", 0, True, build, lambda: {"html": "", "data": {}, "errors": []})
+    assert hit and result["html"] == "<p>fresh</p>"
