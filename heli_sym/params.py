@@ -34,8 +34,8 @@ from heli_sym.fileio import load_user_toml
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
 __all__ = ["FTDO_DISCRETIZATIONS", "HelicopterParams", "SurfaceGains", "FTDOGains", "CSMCGains", "SMCGains", "ENDOGains", "MPCGains",
-           "GainSet", "CORRECTIONS", "NAMED_SETS", "MAX_MPC_INTERVALS", "mpc_rules", "paper_printed",
-           "default_gains", "gains_from_dict", "load_gains", "dump_gains", "save_gains"]
+           "GainSet", "CORRECTIONS", "NAMED_SETS", "MAX_MPC_INTERVALS", "MAX_B_ENTRY", "MAX_B_CONDITION", "mpc_rules",
+           "paper_printed", "default_gains", "gains_from_dict", "load_gains", "dump_gains", "save_gains"]
 
 Vec2 = tuple[float, float]
 #: How the FTDOs are advanced between samples (``[ftdo] discretization``; conventions).
@@ -127,7 +127,8 @@ class HelicopterParams(_Validated):
     A : 3x3 floats
         Moment stability-derivative matrix [1/s]; paper: diag(-48.1757, -25.5048, -0.9808).
     B : 3x4 floats
-        Moment input-derivative matrix [1/s^2], eq. (50).
+        Moment input-derivative matrix [1/s^2], eq. (50): entries at most :data:`MAX_B_ENTRY` in
+        magnitude, columns 2-4 (lon, lat, ped) of condition number at most :data:`MAX_B_CONDITION`.
     """
 
     _section = "helicopter"
@@ -153,10 +154,7 @@ class HelicopterParams(_Validated):
             raise ParameterError("helicopter.Z_col: must be non-zero (collective would have no effect)")
         if min(self.J) <= 0:
             raise ParameterError(f"helicopter.J: inertias must be > 0, got {self.J}")
-        if abs(np.linalg.det(np.array(self.B)[:, 1:4])) < 1e-9:
-            raise ParameterError(
-                "helicopter.B: columns 2-4 (lon, lat, ped) are singular; the allocation of eq. (4) needs them invertible"
-            )
+        _check_input_matrix(self.B)
 
     @property
     def J_mat(self) -> np.ndarray:
@@ -169,6 +167,43 @@ class HelicopterParams(_Validated):
     @property
     def B_mat(self) -> np.ndarray:
         return np.array(self.B)
+
+
+#: Largest magnitude of an entry of ``[helicopter] B`` [1/s^2 per rad] (conventions, "Limits on inputs"): the
+#: paper's largest is 1689.5; with entries of 1e300 the allocation's inputs underflow to 0 and the run flies unactuated.
+MAX_B_ENTRY = 1e6
+#: Largest condition number (largest over smallest singular value) of B's moment columns 2-4 (lon, lat, ped),
+#: which the allocation of eq. (4) inverts: scale-invariant, so a well-conditioned B of any size passes (the
+#: paper's is 12.4); beyond it the allocation loses more than cond * 2.2e-16 = 2e-8 of its relative accuracy.
+MAX_B_CONDITION = 1e8
+
+
+def _check_input_matrix(B: Mat34) -> None:
+    """Raise unless ``B``'s entries are within :data:`MAX_B_ENTRY` and its columns 2-4 within :data:`MAX_B_CONDITION`.
+
+    Parameters
+    ----------
+    B : 3x4 floats
+        The moment input-derivative matrix (finite: coerced before).
+
+    Raises
+    ------
+    ParameterError
+        Naming the entry that is too large, or the condition number of columns 2-4.
+    """
+    M = np.array(B, dtype=float)
+    big = np.argwhere(np.abs(M) > MAX_B_ENTRY)
+    if big.size:
+        i, j = (int(k) for k in big[0])
+        raise ParameterError(f"helicopter.B[{i}][{j}]: magnitude at most {MAX_B_ENTRY:g} 1/s^2, got {M[i, j]:g} "
+                             f"(the paper's largest entry is 1689.5)")
+    s = np.linalg.svd(M[:, 1:4], compute_uv=False)
+    cond = s[0] / s[-1] if s[-1] > 0 else np.inf
+    if not cond <= MAX_B_CONDITION:
+        raise ParameterError(
+            f"helicopter.B: columns 2-4 (lon, lat, ped) are {'singular' if cond * np.finfo(float).eps >= 1 else 'nearly singular'} "
+            f"(condition number {cond:.3g}, at most {MAX_B_CONDITION:g} allowed); the allocation of eq. (4) inverts "
+            f"them: give each of lon, lat and ped an independent moment")
 
 
 # --------------------------------------------------------------------------

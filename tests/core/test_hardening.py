@@ -134,6 +134,8 @@ BAD_GAINS = [
     ("[ftdo]\nL1 = inf\n", r"ftdo\.L1: must be finite, got inf"),
     ("[surface]\nLambda3 = [1.0, -inf, 1.0]\n", r"surface\.Lambda3\[1\]: must be finite"),
     ("[helicopter]\nm = 0\n", r"helicopter\.m: mass must be > 0"),
+    ("[helicopter]\nB = [[0, 0, 1e300, 0], [0, 1e300, 0, 0], [0, 0, 0, 1e300]]\n",
+     r"helicopter\.B\[0\]\[2\]: magnitude at most 1e\+06 1/s\^2, got 1e\+300"),
     ("[csmc]\nK_psi = " + "9" * 330 + "\n", r"csmc\.K_psi: must be finite, got an integer of 330 digits"),
 ]
 

@@ -5,11 +5,15 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
+from heli_sym import conventions
 from heli_sym.errors import ParameterError
 from heli_sym.params import (
     CORRECTIONS,
+    MAX_B_CONDITION,
+    MAX_B_ENTRY,
     GainSet,
     HelicopterParams,
     default_gains,
@@ -103,3 +107,45 @@ def test_an_mpc_horizon_of_exactly_the_limit_in_floats_is_accepted():
     assert h / dt > MAX_MPC_INTERVALS
     gs = gains_from_dict({"mpc": {"horizon_s": h, "dt": 0.0045}})
     assert gs.mpc.dt == 0.0045
+
+
+PAPER_B = np.array(HelicopterParams().B)
+
+
+@pytest.mark.parametrize("scale", [1e-3, 1e-8, 1.0, 100.0])
+def test_a_well_conditioned_input_matrix_is_accepted_at_any_scale(scale):
+    # the old test was |det(B[:, 1:4])| >= 1e-9: the paper's B times 1e-3 (det 2e-2) passed, times 1e-4 not
+    gs = gains_from_dict({"helicopter": {"B": (PAPER_B * scale).tolist()}})
+    assert np.array(gs.helicopter.B) == pytest.approx(PAPER_B * scale, rel=1e-15)
+    diag = [[0.0, 0.0, scale, 0.0], [0.0, scale, 0.0, 0.0], [0.0, 0.0, 0.0, scale]]
+    assert gains_from_dict({"helicopter": {"B": diag}}).helicopter.B[1][1] == scale
+
+
+@pytest.mark.parametrize("moments, match", [
+    # a large B with one nearly dead channel: det = 1, which the absolute threshold let through
+    (np.diag([1e3, 1e3, 1e-6]), r"helicopter\.B: columns 2-4 \(lon, lat, ped\) are nearly singular \(condition "
+                                r"number 1e\+09, at most 1e\+08 allowed\)"),
+    (np.array([[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]]) * 1e3, r"columns 2-4 .* are singular \(condition"),
+    (np.zeros((3, 3)), r"are singular \(condition number inf"),
+])
+def test_an_ill_conditioned_input_matrix_is_refused_whatever_its_scale(moments, match):
+    B = np.hstack([np.zeros((3, 1)), moments])
+    with pytest.raises(ParameterError, match=match):
+        gains_from_dict({"helicopter": {"B": B.tolist()}})
+
+
+def test_input_matrix_entries_are_bounded_naming_the_entry():
+    B = PAPER_B.copy()
+    B[2, 0] = -2 * MAX_B_ENTRY  # column 1 (col) is not inverted, but is bounded like the rest
+    with pytest.raises(ParameterError, match=r"^helicopter\.B\[2\]\[0\]: magnitude at most 1e\+06 1/s\^2, got -2e\+06"):
+        HelicopterParams(B=tuple(map(tuple, B)))
+    B[2, 0] = MAX_B_ENTRY  # the bound itself is allowed
+    assert HelicopterParams(B=tuple(map(tuple, B))).B[2][0] == MAX_B_ENTRY
+    with pytest.raises(ParameterError, match=r"helicopter\.B\[1\]\[1\]: must be finite"):
+        gains_from_dict({"helicopter": {"B": [[0, 0, 1, 0], [0, math.inf, 0, 0], [0, 0, 0, 1]]}})
+
+
+def test_the_conventions_document_the_input_matrix_limits():
+    text = next(t for _, topic, t in conventions.CONVENTIONS if topic == "Input matrix B")
+    assert f"at most {MAX_B_ENTRY:g} 1/s^2" in text and f"at most {MAX_B_CONDITION:g}" in text
+    assert f"{np.linalg.cond(PAPER_B[:, 1:4]):.1f}" in text  # the paper's condition number, as the text quotes it
