@@ -129,11 +129,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 # -- simulate -------------------------------------------------------------
 def _failing_conditions(gains_arg: str, controller: str) -> list[str]:
-    """Ids of the fast design conditions the flown gains fail."""
-    from heli_sym.verify.conditions import preflight_checks
+    """The fast design conditions the flown gains fail, each with what fails."""
+    from heli_sym.verify.conditions import preflight_failures
     from heli_sym.params import load_gains
 
-    return [c.id for c in preflight_checks(load_gains(gains_arg), controller) if c.status == "fail"]
+    return preflight_failures(load_gains(gains_arg), controller)
 
 
 def _shown_command() -> str:
@@ -179,10 +179,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                        disturbance=args.disturbance, seed=args.seed, duration=args.duration, backend=args.backend)
     except SimulationError as exc:
         if failing:
-            raise SimulationError(f"{exc} (the gains fail {', '.join(failing)})") from None
+            raise SimulationError(f"{exc} (the gains fail {'; '.join(failing)})") from None
         raise
     if failing:  # one line, the run went ahead
-        print(f"heli-sym: warning: gains fail {', '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
+        print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
     m = res.metrics
     if args.json != "-":
         print(f"{m['scenario']} / {m['controller']}  ({m['duration']:g} s, disturbance "

@@ -238,15 +238,15 @@ class FTDOGains(_Validated):
     lambda1 : (4,) floats
         (lambda_0^1 .. lambda_3^1) of the third-order observer of d_1; paper: 4, 3, 3, 4.
     L1 : float
-        Its Lipschitz constant; paper: 10.
+        Its Lipschitz constant, > 0; paper: 10.
     lambda2 : (2,) floats
         (lambda_0^2, lambda_1^2) of the observer of d_2; paper: 4, 4.
     L2 : float
-        Paper: 15.
+        > 0; paper: 15.
     lambda3 : (2,) floats
         (lambda_0^3, lambda_1^3) of the observer of d_3; paper: 3, 3.
     L3 : float
-        Paper: 10.
+        > 0; paper: 10.
     discretization : {"explicit-euler", "implicit", "livne-levant"}
         How the observers advance between samples: ``explicit-euler`` (the
         default, z + h z'), ``implicit`` (backward Euler of the first-order
@@ -255,6 +255,12 @@ class FTDOGains(_Validated):
         ``livne-levant`` (explicit Euler plus the Taylor terms of Livne and
         Levant 2014 on the third-order d_1 observer; the first-order ones are
         explicit Euler). See :mod:`heli_sym.control.observers`.
+
+    Notes
+    -----
+    Only the L are validated here (a non-positive one is no observer); gains ``lambda`` that
+    fail the observers' design conditions are ``heli-sym verify``'s to report
+    (:func:`heli_sym.verify.ftdo.ftdo_static_checks`), and ``simulate`` warns of them.
     """
 
     _section = "ftdo"
@@ -268,6 +274,12 @@ class FTDOGains(_Validated):
     discretization: str = "explicit-euler"
 
     def _check(self) -> None:
+        for i in (1, 2, 3):
+            L = getattr(self, f"L{i}")
+            if L <= 0:  # a bound on |d^(n)|; the observer's gains are lambda_i L^(1/(n-i+1)) (eq. 10-25)
+                raise ParameterError(f"ftdo.L{i}: the Lipschitz constant of the d_{i} observer must be > 0, got {L:g} "
+                                     f"(its gains scale with L^(1/k): 0 turns the observer off, a negative L has no "
+                                     f"real root)")
         if self.discretization not in FTDO_DISCRETIZATIONS:
             raise ParameterError(f"ftdo.discretization: unknown method {self.discretization!r}; "
                                  f"choose one of {', '.join(FTDO_DISCRETIZATIONS)}")

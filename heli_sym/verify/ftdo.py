@@ -108,7 +108,8 @@ from heli_sym.verify.ftdo_families import (LEVANT_2003, LEVANT_2005, LEVANT_2018
                                          supertwisting_condition)
 from heli_sym.verify.ftdo_simulation import SimResult, default_tolerances, lipschitz_margin, simulate_error
 
-__all__ = ["GainFamily", "FamilyGains", "LEVANT_2003", "LEVANT_2005", "LEVANT_2018", "NONRECURSIVE_TABLE", "PRINTED_GAINS", "OBSERVER_ORDERS", "levant_families", "known_families", "recursive_to_nonrecursive", "nonrecursive_to_recursive", "family_check", "positivity_check", "supertwisting_condition", "supertwisting_check", "SimResult", "default_tolerances", "simulate_error", "lipschitz_margin", "ftdo_checks", "assumption_checks"]
+__all__ = ["GainFamily", "FamilyGains", "LEVANT_2003", "LEVANT_2005", "LEVANT_2018", "NONRECURSIVE_TABLE", "PRINTED_GAINS", "OBSERVER_ORDERS", "levant_families", "known_families", "recursive_to_nonrecursive", "nonrecursive_to_recursive", "family_check", "positivity_check", "supertwisting_condition", "supertwisting_check", "SimResult", "default_tolerances", "simulate_error", "lipschitz_margin", "ftdo_checks", "ftdo_static_checks",
+           "observer_gains_text", "assumption_checks"]
 
 
 # --------------------------------------------------------------------------- bundles
@@ -161,16 +162,10 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = H) -
     g = _read_gains(gains)
     out: list[Check] = []
     for name, order in OBSERVER_ORDERS.items():
-        idx = name[1]
-        lam = g[f"lambda{idx}"]
-        L = g[f"L{idx}"]
-        if len(lam) != order + 1:
-            raise ParameterError(f"lambda{idx} needs {order + 1} gains, got {len(lam)}")
-        pos = positivity_check(lam, L, check_id=f"ftdo.{name}.positive")
-        out.append(pos)
-        out.append(family_check(lam, order, L, check_id=f"ftdo.{name}.family", observer=name))
-        if order == 1:
-            out.append(supertwisting_check(lam, L, check_id=f"ftdo.{name}.supertwisting"))
+        lam, L = _observer_gains(g, name, order)
+        static = _static_checks(name, order, lam, L)
+        out += static
+        pos = static[0]
         cid = f"ftdo.{name}.convergence"
         title = f"FTDO {name} converges in simulation (explicit Euler, h = {h:g} s)"
         if pos.status == "fail":
@@ -189,6 +184,73 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = H) -
         out.append(Check(cid, title, "pass" if ok else "fail", detail,
                          {"runs": {m: r.to_dict() for m, r in runs.items()},
                           "assumption": _ASSUMPTION_NOTE[name]}))
+    return out
+
+
+def ftdo_static_checks(gains: Mapping[str, Any] | Any | None = None) -> list[Check]:
+    """The FTDO checks that need no simulation (what ``simulate`` checks before a flight).
+
+    The same checks as :func:`ftdo_checks` makes, in its order, without the ``convergence``
+    simulations: per observer ``d1``/``d2``/``d3`` ``positive``, ``family`` and
+    ``supertwisting`` (first-order ones).
+
+    Parameters
+    ----------
+    gains : mapping, object or None, optional
+        As for :func:`ftdo_checks`; None means :data:`PRINTED_GAINS`.
+
+    Returns
+    -------
+    list of Check
+
+    Raises
+    ------
+    ParameterError
+        A gain missing, or a ``lambda`` of the wrong length.
+    """
+    g = _read_gains(gains)
+    return [c for name, order in OBSERVER_ORDERS.items()
+            for c in _static_checks(name, order, *_observer_gains(g, name, order))]
+
+
+def observer_gains_text(check_id: str, gains: Mapping[str, Any] | Any) -> str:
+    """The gains an observer's check judges, as a gain file names them (``"ftdo.lambda2 = [4, 0], ftdo.L2 = 15"``).
+
+    Parameters
+    ----------
+    check_id : str
+        A check's id; only ``ftdo.<observer>.*`` ones belong to an observer.
+    gains : mapping or object
+        As for :func:`ftdo_checks` (e.g. :class:`heli_sym.params.FTDOGains`).
+
+    Returns
+    -------
+    str
+        Empty for a check of no observer.
+    """
+    parts = check_id.split(".")
+    if len(parts) < 3 or parts[0] != "ftdo" or parts[1] not in OBSERVER_ORDERS:
+        return ""
+    lam, L = _observer_gains(_read_gains(gains), parts[1], OBSERVER_ORDERS[parts[1]])
+    idx = parts[1][1]
+    return f"ftdo.lambda{idx} = [{', '.join(f'{x:g}' for x in lam)}], ftdo.L{idx} = {L:g}"
+
+
+def _observer_gains(g: Mapping[str, Any], name: str, order: int) -> tuple[tuple[float, ...], float]:
+    """``(lambda, L)`` of observer ``name`` (``"d2"``) from :func:`_read_gains`' dict, its length checked."""
+    idx = name[1]
+    lam, L = g[f"lambda{idx}"], g[f"L{idx}"]
+    if len(lam) != order + 1:
+        raise ParameterError(f"lambda{idx} needs {order + 1} gains, got {len(lam)}")
+    return lam, L
+
+
+def _static_checks(name: str, order: int, lam: tuple[float, ...], L: float) -> list[Check]:
+    """``positive``, ``family`` and (first order) ``supertwisting`` of one observer, positivity first."""
+    out = [positivity_check(lam, L, check_id=f"ftdo.{name}.positive"),
+           family_check(lam, order, L, check_id=f"ftdo.{name}.family", observer=name)]
+    if order == 1:
+        out.append(supertwisting_check(lam, L, check_id=f"ftdo.{name}.supertwisting"))
     return out
 
 

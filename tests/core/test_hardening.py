@@ -134,6 +134,8 @@ BAD_GAINS = [
     ("[ftdo]\nL1 = inf\n", r"ftdo\.L1: must be finite, got inf"),
     ("[surface]\nLambda3 = [1.0, -inf, 1.0]\n", r"surface\.Lambda3\[1\]: must be finite"),
     ("[helicopter]\nm = 0\n", r"helicopter\.m: mass must be > 0"),
+    ("[ftdo]\nL1 = 0\n", r"ftdo\.L1: the Lipschitz constant of the d_1 observer must be > 0, got 0"),
+    ("[ftdo]\nL2 = -5\n", r"ftdo\.L2: the Lipschitz constant of the d_2 observer must be > 0, got -5"),
     ("[helicopter]\nB = [[0, 0, 1e300, 0], [0, 1e300, 0, 0], [0, 0, 0, 1e300]]\n",
      r"helicopter\.B\[0\]\[2\]: magnitude at most 1e\+06 1/s\^2, got 1e\+300"),
     ("[csmc]\nK_psi = " + "9" * 330 + "\n", r"csmc\.K_psi: must be finite, got an integer of 330 digits"),
@@ -214,7 +216,7 @@ FAILING_GAINS = [
     ("[csmc]\nalpha2 = -0.5\n", "csmc.alpha2"),
     ("[surface]\nlambda4 = 0\n", "csmc.lambda4|hurwitz.yaw"),
     ("[surface]\nLambda1 = [-27, 27, 27]\n", "surface.Lambda.positive_definite|hurwitz.position.x"),
-    ("[ftdo]\nL1 = 0\n", "ftdo.d1.positive"),
+    ("[ftdo]\nlambda1 = [0, 3, 3, 4]\n", "ftdo.d1.positive"),
     ("[ftdo]\nlambda2 = [-4, 4]\n", "ftdo.d2"),
     ("[smc]\nK_P = [0, 100, 300]\n", "smc.K_P.positive_definite"),
     ("[endo]\npole_d1 = 10.0\n", "endo.observer_poles"),
@@ -250,7 +252,6 @@ def test_simulate_with_zero_gains_flies_uncontrolled_and_exits_0(tmp_path, capsy
 
 @pytest.mark.parametrize("content, pattern", [
     ("[csmc]\nK_P = [-5, 15, 20]\n", r"t = \d+\.\d{3} s: \|V\| exceeded"),
-    ("[ftdo]\nL2 = -5\n", r"t = 0\.000 s: a state became non-finite"),
 ])
 def test_simulate_with_destabilising_gains_stops_in_one_line_exit_1(tmp_path, capsys, content, pattern):
     path = write(tmp_path, "g.toml", content)
@@ -267,6 +268,24 @@ def test_simulate_warns_once_when_the_gains_fail_verify(tmp_path, capsys):
     code, _, err = run(capsys, ["simulate", "--gains", path, "--duration", "0.2"])
     assert code == 0
     assert_one_line(err, r"warning.*csmc\.alpha1")
+
+
+@pytest.mark.parametrize("content, pattern", [
+    # a zero gain flew unwarned: the observers' conditions were not part of the pre-flight checks
+    ("[ftdo]\nlambda2 = [4, 0]\n",
+     r"warning: the gains fail the d2 observer's conditions with ftdo\.lambda2 = \[4, 0\], ftdo\.L2 = 15: "
+     r"ftdo\.d2\.positive, ftdo\.d2\.family \(not finite and > 0: lambda_1=0\.0\), ftdo\.d2\.supertwisting "
+     r"\(l1 = 0 <= 1: .*\); see 'heli-sym verify'$"),
+    ("[ftdo]\nlambda1 = [0, 3, 3, 4]\n", r"d1 observer's conditions with ftdo\.lambda1 = \[0, 3, 3, 4\], "
+     r"ftdo\.L1 = 10: ftdo\.d1\.positive"),
+    ("[ftdo]\nlambda3 = [1, 3]\n", r"ftdo\.lambda3 = \[1, 3\], ftdo\.L3 = 10: ftdo\.d3\.supertwisting "
+     r"\(l0\^2 = 1 < 4\(l1\+1\)/\(l1-1\) = 8"),
+])
+def test_simulate_warns_of_the_observer_and_gain_that_fail_a_condition(tmp_path, capsys, content, pattern):
+    path = write(tmp_path, "g.toml", content)
+    code, _, err = run(capsys, ["simulate", "--gains", path, "--duration", "0.01", "--disturbance", "none"])
+    assert code == 0
+    assert_one_line(err, pattern)
 
 
 # ----------------------------------------------------------------------------------------

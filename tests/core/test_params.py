@@ -149,3 +149,13 @@ def test_the_conventions_document_the_input_matrix_limits():
     text = next(t for _, topic, t in conventions.CONVENTIONS if topic == "Input matrix B")
     assert f"at most {MAX_B_ENTRY:g} 1/s^2" in text and f"at most {MAX_B_CONDITION:g}" in text
     assert f"{np.linalg.cond(PAPER_B[:, 1:4]):.1f}" in text  # the paper's condition number, as the text quotes it
+
+
+@pytest.mark.parametrize("field", ["L1", "L2", "L3"])
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_a_non_positive_lipschitz_constant_is_refused_naming_the_field(field, value):
+    # a negative L made the observer's L^(1/k) NaN: the flight stopped at t = 0 blaming "the gains"
+    with pytest.raises(ParameterError, match=rf"^ftdo\.{field}: the Lipschitz constant of the d_{field[1]} "
+                                             rf"observer must be > 0, got {value:g} "):
+        gains_from_dict({"ftdo": {field: value}})
+    assert getattr(gains_from_dict({"ftdo": {field: 1e-300}}).ftdo, field) == 1e-300

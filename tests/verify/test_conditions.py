@@ -11,7 +11,8 @@ import sympy as sp
 
 from heli_sym.checks import Check
 from heli_sym.verify import conditions, surface as SF
-from heli_sym.verify.conditions import condition_checks
+from heli_sym.verify.conditions import condition_checks, preflight_failures
+from heli_sym.verify.ftdo import ftdo_static_checks
 from heli_sym.verify.gains import (
     csmc_checks,
     endo_checks,
@@ -446,11 +447,30 @@ def test_preflight_checks_are_the_surface_and_that_controllers_conditions():
     surface = [c.id for c in SF.surface_checks(gs.surface)]
     ids = lambda checks: [c.id for c in checks]  # noqa: E731
     assert surface  # the surface conditions always come first
-    assert ids(conditions.preflight_checks(gs, "CSMC")) == surface + ids(csmc_checks(gs.csmc, gs.surface))
+    assert ids(conditions.preflight_checks(gs, "CSMC")) == (surface + ids(csmc_checks(gs.csmc, gs.surface))
+                                                            + ids(ftdo_static_checks(gs.ftdo)))
     assert ids(conditions.preflight_checks(gs, "smc")) == surface + ids(smc_checks(gs.smc))
     assert ids(conditions.preflight_checks(gs, "endo-smc")) == surface + ids(endo_checks(gs.endo))
     assert ids(conditions.preflight_checks(gs, "mpc")) == surface  # no gain conditions of its own
     assert len(set(ids(conditions.preflight_checks(gs, "csmc")))) > len(surface)
+
+
+def test_preflight_failures_name_the_check_and_for_an_observer_its_gains():
+    assert preflight_failures(load_gains("default"), "csmc") == []
+    gs = load_gains("default")
+    gs = gs.replace(csmc=dataclasses.replace(gs.csmc, alpha1=1.5),
+                    ftdo=dataclasses.replace(gs.ftdo, lambda2=(4.0, 0.5), lambda3=(0.0, 3.0)))
+    assert preflight_failures(gs, "csmc") == [
+        "csmc.alpha1 (alpha_1 = 1.5 >= 1)",
+        "the d2 observer's conditions with ftdo.lambda2 = [4, 0.5], ftdo.L2 = 15: ftdo.d2.supertwisting "
+        "(l1 = 0.5 <= 1: the sign term cannot dominate |d'| <= L)",
+        # the family check repeats the positivity check's detail: one phrase for both
+        "the d3 observer's conditions with ftdo.lambda3 = [0, 3], ftdo.L3 = 10: ftdo.d3.positive, ftdo.d3.family "
+        "(not finite and > 0: lambda_0=0.0), ftdo.d3.supertwisting (l0^2 = 0 < 4(l1+1)/(l1-1) = 8 (needs "
+        "l0 >= 2.828); sufficient condition not met)",
+    ]
+    # the observers are the CSMC's: another controller's flight is not warned of them
+    assert preflight_failures(gs, "smc") == []
 
 
 def test_condition_checks_rejects_what_is_not_a_gain_set():

@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import pytest
 
+from heli_sym.errors import ParameterError
 from heli_sym.verify import ftdo as F
 
 GOOD = {"lambda1": (4.0, 3.0, 3.0, 5.0), "L1": 10.0, "lambda2": (4.0, 4.0), "L2": 15.0,
@@ -133,3 +134,24 @@ def test_defaults_and_later_observers_after_unsimulated_ones(sim):
     assert {k["order"] for k in sim.calls} == {1}
     n = {c.id: c for c in F.assumption_checks(GOOD)}["ftdo.d2.assumption.as_needed"]
     assert set(n.data) == {"assumption", "sine_omega", "signal_bounds", "run"}
+
+
+def test_static_checks_are_ftdo_checks_without_the_simulations(sim):
+    bad = {**GOOD, "lambda2": (4.0, 0.0), "lambda3": (1.0, 3.0)}
+    full = [c for c in F.ftdo_checks(bad) if not c.id.endswith(".convergence")]
+    static = F.ftdo_static_checks(bad)
+    assert [c.to_dict() for c in static] == [c.to_dict() for c in full]
+    assert [c.id for c in static if c.status == "fail"] == [
+        "ftdo.d2.positive", "ftdo.d2.family", "ftdo.d2.supertwisting", "ftdo.d3.supertwisting"]
+    sim.calls.clear()
+    F.ftdo_static_checks(GOOD)
+    assert sim.calls == []  # nothing simulated
+    with pytest.raises(ParameterError, match=r"lambda2 needs 2 gains, got 3"):
+        F.ftdo_static_checks({**GOOD, "lambda2": (1.0, 2.0, 3.0)})
+
+
+def test_observer_gains_text_names_the_gain_file_fields():
+    assert F.observer_gains_text("ftdo.d1.positive", GOOD) == "ftdo.lambda1 = [4, 3, 3, 5], ftdo.L1 = 10"
+    assert F.observer_gains_text("ftdo.d3.supertwisting", GOOD) == "ftdo.lambda3 = [3, 2.5], ftdo.L3 = 8"
+    for other in ("csmc.alpha1", "ftdo.d4.positive", "ftdo.d1", "hurwitz.position.x"):
+        assert F.observer_gains_text(other, GOOD) == ""
