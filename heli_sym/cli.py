@@ -185,7 +185,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
     m = res.metrics
     if args.json != "-":
-        print(f"{m['scenario']} / {m['controller']}  ({m['duration']:g} s, disturbance "
+        asked = "" if m["duration"] == m["duration_requested"] else f" flown of {m['duration_requested']:g} s asked"
+        print(f"{m['scenario']} / {m['controller']}  ({m['duration']:g} s{asked}, disturbance "
               f"{m['disturbance'].get('config', {}).get('kind', '?')}, seed {m['seed']}, backend {m['backend']})")
         print("RMS error  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_error"].items()))
         print("RMS input  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_input"].items()))

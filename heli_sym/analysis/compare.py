@@ -114,8 +114,8 @@ def compare(scenario: str | Scenario = "maneuver", controllers: list[str] | tupl
     Returns
     -------
     dict or (dict, dict)
-        ``{"scenario", "seed", "duration", "gains", "disturbance", "controllers", "table1", "table2",
-        "chattering", "ratios", "findings", "paper_tables_apply"}``; with ``return_results`` also
+        ``{"scenario", "seed", "duration" (flown), "duration_requested", "gains", "disturbance", "controllers",
+        "table1", "table2", "chattering", "ratios", "findings", "paper_tables_apply"}``; with ``return_results`` also
         ``{name: SimulationResult}``.  A diverged run appears as ``{"diverged": message}``.
 
     Raises
@@ -162,7 +162,8 @@ def _assemble(sc: Scenario, gs: GainSet, seed: int, disturbance: Any, metrics: d
     dist = metrics[ok[0]]["disturbance"] if ok else {"requested": disturbance if disturbance is not None
                                                      else sc.disturbance, "seed": int(seed)}
     out: dict[str, Any] = {
-        "scenario": sc.name, "seed": int(seed), "duration": sc.duration, "gains": gs.name,
+        "scenario": sc.name, "seed": int(seed), "duration": sc.flown_duration, "duration_requested": sc.duration,
+        "gains": gs.name,
         "disturbance": dist, "paper_tables_apply": applies,
         "paper_tables_scenario": PAPER_TABLE_REFERENCE,
         "controllers": metrics,

@@ -115,7 +115,7 @@ def closed_loop(scenario: str = "maneuver", duration: float | None = None, gains
     lam4, KP, Kpsi, a1, a2 = sg.lambda4, np.array(cg.K_P), cg.K_psi, cg.alpha1, cg.alpha2
     lam1, lam2, lam3 = np.array(fg.lambda1), np.array(fg.lambda2), np.array(fg.lambda3)
     e3 = np.array([0.0, 0.0, 1.0])
-    n = int(round(sc.duration / H))
+    n = sc.n_steps
 
     t_start = time.perf_counter()
     tk = np.arange(n) * H

@@ -128,7 +128,8 @@ def collect(kind: str, prep: dict[str, Any], specs: list[dict[str, Any]], rows: 
     sc, gs = prep["scenario"], prep["gains"]
     t_runs = info["timing"].get("runs_s") or math.nan
     summary = {
-        "kind": kind, "scenario": sc.name, "duration": sc.duration, "controllers": prep["names"],
+        "kind": kind, "scenario": sc.name, "duration": sc.flown_duration, "duration_requested": sc.duration,
+        "controllers": prep["names"],
         "runs": prep["runs"], "seed": prep["seed"], "seeds": [prep["seed"], prep["seed"] + prep["runs"] - 1],
         "gains": gs.name, "disturbance": prep["disturbance"] if prep["disturbance"] is not None else sc.disturbance,
         "backend": _backend_ran(rows, prep["backend"]), "backend_requested": prep["backend"], **extra,

@@ -33,7 +33,6 @@ from typing import Any
 from heli_sym.campaign.result import ROW_METRICS
 from heli_sym.control.mpc import solver as mpc_solver
 from heli_sym.control.registry import MPC_CONTROLLERS, controller_for, get_controller
-from heli_sym.conventions import H
 from heli_sym.errors import HeliSymError, SimulationError
 from heli_sym.model.derivation import export_terms, import_terms
 from heli_sym.sim import mpc_loop, step
@@ -174,7 +173,7 @@ def chunk_args(spec: dict[str, Any], sc: Any) -> tuple[Any, tuple[str, ...], int
     gs = spec["gains"]
     ctrl = controller_for(spec["controller"], gs)
     dist = make_disturbance(disturbance_table(sc, spec["disturbance"]), spec["seed"], z_w=gs.helicopter.Z_w)
-    return ctrl, dist.terms, min(step.CHUNK, int(round(sc.duration / H)))
+    return ctrl, dist.terms, min(step.CHUNK, sc.n_steps)
 
 
 def _load_shipped(spec: dict[str, Any], ctrl: Any, sc: Any, terms: tuple[str, ...], chunk: int) -> bool:

@@ -112,7 +112,9 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     -------
     SimulationResult
         Its ``metrics["backend"]`` names the backend whose code actually ran
-        (:func:`heli_sym.jit.backend_of` of the Function used), not the one requested.
+        (:func:`heli_sym.jit.backend_of` of the Function used), not the one requested;
+        ``metrics["duration"]`` the seconds flown (:attr:`Scenario.flown_duration`: whole samples),
+        ``metrics["duration_requested"]`` the scenario's or ``duration``.
 
     Raises
     ------
@@ -134,7 +136,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     ctrl = controller_for(controller, gs)
     backend = jit.resolve_backend(backend)
     dist = resolve_disturbance(sc, disturbance, seed, gs.helicopter.Z_w)
-    n_steps = int(round(sc.duration / H))  # >= 1: the scenario holds at least one step
+    n_steps = sc.n_steps
     chunk = min(CHUNK, n_steps)
     n_chunks = -(-n_steps // chunk)
     # off a terminal (progress None): the flown seconds every few seconds, so a long flight is not silent
@@ -226,7 +228,8 @@ def _fly(sc: Scenario, ctrl: Any, gs: GainSet, dist: Any, backend: str, n_steps:
                           f"({metrics['rms_error']}); check the reference's magnitude")
     res.metrics = {
         "scenario": sc.name, "controller": ctrl.name, "gains": {"name": gs.name, **ctrl.used_gains(gs)},
-        "disturbance": dist.to_dict(), "seed": int(seed), "duration": sc.duration,
+        "disturbance": dist.to_dict(), "seed": int(seed),
+        "duration": sc.flown_duration, "duration_requested": sc.duration,
         "backend": jit.backend_of(fn),  # the code that ran, not the request (a compile that fell back shows)
         **metrics, "wall_s": time.perf_counter() - t0,
     }

@@ -167,7 +167,7 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
     require_checks(o, params)
     backend = jit.resolve_backend(backend)
     dist = resolve_disturbance(sc, disturbance, seed, gs.helicopter.Z_w)
-    n_steps = int(round(sc.duration / H))  # >= 1: the scenario holds at least one step
+    n_steps = sc.n_steps
     fault = sc.reference_fault(H)
     if fault:
         raise ConfigError(fault)
@@ -251,7 +251,8 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
     it = np.array(iters, float)
     res.metrics = {
         "scenario": sc.name, "controller": res.controller, "gains": {"name": gs.name},
-        "disturbance": dist.to_dict(), "seed": int(seed), "duration": sc.duration,
+        "disturbance": dist.to_dict(), "seed": int(seed),
+        "duration": sc.flown_duration, "duration_requested": sc.duration,
         "backend": _ran(mpc.solver, chunk),  # the code that ran, not the request
         **metrics,
         "mpc": {
@@ -261,7 +262,7 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
                                {"mean": None, "max": None, "note": "not reported by compiled code"}),
             "failures": int(failures), "failure_statuses": sorted(set(statuses)),
             "max_iter_hits": int(max_iter_hits),
-            "real_time_factor": float(np.sum(st) / 1e3 / sc.duration),
+            "real_time_factor": float(np.sum(st) / 1e3 / sc.flown_duration),
         },
         "wall_s": time.perf_counter() - t_wall,
     }

@@ -144,6 +144,17 @@ class Scenario:
         """
         return dataclasses.replace(self, duration=duration)
 
+    @property
+    def n_steps(self) -> int:
+        """Controller samples a flight of this scenario takes: ``round(duration / h)`` (at least 1, as validated)."""
+        return int(round(self.duration / H))
+
+    @property
+    def flown_duration(self) -> float:
+        """Seconds a flight of this scenario covers: :attr:`n_steps` samples of ``h`` (a ``duration`` between
+        samples is rounded to the nearest; 0.0015 s flies 2 samples of 1 ms, 0.002 s)."""
+        return float(f"{self.n_steps * H:.15g}")  # 0.002, not 0.0020000000000000005
+
     def reference_fault(self, h: float) -> str | None:
         """Why the reference cannot be flown at the controller rate ``h``, or None.
 

@@ -111,3 +111,9 @@ def test_bad_controller_selection():
         cmp.compare("hover", controllers=["csmc", "nope"], duration=1.0, backend=BACKEND)
     with pytest.raises(ConfigError, match="repeats"):
         cmp.compare("hover", controllers=["csmc", "csmc"], duration=1.0, backend=BACKEND)
+
+
+def test_the_comparison_records_the_duration_flown_and_the_one_asked():
+    res = cmp.compare("hover", controllers=["csmc"], duration=0.0015, backend="casadi", progress=False)
+    assert (res["duration"], res["duration_requested"]) == (0.002, 0.0015)  # 2 samples of 1 ms
+    assert res["controllers"]["csmc"]["duration"] == 0.002

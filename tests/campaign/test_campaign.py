@@ -391,3 +391,12 @@ def test_the_summary_names_the_backend_that_ran_not_the_one_asked(scheduler):
                                                                                  fell_back))
     assert summary._backend_ran([{"backend": "c"}, {"backend": "casadi"}], "c") == "mixed"
     assert summary._backend_ran([{"backend": None}], "c") == "c"  # none finished: what was asked
+
+
+def test_the_summary_records_the_duration_flown_and_the_one_asked(scheduler):
+    res = montecarlo("csmc", "hover", runs=2, seed=0, scheduler=scheduler, duration=0.0015, backend="casadi",
+                     progress=False)
+    assert (res.summary["duration"], res.summary["duration_requested"]) == (0.002, 0.0015)
+    from heli_sym.campaign import format_summary
+
+    assert "hover 0.002 s, 2 run(s)" in format_summary(res)

@@ -35,6 +35,19 @@ def test_with_duration_copies_and_validates():
         hover.with_duration(4000.0)
 
 
+@pytest.mark.parametrize("duration, steps, flown", [
+    (0.0015, 2, 0.002),  # between samples: rounded to the nearest (round half to even)
+    (0.0025, 2, 0.002),
+    (0.0006, 1, 0.001),
+    (0.009, 9, 0.009),  # 9 * 0.001 is 0.009000000000000001 in floats: the flown seconds are printed as 0.009
+    (20.0, 20000, 20.0),
+    (3600.0, 3600000, 3600.0),
+])
+def test_the_flown_duration_is_whole_samples(duration, steps, flown):
+    sc = load_scenario("hover").with_duration(duration)
+    assert (sc.duration, sc.n_steps, sc.flown_duration) == (duration, steps, flown)
+
+
 def test_user_scenario_with_table_reference_and_expression(tmp_path):
     path = tmp_path / "climb.toml"
     path.write_text(

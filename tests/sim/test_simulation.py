@@ -149,6 +149,7 @@ def test_cli_simulate_json_and_outputs(tmp_path, capsys):
         assert key in data
     assert set(data["rms_error"]) == {"x", "y", "z", "psi"}
     assert data["scenario"] == "hover" and data["controller"] == "csmc" and data["duration"] == 0.5
+    assert data["duration_requested"] == 0.5
     # the metrics file is the printed metrics; the arrays are the run those metrics describe
     assert json.loads((tmp_path / "hover_csmc.json").read_text()) == data
     arrays = np.load(tmp_path / "hover_csmc.npz")
@@ -159,6 +160,19 @@ def test_cli_simulate_json_and_outputs(tmp_path, capsys):
     assert np.all(np.isfinite(arrays["x"])) and np.all(np.isfinite(arrays["u"]))
     for i, axis in enumerate("xyz"):  # the saved states reproduce the saved metric
         assert rms(arrays["x"][:, i] - arrays["P_r"][:, i]) == pytest.approx(data["rms_error"][axis], rel=1e-9)
+
+
+@pytest.mark.parametrize("controller", ["csmc", "mpc"])
+def test_the_metrics_record_the_duration_flown_and_the_one_asked(tmp_path, capsys, controller):
+    # 0.0015 s flies 2 samples of 1 ms; the metrics said 0.0015 s
+    rc = cli.main(["simulate", "--controller", controller, "--duration", "0.0015", "--backend", "casadi",
+                   "--out", str(tmp_path)])
+    assert rc == 0
+    assert f"hover / {controller}  (0.002 s flown of 0.0015 s asked, " in capsys.readouterr().out
+    data = json.loads((tmp_path / f"hover_{controller}.json").read_text())
+    t = np.load(tmp_path / f"hover_{controller}.npz")["t"]
+    assert (data["duration"], data["duration_requested"], t.size) == (0.002, 0.0015, 2)
+    assert data["duration"] == pytest.approx(t[-1] + 1e-3, abs=1e-15)  # the last sample is held for one h
 
 
 def test_cli_errors_are_one_line(capsys):
