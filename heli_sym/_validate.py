@@ -10,6 +10,7 @@ elsewhere).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from typing import Any, Mapping
 
@@ -18,6 +19,7 @@ import numpy as np
 from heli_sym.errors import ConfigError, HeliSymError
 
 __all__ = ["is_number", "number", "vector", "integer", "seed", "workers", "check_keys", "label", "int_digits",
+           "label_from", "hash_tag",
            "MAX_NAME_LENGTH", "MAX_WORKERS"]
 
 #: Most local worker processes a campaign or the reproduction study starts.
@@ -247,6 +249,50 @@ def label(value: Any, where: str, *, error: type[HeliSymError] = ConfigError) ->
     if bad is not None:
         raise error(f"{where}: control character {bad!r} not allowed; use printable characters")
     return value
+
+
+def label_from(text: str, fallback: str = "custom") -> str:
+    """The name :func:`label` accepts nearest to ``text`` (a default name made from a file name).
+
+    Every character that is not printable becomes ``_``; a result that had to change or is
+    longer than :data:`MAX_NAME_LENGTH` is cut to fit and ends in ``-`` and 8 hex digits of
+    ``text``'s SHA-256 (:func:`hash_tag`), so two long file names that share their first 100
+    characters still name two scenarios.
+
+    Parameters
+    ----------
+    text : str
+        E.g. a file's stem (a non-UTF-8 byte of it as a surrogate escape).
+    fallback : str, default "custom"
+        The name when ``text`` holds nothing but blanks.
+
+    Returns
+    -------
+    str
+        ``text`` itself when :func:`label` accepts it.
+    """
+    shown = "".join(c if c.isprintable() else "_" for c in text)
+    if not text.strip():
+        return fallback
+    if shown == text and len(text) <= MAX_NAME_LENGTH:
+        return text
+    tag = hash_tag(text)
+    return shown[:MAX_NAME_LENGTH - len(tag)] + tag
+
+
+def hash_tag(text: str) -> str:
+    """``"-"`` and 8 hex digits of the SHA-256 of ``text``: what tells apart names that had to be changed.
+
+    Parameters
+    ----------
+    text : str
+        The name as given (surrogate escapes allowed).
+
+    Returns
+    -------
+    str
+    """
+    return "-" + hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
 
 
 def int_digits(n: int) -> str:

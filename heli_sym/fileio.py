@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from heli_sym._validate import hash_tag
 from heli_sym.errors import ConfigError, write_error
 
 if sys.version_info >= (3, 11):
@@ -560,7 +561,7 @@ def safe_filename(name: str, max_length: int = 120) -> str:
     if core == text and len(core) <= max_length:
         return core
     # characters were replaced or dropped, or the name is long: two names must not share a file
-    tag = "-" + hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
+    tag = hash_tag(text)
     return core[:max(max_length - len(tag), 1)] + tag
 
 

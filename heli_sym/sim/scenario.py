@@ -4,7 +4,7 @@ Built-in scenarios live as TOML files in the package data folder
 ``heli_sym/data/scenarios/`` (``hover``: paper section 5.1, ``maneuver``: section
 5.2).  A user scenario is a ``.toml`` file of the same form::
 
-    name = "my-flight"             # optional, default: file stem
+    name = "my-flight"             # optional, default: the file stem made a name
     description = "..."            # optional
     duration = 20.0                # s, 0 < duration <= 3600
     reference = "maneuver"         # a builtin name, or a table of pieces:
@@ -21,7 +21,9 @@ Built-in scenarios live as TOML files in the package data folder
     kind = "paper"
 
 Every mistake raises :class:`~heli_sym.errors.ConfigError` naming the file and
-the field.
+the field.  Without ``name`` the file's stem is the name, made one that the name rule
+accepts (:func:`heli_sym._validate.label_from`: a control character becomes ``_``, a
+stem past 100 characters is cut and tagged with its hash).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from heli_sym._validate import label, number
+from heli_sym._validate import label, label_from, number
 from heli_sym.conventions import H
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import load_user_toml
@@ -294,6 +296,6 @@ def load_scenario(name_or_path: str | PathLike[str]) -> Scenario:
         if not (path.exists() or path.is_symlink()):  # a FIFO, a device or a link loop: load_user_toml says what
             raise ConfigError(f"scenario {str(name_or_path)!r} not found: not a builtin "
                               f"({', '.join(builtins)}) and no such file")
-        source, stem = str(path), path.stem
+        source, stem = str(path), label_from(path.stem)  # the file name is no name the user wrote: made one
         data = load_user_toml(path, "scenario")
     return scenario_from_dict(data, source=source, default_name=stem)

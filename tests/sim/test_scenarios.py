@@ -139,6 +139,37 @@ def test_good_minimal_file_loads(tmp_path):  # the BAD_FILES base really is vali
     assert sc.x0 == (0.0,) * 12 and sc.name == "bad" and sc.disturbance == {"kind": "paper"}
 
 
+@pytest.mark.parametrize("stem, expected", [
+    ("climb", "climb"),
+    ("Flug über 5 m", "Flug über 5 m"),  # printable: kept as it is
+    ("bad\tname", "bad_name"),
+    ("line\nbreak\x1b[31m", "line_break_[31m"),
+    ("\u202eevil", "_evil"),
+    ("x" * 100, "x" * 100),  # the longest name the rule accepts
+    ("x" * 150, "x" * 91),
+])
+def test_the_default_name_is_the_file_stem_made_a_name(tmp_path, stem, expected):
+    # a long or control-character file name was refused as `name`, which the user never wrote
+    import re
+
+    path = tmp_path / f"{stem}.toml"
+    path.write_text('duration = 1.0\nreference = "hover"\n', encoding="utf-8")
+    name = load_scenario(path).name
+    assert name == expected if stem == expected else re.fullmatch(re.escape(expected) + r"-[0-9a-f]{8}", name), name
+    assert len(name) <= 100 and name.isprintable()
+
+
+def test_default_names_of_long_stems_stay_apart_and_a_written_name_is_still_checked(tmp_path):
+    a, b = tmp_path / f"{'y' * 120}a.toml", tmp_path / f"{'y' * 120}b.toml"
+    for path in (a, b, tmp_path / "   .toml"):
+        path.write_text('duration = 1.0\nreference = "hover"\n')
+    assert load_scenario(a).name != load_scenario(b).name  # they share their first 100 characters
+    assert load_scenario(tmp_path / "   .toml").name == "custom"
+    a.write_text('name = "a\\tb"\nduration = 1.0\nreference = "hover"\n')
+    with pytest.raises(ConfigError, match=r"a\.toml: name: control character '\\t' not allowed"):
+        load_scenario(a)
+
+
 def test_missing_file_and_bad_names(tmp_path):
     with pytest.raises(ConfigError, match="not found.*hover, maneuver"):
         load_scenario("hovering")
