@@ -286,19 +286,18 @@ def cmd_discretization(args: argparse.Namespace) -> int:
 def cmd_codegen(args: argparse.Namespace) -> int:
     from heli_sym.codegen import export as codegen
 
-    names = codegen.controller_names(args.controller)
-    if args.real == "float" and "mpc" in names:
-        raise ConfigError("the mpc export is double only (its QP solve needs double precision); "
-                          "drop --real float or choose csmc, smc or endo-smc")
+    names, skipped = codegen.export_selection(args.controller, args.real)
+    for name, why in skipped.items():  # one line each; the others go ahead
+        print(f"heli-sym: note: {name} skipped: {why}", file=sys.stderr)
     if args.check:
         if not Path(args.out).is_dir():
             print(f"heli-sym: {args.out}/ is not a folder: nothing to check; run 'heli-sym codegen --out {args.out}' "
                   "to write it", file=sys.stderr)
             return 1
-        stale = [f"{codegen.export_folder(n, args.real)}/{f}" for n in names
-                 for f in codegen.check(n, args.out, real=args.real)]
-        if stale:
-            print(f"heli-sym: committed export is stale: {', '.join(stale)}; run 'heli-sym codegen'", file=sys.stderr)
+        problems = codegen.check_problems(names, args.out, real=args.real)
+        if problems:
+            print(f"heli-sym: the export in {args.out}/ is not up to date: {'; '.join(problems)}; run the same "
+                  "command without --check", file=sys.stderr)
             return 1
         print(f"{args.out}/ is up to date ({', '.join(names)})")
         return 0

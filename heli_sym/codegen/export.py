@@ -21,8 +21,8 @@ from heli_sym.conventions import MPC_CONTROLLERS
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import atomic_write_set, holds_bytes
 
-__all__ = ["MPC_NAMES", "canonical_name", "check", "controller_names", "export", "export_folder", "render",
-           "write_files"]
+__all__ = ["MPC_NAMES", "MPC_DOUBLE_ONLY", "canonical_name", "check", "check_problems", "controller_names", "export",
+           "export_folder", "export_selection", "render", "write_files"]
 
 #: The NMPC baseline's names: both export the one solver (``mpc-of`` only adds
 #: the disturbance estimate d_hat as an input, which the same Function takes).
@@ -98,6 +98,44 @@ def controller_names(name: str = "csmc") -> list[str]:
     return out
 
 
+#: Why the NMPC export has no ``real="float"`` form.
+MPC_DOUBLE_ONLY = "the mpc export is double only (its QP solve needs double precision)"
+
+
+def export_selection(name: str = "csmc", real: str = "double") -> tuple[list[str], dict[str, str]]:
+    """What ``--controller name --real real`` exports: the names, and those ``all`` leaves out, with why.
+
+    ``all`` in float is every controller that has a float form (the NMPC has none, see
+    :data:`MPC_DOUBLE_ONLY`); a controller named in ``name`` that cannot be made in
+    ``real`` is an error.
+
+    Parameters
+    ----------
+    name : str, default "csmc"
+        As for :func:`controller_names`.
+    real : {"double", "float"}, default "double"
+        Floating-point type of the export.
+
+    Returns
+    -------
+    names : list of str
+        The controllers to export (or check), never empty.
+    skipped : dict of str to str
+        Controllers ``all`` leaves out: the reason of each.
+
+    Raises
+    ------
+    ConfigError
+        An unknown name, or the NMPC named with ``real="float"``.
+    """
+    names = controller_names(name)
+    if real == "double" or "mpc" not in names:
+        return names, {}
+    if str(name).strip().lower() == "all":
+        return [n for n in names if n != "mpc"], {"mpc": MPC_DOUBLE_ONLY}
+    raise ConfigError(f"{MPC_DOUBLE_ONLY}; drop --real float or choose csmc, smc or endo-smc")
+
+
 def render(controller: str = "csmc", gains: Any = None, options: Any = None, real: str = "double") -> dict[str, bytes]:
     """The exported files of ``controller`` as ``{file name: bytes}`` (nothing written).
 
@@ -127,8 +165,7 @@ def render(controller: str = "csmc", gains: Any = None, options: Any = None, rea
     """
     if canonical_name(controller) == "mpc":
         if real != "double":
-            raise ConfigError("the mpc export is double only (its QP solve needs double precision); "
-                              "drop --real float or choose csmc, smc or endo-smc")
+            raise ConfigError(f"{MPC_DOUBLE_ONLY}; drop --real float or choose csmc, smc or endo-smc")
         return render_mpc(gains, options)
     if options is not None:
         raise ConfigError(f"options apply to the mpc export only, not to {controller!r}")
@@ -232,3 +269,39 @@ def check(controller: str = "csmc", out_dir: str | Path = "codegen", gains: Any 
         if not holds_bytes(path, data):
             stale.append(fname)
     return stale
+
+
+def check_problems(controllers: list[str], out_dir: str | Path = "codegen", real: str = "double") -> list[str]:
+    """How the exports of ``controllers`` in ``out_dir`` differ from fresh ones (the default gains), as phrases.
+
+    Parameters
+    ----------
+    controllers : list of str
+        Names as :func:`export_selection` gives them.
+    out_dir : str or Path, default "codegen"
+        Parent folder of the exports.
+    real : {"double", "float"}, default "double"
+        Floating-point type of the exports.
+
+    Returns
+    -------
+    list of str
+        Per controller at most one of ``"smc/ missing (never exported here, or not committed)"``
+        (no folder at all), else ``"csmc/a.c, csmc/b.h missing"`` and ``"csmc/c.c stale (differs
+        from a fresh export)"``; empty when every export is up to date.
+    """
+    out: list[str] = []
+    for name in controllers:
+        folder = export_folder(name, real)
+        if not (Path(out_dir) / folder).is_dir():
+            out.append(f"{folder}/ missing (never exported here, or not committed)")
+            continue
+        bad = check(name, out_dir, real=real)
+        missing = [f for f in bad if not (Path(out_dir) / folder / f).exists()]
+        stale = [f for f in bad if f not in missing]
+        if missing:
+            out.append(f"{', '.join(f'{folder}/{f}' for f in missing)} missing")
+        if stale:
+            out.append(f"{', '.join(f'{folder}/{f}' for f in stale)} stale (differ{'s' if len(stale) == 1 else ''} "
+                       f"from a fresh export)")
+    return out

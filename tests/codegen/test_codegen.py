@@ -233,6 +233,57 @@ def test_check_detects_stale_and_missing_files(tmp_path):
     assert codegen.check("smc", tmp_path) == sorted(codegen.render("smc"))
 
 
+def test_check_problems_tell_a_missing_export_from_a_stale_one(tmp_path):
+    # every file of a never-committed export was called "stale"
+    codegen.export("csmc", tmp_path)
+    assert codegen.check_problems(["csmc"], tmp_path) == []
+    assert codegen.check_problems(["csmc", "smc"], tmp_path) == ["smc/ missing (never exported here, or not committed)"]
+    (tmp_path / "csmc" / "README.md").unlink()
+    (tmp_path / "csmc" / "Makefile").unlink()
+    gen = tmp_path / "csmc" / "csmc_gen.c"
+    gen.write_bytes(gen.read_bytes() + b"\n")
+    assert codegen.check_problems(["csmc"], tmp_path) == [
+        "csmc/Makefile, csmc/README.md missing", "csmc/csmc_gen.c stale (differs from a fresh export)"]
+    (tmp_path / "csmc" / "csmc.h").write_bytes(b"")
+    assert codegen.check_problems(["csmc"], tmp_path)[1] == (
+        "csmc/csmc.h, csmc/csmc_gen.c stale (differ from a fresh export)")
+    assert codegen.check_problems(["csmc"], tmp_path, real="float") == [
+        "csmc_float/ missing (never exported here, or not committed)"]
+
+
+@pytest.mark.parametrize("name, real, names, skipped", [
+    ("all", "double", ["csmc", "smc", "endo-smc", "mpc"], {}),
+    ("all", "float", ["csmc", "smc", "endo-smc"], {"mpc": codegen.MPC_DOUBLE_ONLY}),
+    ("csmc,smc", "float", ["csmc", "smc"], {}),
+    ("mpc-of", "double", ["mpc"], {}),
+])
+def test_export_selection_leaves_out_of_all_what_cannot_be_made(name, real, names, skipped):
+    assert codegen.export_selection(name, real) == (names, skipped)
+
+
+@pytest.mark.parametrize("name", ["mpc", "csmc,mpc", "mpc-of"])
+def test_export_selection_refuses_a_named_controller_that_cannot_be_made(name):
+    with pytest.raises(ConfigError, match=r"^the mpc export is double only .*; drop --real float or choose csmc"):
+        codegen.export_selection(name, "float")
+
+
+def test_cli_float_all_exports_every_controller_that_has_a_float_form(tmp_path, capsys):
+    from heli_sym import cli
+
+    out = tmp_path / "cg"
+    assert cli.main(["codegen", "--controller", "all", "--real", "float", "--out", str(out)]) == 0
+    std = capsys.readouterr()
+    assert std.err == "heli-sym: note: mpc skipped: " + codegen.MPC_DOUBLE_ONLY + "\n"
+    assert sorted(p.name for p in out.iterdir()) == ["csmc_float", "endo-smc_float", "smc_float"]
+    assert std.out.count("wrote ") == 3
+    assert cli.main(["codegen", "--check", "--controller", "all", "--real", "float", "--out", str(out)]) == 0
+    assert "is up to date (csmc, smc, endo-smc)" in capsys.readouterr().out
+    assert cli.main(["codegen", "--check", "--controller", "all", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "csmc/ missing (never exported here, or not committed); smc/ missing" in err
+    assert "stale" not in err
+
+
 def test_committed_export_is_up_to_date():  # the export is committed: a missing folder is a failure, not a skip
     assert codegen.check("csmc", REPO / "codegen") == [], "run: heli-sym codegen --controller csmc"
 

@@ -443,7 +443,8 @@ def test_codegen_check_on_an_empty_folder_exits_1_in_one_line(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     code, _, err = run(capsys, ["codegen", "--check", "--out", str(tmp_path / "empty")])
     assert code == 1
-    assert_one_line(err, "stale")
+    assert_one_line(err, r"empty/ is not up to date: csmc/ missing \(never exported here, or not committed\); "
+                         r"run the same command without --check$")
 
 
 # ----------------------------------------------------------------------------------------
