@@ -131,11 +131,11 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 # -- simulate -------------------------------------------------------------
 def _failing_conditions(gains_arg: str, controller: str) -> list[str]:
-    """Ids of the fast design conditions the flown gains fail."""
-    from heli_sym.verify.conditions import preflight_checks
+    """The fast design conditions the flown gains fail, each with what fails."""
+    from heli_sym.verify.conditions import preflight_failures
     from heli_sym.params import load_gains
 
-    return [c.id for c in preflight_checks(load_gains(gains_arg), controller) if c.status == "fail"]
+    return preflight_failures(load_gains(gains_arg), controller)
 
 
 def _shown_command() -> str:
@@ -181,13 +181,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                        disturbance=args.disturbance, seed=args.seed, duration=args.duration, backend=args.backend)
     except SimulationError as exc:
         if failing:
-            raise SimulationError(f"{exc} (the gains fail {', '.join(failing)})") from None
+            raise SimulationError(f"{exc} (the gains fail {'; '.join(failing)})") from None
         raise
     if failing:  # one line, the run went ahead
-        print(f"heli-sym: warning: gains fail {', '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
+        print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
     m = res.metrics
     if args.json != "-":
-        print(f"{m['scenario']} / {m['controller']}  ({m['duration']:g} s, disturbance "
+        asked = "" if m["duration"] == m["duration_requested"] else f" flown of {m['duration_requested']:g} s asked"
+        print(f"{m['scenario']} / {m['controller']}  ({m['duration']:g} s{asked}, disturbance "
               f"{m['disturbance'].get('config', {}).get('kind', '?')}, seed {m['seed']}, backend {m['backend']})")
         print("RMS error  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_error"].items()))
         print("RMS input  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_input"].items()))
@@ -287,19 +288,18 @@ def cmd_discretization(args: argparse.Namespace) -> int:
 def cmd_codegen(args: argparse.Namespace) -> int:
     from heli_sym.codegen import export as codegen
 
-    names = codegen.controller_names(args.controller)
-    if args.real == "float" and "mpc" in names:
-        raise ConfigError("the mpc export is double only (its QP solve needs double precision); "
-                          "drop --real float or choose csmc, smc or endo-smc")
+    names, skipped = codegen.export_selection(args.controller, args.real)
+    for name, why in skipped.items():  # one line each; the others go ahead
+        print(f"heli-sym: note: {name} skipped: {why}", file=sys.stderr)
     if args.check:
         if not Path(args.out).is_dir():
             print(f"heli-sym: {args.out}/ is not a folder: nothing to check; run 'heli-sym codegen --out {args.out}' "
                   "to write it", file=sys.stderr)
             return 1
-        stale = [f"{codegen.export_folder(n, args.real)}/{f}" for n in names
-                 for f in codegen.check(n, args.out, real=args.real)]
-        if stale:
-            print(f"heli-sym: committed export is stale: {', '.join(stale)}; run 'heli-sym codegen'", file=sys.stderr)
+        problems = codegen.check_problems(names, args.out, real=args.real)
+        if problems:
+            print(f"heli-sym: the export in {args.out}/ is not up to date: {'; '.join(problems)}; run the same "
+                  "command without --check", file=sys.stderr)
             return 1
         print(f"{args.out}/ is up to date ({', '.join(names)})")
         return 0
