@@ -34,7 +34,7 @@ from heli_sym.fileio import load_user_toml
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
 __all__ = ["FTDO_DISCRETIZATIONS", "HelicopterParams", "SurfaceGains", "FTDOGains", "CSMCGains", "SMCGains", "ENDOGains", "MPCGains",
-           "GainSet", "CORRECTIONS", "NAMED_SETS", "MAX_MPC_INTERVALS", "MAX_B_ENTRY", "MAX_B_CONDITION", "mpc_rules",
+           "GainSet", "CORRECTIONS", "NAMED_SETS", "MAX_MPC_INTERVALS", "MAX_B_ENTRY", "MAX_B_CONDITION", "HELICOPTER_RANGES", "mpc_rules",
            "paper_printed", "default_gains", "gains_from_dict", "load_gains", "dump_gains", "save_gains"]
 
 Vec2 = tuple[float, float]
@@ -154,6 +154,14 @@ class HelicopterParams(_Validated):
             raise ParameterError("helicopter.Z_col: must be non-zero (collective would have no effect)")
         if min(self.J) <= 0:
             raise ParameterError(f"helicopter.J: inertias must be > 0, got {self.J}")
+        for name, (lo, hi, unit) in HELICOPTER_RANGES.items():
+            values = np.abs(np.ravel(np.array(getattr(self, name), dtype=float)))
+            bad = values[(values > hi) | (values < lo)]
+            if bad.size:
+                what = f"{lo:g} to {hi:g}" if lo > 0 else f"at most {hi:g}"
+                raise ParameterError(f"helicopter.{name}: |{name}| = {bad[0]:g} {unit} is outside what heli-sym "
+                                     f"derives and flies reliably ({what} {unit}; the paper's: "
+                                     f"{_paper_value(name)}); check the units of [helicopter] {name}")
         _check_input_matrix(self.B)
 
     @property
@@ -167,6 +175,25 @@ class HelicopterParams(_Validated):
     @property
     def B_mat(self) -> np.ndarray:
         return np.array(self.B)
+
+
+#: Magnitudes of the scalar and diagonal helicopter parameters heli-sym accepts: ``name: (lowest, highest, unit)``
+#: (conventions, "Helicopter parameter ranges"). Beyond them the derivation's numerical rank tests fail (a mass of
+#: 1e10 kg makes the input's effect on the position fall below their tolerance: "relative degree > 6") or the flight
+#: under- or overflows; they span many decades around the paper's values (8.2 kg, 9.81 m/s^2, J of 0.18-0.34 kg m^2).
+HELICOPTER_RANGES: dict[str, tuple[float, float, str]] = {
+    "m": (1e-3, 1e5, "kg"),
+    "g": (0.1, 100.0, "m/s^2"),
+    "J": (1e-6, 1e5, "kg m^2"),
+    "Z_col": (1e-3, 1e6, "m/(rad s^2)"),
+    "Z_w": (0.0, 1e4, "1/s"),
+    "A": (0.0, 1e6, "1/s"),
+}
+
+
+def _paper_value(name: str) -> str:
+    v = getattr(HelicopterParams, name)
+    return ", ".join(f"{x:g}" for x in np.ravel(np.array(v, dtype=float)) if x != 0 or name != "A") or "0"
 
 
 #: Largest magnitude of an entry of ``[helicopter] B`` [1/s^2 per rad] (conventions, "Limits on inputs"): the

@@ -32,6 +32,7 @@ import numpy as np
 import sympy as sp
 
 from heli_sym import jit
+from heli_sym.errors import ParameterError
 from heli_sym.model.plant import (
     CASADI,
     SYMPY,
@@ -312,7 +313,8 @@ def relative_degree(name: str, X: Any, f: Any, G: Any, hs: list[Any], out_names:
     points : numpy.ndarray, shape (n, N)
         Sample states, one column per point.
     max_order, tol : int, float, default 6, 1e-9
-        Highest order tried (``RuntimeError`` beyond); an input gain counts as non-zero above ``tol`` at a sample.
+        Highest order tried (:class:`~heli_sym.errors.ParameterError` beyond: the parameters leave an output
+        without input effect); an input gain counts as non-zero above ``tol`` at a sample.
 
     Returns
     -------
@@ -320,7 +322,7 @@ def relative_degree(name: str, X: Any, f: Any, G: Any, hs: list[Any], out_names:
         The analysis and the decoupling matrix (one row per output).
     """
     degrees, rows = [], []
-    for h in hs:
+    for h, out in zip(hs, out_names):
         L = h
         for k in range(1, max_order + 1):
             gain = ca.jacobian(L, X) @ G
@@ -330,8 +332,9 @@ def relative_degree(name: str, X: Any, f: Any, G: Any, hs: list[Any], out_names:
                 rows.append(gain)
                 break
             L = ca.jacobian(L, X) @ f
-        else:  # pragma: no cover - no model here has this
-            raise RuntimeError(f"output of {name} has relative degree > {max_order}")
+        else:  # parameters within HELICOPTER_RANGES never get here; a combination at their ends might
+            raise ParameterError(f"the {name} model's output {out} shows no input effect within {max_order} derivatives at the sample points (below "
+                                 f"the tolerance {tol:g}): check the [helicopter] parameters' units and magnitudes")
     D = ca.vertcat(*rows)
     Dfun = ca.Function("D", [X], [ca.densify(D)])
     ranks = [np.linalg.matrix_rank(np.array(Dfun(points[:, i])), tol=1e-9) for i in range(points.shape[1])]

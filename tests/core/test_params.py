@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 import math
 
 import numpy as np
@@ -159,3 +160,29 @@ def test_a_non_positive_lipschitz_constant_is_refused_naming_the_field(field, va
                                              rf"observer must be > 0, got {value:g} "):
         gains_from_dict({"ftdo": {field: value}})
     assert getattr(gains_from_dict({"ftdo": {field: 1e-300}}).ftdo, field) == 1e-300
+
+
+@pytest.mark.parametrize("name,value", [("m", 1e300), ("m", 1e-320), ("m", 1e10), ("g", 1e30), ("J", (1e-320, 1.0, 1.0)),
+                                        ("J", (0.18, 1e30, 0.28)), ("Z_col", -1e-300), ("Z_w", 1e5),
+                                        ("A", ((-1e7, 0.0, 0.0), (0.0, -25.5, 0.0), (0.0, 0.0, -0.98)))])
+def test_helicopter_parameters_beyond_their_ranges_are_one_clear_error(name, value):
+    """m = 1e300 or 1e10 was a traceback of the derivation ('relative degree > 6'); J = 1e-320 gave NaN warnings."""
+    with pytest.raises(ParameterError) as err:
+        HelicopterParams(**{name: value})
+    msg = str(err.value)
+    assert msg.startswith(f"helicopter.{name}:") and "outside what heli-sym" in msg and "\n" not in msg
+
+
+def test_helicopter_ranges_hold_the_paper_and_are_documented():
+    from heli_sym.params import HELICOPTER_RANGES
+
+    text = (Path(__file__).resolve().parents[2] / "heli_sym" / "data" / "conventions.toml").read_text()
+    paper = HelicopterParams()
+    for name, (lo, hi, unit) in HELICOPTER_RANGES.items():
+        v = np.abs(np.ravel(np.array(getattr(paper, name), dtype=float)))
+        assert np.all((v >= lo) & (v <= hi)), name
+        said = f"{name} {lo:g} to {hi:g} {unit}" if lo > 0 else f"{name} at most {hi:g} {unit}"
+        assert said in text, said
+    # the ends themselves are allowed, and a heavy helicopter still derives
+    HelicopterParams(m=1e5, Z_col=-1e-3)
+    HelicopterParams(m=1e-3, J=(1e-6, 1e-6, 1e-6), Z_col=-1e6)
