@@ -25,7 +25,10 @@ reference (the tables are section 5.2's).  Each finding carries
 this run (an initial tracking error and the share of the squared error it
 accounts for, reference derivative steps and the share of the error after
 them, the ENDO-SMC reconstruction, heli-sym's disturbance and gain choices,
-a shortened run, the RMS convention).
+a shortened run, the RMS convention); a table finding also carries
+``error_windows``: the one partition of the run those shares come from (the
+initial transient, the seconds after the reference's steps outside it, the
+rest) with each named controller's shares, which add up to 1.
 """
 
 from __future__ import annotations
@@ -245,6 +248,7 @@ def _findings(out: dict[str, Any], sc: Scenario, gs: GainSet,
                         "message": (f"{table} {c}: reproduction ranks {' < '.join(rep_order)}, "
                                     f"the paper {' < '.join(pap_order)}"),
                         "likely_causes": ev.causes(table, c, moved),
+                        "error_windows": ev.windows(table, c, moved),
                     })
                 for n in have:
                     r = rep[n] / pap[n] if pap[n] else float("inf")
@@ -256,6 +260,7 @@ def _findings(out: dict[str, Any], sc: Scenario, gs: GainSet,
                                         f"{pap[n]:.4g} (ratio {r:.3g}, outside "
                                         f"[{MAGNITUDE_BAND[0]:g}, {MAGNITUDE_BAND[1]:g}])"),
                             "likely_causes": ev.causes(table, c, [n]),
+                            "error_windows": ev.windows(table, c, [n]),
                         })
     if "csmc" in ok:
         for other in _SWITCHING:
@@ -319,43 +324,66 @@ class _Evidence:
             return r.x[:, 8] - r.psi_r
         return r.u[:, INPUTS.index(col)]
 
-    def _share(self, n: str, col: str, windows: list[tuple[float, float]]) -> float | None:
+    def _share(self, n: str, col: str, windows: list[tuple[float, float]],
+               outside: list[tuple[float, float]] | None = None) -> float | None:
+        """Share of ``n``'s squared ``col`` in ``windows`` but not in ``outside``."""
         if n not in self.results:
             return None
         t, s2 = self.results[n].t, self._signal(n, col) ** 2
         total = float(np.sum(s2))
         if total == 0.0:
             return None
-        mask = np.zeros(t.shape, bool)
+        mask, out = np.zeros(t.shape, bool), np.zeros(t.shape, bool)
         for a, b in windows:
             mask |= (t >= a) & (t < b)
-        return float(np.sum(s2[mask]) / total)
+        for a, b in outside or []:
+            out |= (t >= a) & (t < b)
+        return float(np.sum(s2[mask & ~out]) / total)
 
-    def _shares_text(self, names: list[str], col: str, windows: list[tuple[float, float]]) -> str:
-        parts = [f"{n} {s:.0%}" for n in names if (s := self._share(n, col, windows)) is not None]
-        return ", ".join(parts)
+    def windows(self, table: str, col: str, names: list[str]) -> dict[str, Any]:
+        """Where ``names``' squared ``col`` lies: one partition of the run, the one every finding quotes.
+
+        ``start`` is the first :data:`TRANSIENT_WINDOW` s when the column's axis starts off its
+        reference (else None); ``steps`` the :data:`STEP_WINDOW` s after each derivative step of
+        the reference on the column's axes, outside ``start``; ``rest`` the remainder.  The shares
+        of each controller (``shares[n]``: ``start``, ``steps``, ``rest``) add up to 1.
+        """
+        axes = [col] if table == "table1" else _INPUT_AXES[col]
+        init = [a for a in axes if abs(self.e0[a]) > 0.1]
+        start = [(0.0, min(TRANSIENT_WINDOW, self.sc.duration))] if init else []
+        steps = [s for s in self.steps if s["axis"] in axes]
+        step_w = [(s["t"], s["t"] + STEP_WINDOW) for s in steps]
+        shares: dict[str, dict[str, float]] = {}
+        for n in names:
+            a, b = self._share(n, col, start), self._share(n, col, step_w, start)
+            if a is not None and b is not None:
+                shares[n] = {"start": a, "steps": b, "rest": max(0.0, 1.0 - a - b)}
+        return {"initial": init[0] if init else None, "start": start[0] if start else None,
+                "steps": [{"axis": s["axis"], "t": float(s["t"]), "order": s["first_discontinuous_order"]}
+                          for s in steps], "shares": shares}
+
+    def _shares_text(self, shares: dict[str, dict[str, float]], key: str) -> str:
+        return ", ".join(f"{n} {v[key]:.0%}" for n, v in shares.items())
 
     # candidate causes ---------------------------------------------------------------------------
     def causes(self, table: str, col: str, names: list[str]) -> list[str]:
         out: list[str] = []
-        axes = [col] if table == "table1" else _INPUT_AXES[col]
-        init = [a for a in axes if abs(self.e0[a]) > 0.1]
-        if init:
-            a = init[0]
-            win = [(0.0, min(TRANSIENT_WINDOW, self.sc.duration))]
+        w = self.windows(table, col, names)
+        if w["initial"]:
+            a = w["initial"]
             x0 = np.asarray(self.sc.x0, float)
             P0, psi0 = self.sc.reference.evaluate(0.0)
             at0 = x0[8] if a == "psi" else x0[AXES.index(a)]
             ref0 = psi0[0] if a == "psi" else P0[0][AXES.index(a)]
             out.append(f"initial {abs(self.e0[a]):.3g} {_UNITS[a]} {a} error: the run starts at {a} = {at0:g} "
-                       f"while {a}_r(0) = {ref0:g} (scenario {self.sc.name}); the first {TRANSIENT_WINDOW:g} s "
-                       f"hold {self._shares_text(names, col, win)} of the squared {col}")
-        steps = [s for s in self.steps if s["axis"] in axes]
-        if steps:
-            win = [(s["t"], s["t"] + STEP_WINDOW) for s in steps]
-            when = ", ".join(f"{s['axis']}:{s['t']:g} s (order {s['first_discontinuous_order']})" for s in steps)
+                       f"while {a}_r(0) = {ref0:g} (scenario {self.sc.name}); the first {w['start'][1]:g} s "
+                       f"hold {self._shares_text(w['shares'], 'start')} of the squared {col}")
+        if w["steps"]:
+            when = ", ".join(f"{s['axis']}:{s['t']:g} s (order {s['order']})" for s in w["steps"])
+            beyond = f" (outside the first {w['start'][1]:g} s)" if w["start"] else ""
             out.append(f"reference derivative steps (impulses ignored, conventions) at {when}; the "
-                       f"{STEP_WINDOW:g} s after them hold {self._shares_text(names, col, win)} of the squared {col}")
+                       f"{STEP_WINDOW:g} s after them{beyond} hold {self._shares_text(w['shares'], 'steps')} of the "
+                       f"squared {col}")
         if "endo-smc" in names:
             e = self.gs.endo
             out.append(f"ENDO-SMC is heli-sym's reconstruction of [28] (observer structure and poles "

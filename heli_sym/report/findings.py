@@ -25,14 +25,13 @@ from typing import Any
 
 import numpy as np
 
+from heli_sym.analysis.compare import STEP_WINDOW
 from heli_sym.report.constants import T1_COLS
 from heli_sym.report.context import Context
 from heli_sym.report.markup import esc, num
 
-__all__ = ["WINDOW", "MIN_EFFECT", "error_shares", "measured_findings", "findings_html"]
+__all__ = ["MIN_EFFECT", "measured_findings", "findings_html"]
 
-#: Length (s) of the window after the start and after each reference jump whose share is measured.
-WINDOW = 3.0
 #: Causes explaining less than this share of the squared error are not listed.
 MIN_EFFECT = 0.05
 _UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad"}
@@ -49,44 +48,6 @@ def _rms(res: Any) -> dict[str, float]:
     return {c: float(np.sqrt(np.mean(v ** 2))) for c, v in _errors(res).items()}
 
 
-def error_shares(res: Any, jumps: dict[str, list[float]]) -> dict[str, dict[str, Any]]:
-    """Share of each column's squared tracking error in the first WINDOW s and after the reference jumps.
-
-    Parameters
-    ----------
-    res : SimulationResult
-        One run.
-    jumps : dict
-        ``{column: [times of the derivative jumps of that axis's reference]}``.
-
-    Returns
-    -------
-    dict
-        ``{column: {"start": share, "jumps": share, "jump_times": [...]}}`` (shares in [0, 1]).
-    """
-    out = {}
-    for c, e in _errors(res).items():
-        sq = e ** 2
-        tot = float(sq.sum()) or 1.0
-        start = res.t < WINDOW
-        after = np.zeros_like(start)
-        times = [t for t in jumps.get(c, []) if WINDOW <= t < float(res.t[-1])]
-        for t in times:
-            after |= (res.t >= t) & (res.t < t + WINDOW)
-        out[c] = {"start": float(sq[start].sum()) / tot, "jumps": float(sq[after & ~start].sum()) / tot,
-                  "jump_times": times}
-    return out
-
-
-def _jumps() -> dict[str, list[float]]:
-    from heli_sym.sim.reference import builtin_reference, smoothness
-
-    out: dict[str, list[float]] = {}
-    for j in smoothness(builtin_reference("maneuver")):
-        out.setdefault(j["axis"], []).append(float(j["t"]))
-    return out
-
-
 def _start_on_reference(ctx: Context) -> Any:
     from heli_sym.sim.loop import simulate
     from heli_sym.sim.scenario import load_scenario
@@ -99,8 +60,19 @@ def _start_on_reference(ctx: Context) -> Any:
                     backend="auto", progress=False)
 
 
-def _causes(col: str, name: str, shares: dict[str, Any], cf: dict[str, Any] | None) -> list[dict[str, Any]]:
-    """The measured causes of one controller's error in one column, largest first."""
+def _steps_text(col: str, w: dict[str, Any]) -> str:
+    when = ", ".join(f"{num(s['t'])} s" for s in w["steps"])
+    beyond = f", outside the first {num(w['start'][1])} s" if w.get("start") else ""
+    return f"{STEP_WINDOW:g} s after the {col}_r derivative steps at {when}{beyond}"
+
+
+def _causes(col: str, name: str, w: dict[str, Any], cf: dict[str, Any] | None) -> list[dict[str, Any]]:
+    """The measured causes of one controller's error in one column, largest first.
+
+    ``w`` is the finding's ``error_windows`` (:meth:`heli_sym.analysis.compare` evidence: one
+    partition of the run into the initial transient, the seconds after the reference's steps
+    and the rest), so these shares are the ones its caveats quote.
+    """
     u = _UNITS[col]
     out = []
     if cf:
@@ -117,21 +89,21 @@ def _causes(col: str, name: str, shares: dict[str, Any], cf: dict[str, Any] | No
             out.append({"effect": effect, "source": f"counterfactual run: {how}",
                         "text": f"{share} of the squared error is {what}; {how} gives {num(alt, 3)} {u} "
                                 f"instead of {num(base, 3)} {u}"})
-    s = shares[col]
-    if not cf:
-        out.append({"effect": s["start"], "source": f"share of the squared error in the first {WINDOW:g} s",
-                    "text": f"{100 * s['start']:.0f} % of the squared error lies in the first {WINDOW:g} s "
+    s = (w.get("shares") or {}).get(name)
+    if s is None:
+        return sorted(out, key=lambda c: -c["effect"])
+    if not cf and w.get("start"):
+        t1 = num(w["start"][1])
+        out.append({"effect": s["start"], "source": f"share of the squared error in the first {t1} s",
+                    "text": f"{100 * s['start']:.0f} % of the squared error lies in the first {t1} s "
                             "(the initial step to the reference)"})
-    if s["jump_times"]:
-        when = ", ".join(f"{num(t)} s" for t in s["jump_times"])
-        out.append({"effect": s["jumps"], "source": f"share of the squared error in the {WINDOW:g} s after the "
-                                                    "reference jumps",
-                    "text": f"{100 * s['jumps']:.0f} % of the squared error lies in the {WINDOW:g} s after the "
-                            f"{col}_r derivative jumps at {when} (the law re-reaches its surface)"})
-    rest = 1.0 - s["start"] - s["jumps"]
-    out.append({"effect": rest, "source": "share of the squared error away from the start and the jumps",
-                "text": f"{100 * rest:.0f} % of the squared error lies away from the first {WINDOW:g} s and the "
-                        "reference jumps (a steady tracking error along the path)"})
+    if w.get("steps"):
+        out.append({"effect": s["steps"], "source": "share of the squared error after the reference's steps",
+                    "text": f"{100 * s['steps']:.0f} % of the squared error lies in the {_steps_text(col, w)} "
+                            "(the law re-reaches its surface)"})
+    out.append({"effect": s["rest"], "source": "share of the squared error away from the start and the steps",
+                "text": f"{100 * s['rest']:.0f} % of the squared error lies elsewhere (a steady tracking error "
+                        "along the path)"})
     out = [c for c in out if c["effect"] >= MIN_EFFECT]
     return sorted(out, key=lambda c: -c["effect"])
 
@@ -149,11 +121,10 @@ def measured_findings(ctx: Context, data: dict[str, Any]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"counterfactuals": {...}, "shares": {...}, "shared_caveats": [...], "findings": [...]}``.
+        ``{"counterfactuals": {...}, "shared_caveats": [...], "findings": [...]}``; each finding keeps the
+        comparison's ``error_windows`` (where each named controller's squared error lies).
     """
     _, runs = ctx.comparison("maneuver")
-    jumps = _jumps()
-    shares = {n: error_shares(r, jumps) for n, r in runs.items()}
     cf: dict[str, Any] = {}
     if "csmc" in runs:
         cf = {"base": _rms(runs["csmc"]),
@@ -171,16 +142,16 @@ def measured_findings(ctx: Context, data: dict[str, Any]) -> dict[str, Any]:
         col = f.get("column")
         names = f.get("controllers") or []
         causes: list[dict[str, Any]] = []
+        w = f.get("error_windows") or {}
         if sc == "maneuver" and f.get("table") == "table1" and col in T1_COLS:
             for n in names:
-                if n in shares:
-                    for c in _causes(col, n, shares[n], cf if n == "csmc" else None):
-                        causes.append({**c, "text": f"{n}: {c['text']}"})
+                for c in _causes(col, n, w, cf if n == "csmc" else None):
+                    causes.append({**c, "text": f"{n}: {c['text']}"})
         out.append({"id": f"{sc}.{f.get('table', f.get('kind'))}.{col}.{f.get('kind')}.{i}", "scenario": sc,
                     "table": f.get("table"), "column": col, "controllers": names, "kind": f.get("kind"),
-                    "message": f.get("message"), "causes": causes,
+                    "message": f.get("message"), "causes": causes, "error_windows": w,
                     "caveats": [c for c in f.get("likely_causes", []) if c not in shared]})
-    return {"counterfactuals": cf, "shares": shares, "shared_caveats": shared, "findings": out,
+    return {"counterfactuals": cf, "shared_caveats": shared, "findings": out,
             "source": "report counterfactual runs (CSMC, maneuver)"}
 
 
@@ -206,39 +177,46 @@ def _caveats(items: Any) -> list[str]:
     return list(best.values())
 
 
-def _column_table(group: list[dict[str, Any]], shares: dict[str, Any], cells: dict[str, Any]) -> str:
-    """One row per controller the column's findings name: the study's default and best cells, error shares."""
+def _column_table(group: list[dict[str, Any]], cells: dict[str, Any]) -> str:
+    """One row per controller the column's findings name: the study's default and best cells, error shares.
+
+    The shares are the comparison's ``error_windows`` of the findings (one partition of the run),
+    so they are the numbers the caveats below the table quote.
+    """
     col = group[0].get("column")
-    names = _unique(n for f in group for n in f.get("controllers") or [])
-    have_shares = [n for n in names if col in shares.get(n, {})]
-    names = [n for n in names if n in cells or n in have_shares]
+    w = next((f["error_windows"] for f in group if (f.get("error_windows") or {}).get("shares")), {})
+    shares: dict[str, Any] = {}
+    for f in group:
+        shares.update((f.get("error_windows") or {}).get("shares") or {})
+    names = [n for n in _unique(n for f in group for n in f.get("controllers") or []) if n in cells or n in shares]
     if not names:
         return ""
-    times = _unique(t for n in have_shares for t in shares[n][col].get("jump_times") or [])
+    what = "error" if group[0].get("table") == "table1" else "input"
     head = ["controller"]
     if cells:
         head += ["paper (printed)", "study: heli-sym's assumptions", "study: best set"]
-    if have_shares:
-        after = (f"3 s after the {esc(col)}<sub>r</sub> jumps at {esc(', '.join(num(t) + ' s' for t in times))}"
-                 if times else "after the reference jumps")
-        head += [f"squared error: first {WINDOW:g} s (initial step)", f"squared error: {after}",
-                 "squared error: elsewhere (steady)"]
+    parts = []
+    if shares:
+        if w.get("start"):
+            parts.append(("start", f"squared {what}: first {esc(num(w['start'][1]))} s (initial step)"))
+        if w.get("steps"):
+            parts.append(("steps", f"squared {what}: {esc(_steps_text(col, w))}"))
+        parts.append(("rest", f"squared {what}: elsewhere"))
+        head += [h for _, h in parts]
     rows = []
     for n in names:
         r = [f"<td><code>{esc(n)}</code></td>"]
         if cells:
             c = cells.get(n) or {}
             r += [f'<td class="num">{esc(c.get(k, "-"))}</td>' for k in ("printed", "default", "best")]
-        if have_shares:
-            s = shares.get(n, {}).get(col)
-            vals = (s["start"], s["jumps"], 1.0 - s["start"] - s["jumps"]) if s else None
-            r += ([f'<td class="num">{100 * v:.0f} %</td>' for v in vals] if vals else ['<td class="num">-</td>'] * 3)
+        s_n = shares.get(n)
+        r += [f'<td class="num">{100 * s_n[k]:.0f} %</td>' if s_n else '<td class="num">-</td>' for k, _ in parts]
         rows.append("<tr>" + "".join(r) + "</tr>")
     ths = [f"<th>{head[0]}</th>"] + [f'<th class="num">{h}</th>' for h in head[1:]]
     return f'<table class="numbers"><thead><tr>{"".join(ths)}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
 
 
-def _group_html(group: list[dict[str, Any]], shares: dict[str, Any]) -> str:
+def _group_html(group: list[dict[str, Any]]) -> str:
     """One column's findings: the reproduction study's causes once, each discrepancy, one table of controllers."""
     col = group[0].get("column")
     table_name = {"table1": "Table 1", "table2": "Table 2"}.get(group[0].get("table"), group[0].get("table") or "")
@@ -255,7 +233,7 @@ def _group_html(group: list[dict[str, Any]], shares: dict[str, Any]) -> str:
         head += ": " + "; ".join(esc(t) for t in verdicts) + "."
     items = "".join(f'<li id="finding-{esc(f["id"])}">{esc(f["message"])}</li>' for f in group)
     body = f'<p class="cause">{head}</p><ul class="discrepancies">{items}</ul>'
-    body += _column_table(group, shares, cells)
+    body += _column_table(group, cells)
     if other:
         body += "<p>Counterfactual runs: " + "; ".join(esc(t) for t in other) + ".</p>"
     cav = _caveats(c for f in group for c in f["caveats"])
@@ -302,6 +280,5 @@ def findings_html(data: dict[str, Any]) -> str:
     if m.get("shared_caveats"):
         parts.append("<p>Possible causes shared by every finding (not measured one by one):</p><ul class=\"causes\">"
                      + "".join(f"<li>{esc(c)}</li>" for c in m["shared_caveats"]) + "</ul>")
-    shares = m.get("shares") or {}
-    parts.append('<ol class="findings">' + "".join(_group_html(g, shares) for g in _groups(fl)) + "</ol>")
+    parts.append('<ol class="findings">' + "".join(_group_html(g) for g in _groups(fl)) + "</ol>")
     return "\n".join(parts)

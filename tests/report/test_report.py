@@ -297,6 +297,15 @@ def test_findings_are_one_item_per_column_each_verdict_once(built: dict) -> None
             if "column_text" in c:
                 assert html_f.count(html.escape(c["column_text"])) == 1, c["column_text"]
                 assert html.escape(c["text"]) not in html_f or c["text"] == c["column_text"]
+        # one partition of the run: the shares add up to 1 and are the numbers the caveats quote
+        w = f.get("error_windows") or {}
+        for n, sh in (w.get("shares") or {}).items():
+            assert abs(sh["start"] + sh["steps"] + sh["rest"] - 1.0) < 1e-9, (f["id"], n)
+            for cav in f["caveats"]:
+                key = "steps" if cav.startswith("reference derivative steps") else \
+                    "start" if cav.startswith("initial ") else None
+                if key and f" {n} " in cav:
+                    assert f" {n} {sh[key]:.0%}" in cav, (cav, n, sh)
 
 
 def test_reproduction_study_gives_default_best_figures_and_conclusions(built: dict) -> None:
