@@ -588,3 +588,20 @@ def test_a_docstring_is_rendered_not_shown_as_raw_rest() -> None:
     assert "<em>reconstruction</em>" in out and "heli_sym.control.base" in out and ":mod:" not in out
     assert "<pre" in out and "p_1' = -l_1 e" in out  # the literal block
     assert "<script>" not in out and "``" not in out  # raw HTML is off
+
+
+def test_seed_intervals_of_an_rms_never_reach_below_zero() -> None:
+    """The over-seeds table showed csmc psi 1.60e-04 [-3.12e-04, 6.33e-04]: an RMS cannot be negative."""
+    from heli_sym.report.sections.tables import seed_statistics
+
+    def res(v: float) -> dict:
+        return {"table1": [{"controller": "csmc", "reproduction": {"psi": v, "x": 1.0 + v}},
+                           {"controller": "smc", "reproduction": {"psi": 2 * v, "x": 2.0}}]}
+
+    st = seed_statistics([res(1e-5), res(1e-5), res(4.5e-4)], "table1", ("psi", "x"))
+    lo, hi = st["ci95"]["csmc"]["psi"]
+    m = st["mean"]["csmc"]["psi"]
+    assert lo == 0.0 and hi > m > 0 and st["clipped"] == ["csmc psi", "smc psi"]
+    lo_x, hi_x = st["ci95"]["csmc"]["x"]
+    assert 0 < lo_x < st["mean"]["csmc"]["x"] < hi_x  # a narrow interval is left alone
+    assert abs((hi_x - st["mean"]["csmc"]["x"]) - (st["mean"]["csmc"]["x"] - lo_x)) < 1e-12

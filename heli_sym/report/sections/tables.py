@@ -40,7 +40,8 @@ def seed_statistics(tables: list[dict[str, Any]], key: str, cols: tuple[str, ...
     -------
     dict
         ``{"n_seeds", "mean": {ctrl: {col}}, "ci95": {ctrl: {col: [lo, hi]}}, "first": {col: {ctrl: n}}}``;
-        the interval is mean +- t s / sqrt(n) (Student t, n - 1 degrees of freedom).
+        the interval is mean +- t s / sqrt(n) (Student t, n - 1 degrees of freedom), its lower end clipped
+        at 0 (an RMS is never negative; ``"clipped"`` names the ``"<controller> <column>"`` cells where it was).
     """
     per: dict[str, dict[str, list[float]]] = {}
     first: dict[str, dict[str, int]] = {c: {} for c in cols}
@@ -54,6 +55,7 @@ def seed_statistics(tables: list[dict[str, Any]], key: str, cols: tuple[str, ...
                 best = min(rows, key=lambda r: r["reproduction"][c])["controller"]
                 first[c][best] = first[c].get(best, 0) + 1
     mean, ci = {}, {}
+    clipped: list[str] = []
     for n, d in per.items():
         mean[n], ci[n] = {}, {}
         for c, xs in d.items():
@@ -63,8 +65,11 @@ def seed_statistics(tables: list[dict[str, Any]], key: str, cols: tuple[str, ...
                 h = _T975[min(len(xs), 30) - 2] * sd / math.sqrt(len(xs))
             else:
                 h = float("nan")
-            mean[n][c], ci[n][c] = m, [m - h, m + h]
-    return {"n_seeds": len(tables), "mean": mean, "ci95": ci, "first": first}
+            # an RMS is never negative: a Student interval reaching below 0 (few seeds, a large spread) ends at 0
+            mean[n][c], ci[n][c] = m, [max(0.0, m - h) if h == h else m - h, m + h]
+            if h == h and m - h < 0:
+                clipped.append(f"{n} {c}")
+    return {"n_seeds": len(tables), "mean": mean, "ci95": ci, "first": first, "clipped": clipped}
 
 
 def _seed_runs(ctx: Context) -> list[dict[str, Any]]:
@@ -160,8 +165,10 @@ def section_tables(ctx: Context) -> dict[str, Any]:
         parts.append(html_t.replace("<td>far:", '<td class="far">'))
         st = data["seeds"].get(key) if data.get("seeds") else None
         if st:
+            clip = (f" Where the interval would reach below 0 ({', '.join(st['clipped'])}: few seeds, a large "
+                    "spread) it starts at 0, since an RMS is never negative." if st.get("clipped") else "")
             parts.append(f"<p>Over {st['n_seeds']} seeds ({', '.join(map(str, data['seeds']['seeds']))}): mean and "
-                         "95 % interval (Student t) of each cell, and how often each controller ranks first.</p>")
+                         f"95 % interval (Student t) of each cell, and how often each controller ranks first.{esc(clip)}</p>")
             srows = []
             for n in [c for c in PAPER_CONTROLLERS if c in st["mean"]]:
                 srows.append([f"<code>{esc(n)}</code>"] + [
