@@ -21,7 +21,8 @@ from typing import Any, Callable
 
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
-from heli_sym.errors import RUN_FAILURE_ERRNOS, ConfigError, HeliSymError, SimulationError
+from heli_sym.timing import result_document
+from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
 from heli_sym.fileio import (atomic_write_bytes, atomic_write_set, folder_problem, holds_bytes, json_text,
                              open_standard_streams, write_user_target)
 from heli_sym import heap, progress
@@ -208,7 +209,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             print(f"wrote {npz} and {js}")
         if args.plot:
             print(f"wrote {len(figs)} figures as PNG and SVG ({len(figures)} files) to {args.out or 'reports'}/")
-    _emit_json(m, args.json)
+    _emit_json(result_document(m), args.json)  # the seconds it took apart, under "timing"
     return 0
 
 
@@ -245,7 +246,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(format_tables(result))
         if args.plot:
             print(f"wrote {len(figs)} figures as PNG and SVG ({len(paths)} files) to {args.out}/")
-    _emit_json(result, args.json)
+    _emit_json(result_document(result), args.json)
     return 1 if any("diverged" in m for m in result["controllers"].values()) else 0
 
 

@@ -313,8 +313,7 @@ def relative_degree(name: str, X: Any, f: Any, G: Any, hs: list[Any], out_names:
     points : numpy.ndarray, shape (n, N)
         Sample states, one column per point.
     max_order, tol : int, float, default 6, 1e-9
-        Highest order tried (:class:`~heli_sym.errors.ParameterError` beyond: the parameters leave an output
-        without input effect); an input gain counts as non-zero above ``tol`` at a sample.
+        Highest order tried (beyond: ParameterError); an input gain counts as non-zero above ``tol`` at a sample.
 
     Returns
     -------
@@ -333,8 +332,8 @@ def relative_degree(name: str, X: Any, f: Any, G: Any, hs: list[Any], out_names:
                 break
             L = ca.jacobian(L, X) @ f
         else:  # parameters within HELICOPTER_RANGES never get here; a combination at their ends might
-            raise ParameterError(f"the {name} model's output {out} shows no input effect within {max_order} derivatives at the sample points (below "
-                                 f"the tolerance {tol:g}): check the [helicopter] parameters' units and magnitudes")
+            raise ParameterError(f"the {name} model's output {out} shows no input effect within {max_order} derivatives "
+                                 f"(tolerance {tol:g}): check the [helicopter] parameters' units and magnitudes")
     D = ca.vertcat(*rows)
     Dfun = ca.Function("D", [X], [ca.densify(D)])
     ranks = [np.linalg.matrix_rank(np.array(Dfun(points[:, i])), tol=1e-9) for i in range(points.shape[1])]

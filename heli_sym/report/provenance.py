@@ -14,12 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from heli_sym import __version__
+from heli_sym.timing import TIMING_KEYS, split_timings  # noqa: F401 - re-exported: the report's names
 
 __all__ = ["DEPENDENCIES", "TIMING_KEYS", "git_commit", "versions", "provenance", "split_timings",
            "reproducible_part"]
 
-#: Keys of wall-clock measurements (moved from the data to ``provenance.timings``: they differ between runs).
-TIMING_KEYS = frozenset({"wall_s", "solve_ms", "real_time_factor"})
 
 
 def _requirements() -> tuple[str, ...]:
@@ -114,36 +113,6 @@ def provenance(seed: int, quick: bool, command_line: str) -> dict[str, Any]:
             "seed": seed, "quick": quick, "command_line": command_line,
             "platform": platform.platform(), "simulation_backend": backend,
             "compiler": (find_compiler() or "none")}
-
-
-def split_timings(obj: Any, path: str, timings: dict[str, Any]) -> Any:
-    """Copy of ``obj`` without wall-clock keys (:data:`TIMING_KEYS`); they go to ``timings[path]``.
-
-    Parameters
-    ----------
-    obj : object
-        Section data (dicts and lists are walked).
-    path : str
-        Dotted path of ``obj`` in the report JSON (prefix of the keys in ``timings``).
-    timings : dict
-        Receives ``{path.key: value}`` of every removed key.
-
-    Returns
-    -------
-    object
-    """
-    if isinstance(obj, dict):
-        out = {}
-        for k, v in obj.items():
-            sub = f"{path}.{k}" if path else str(k)
-            if k in TIMING_KEYS:
-                timings[sub] = v
-            else:
-                out[k] = split_timings(v, sub, timings)
-        return out
-    if isinstance(obj, (list, tuple)):
-        return [split_timings(v, f"{path}[{i}]", timings) for i, v in enumerate(obj)]
-    return obj
 
 
 def reproducible_part(report_json: dict[str, Any]) -> dict[str, Any]:

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from heli_sym.fileio import atomic_write_set, json_text, safe_filename
+from heli_sym.timing import result_document
 
 __all__ = ["SimulationResult"]
 
@@ -65,7 +66,7 @@ class SimulationResult:
         stem = safe_filename(stem or f"{self.scenario}_{self.controller}")
         buf = io.BytesIO()
         np.savez_compressed(buf, **self.arrays())
-        metrics = json_text(self.metrics)
+        metrics = json_text(result_document(self.metrics))  # wall-clock seconds apart, under "timing"
         return {out / f"{stem}.npz": buf.getvalue(), out / f"{stem}.json": metrics.encode("utf-8")}
 
     def save(self, out_dir: str | Path, stem: str | None = None) -> tuple[Path, Path]:

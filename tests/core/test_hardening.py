@@ -464,11 +464,15 @@ def _numbers(obj, prefix=""):
 
 
 def test_same_seed_gives_bit_identical_metrics(capsys):
+    """Two runs differ in their 'timing' table alone: the JSON text without it is byte-identical."""
     argv = ["simulate", "--duration", "1", "--seed", "7", "--json", "-"]
-    a = json.loads(run(capsys, argv)[1])
-    b = json.loads(run(capsys, argv)[1])
-    a.pop("wall_s"), b.pop("wall_s")
+    ta, tb = run(capsys, argv)[1], run(capsys, argv)[1]
+    a, b = json.loads(ta), json.loads(tb)
+    assert set(a["timing"]) == {"wall_s"} and "wall_s" not in a
+    a.pop("timing"), b.pop("timing")
     assert a == b
+    cut = lambda t: re.sub(r'"timing": \{[^{}]*\}', "", t)  # noqa: E731
+    assert cut(ta) == cut(tb) and ta != tb
     c = json.loads(run(capsys, ["simulate", "--duration", "1", "--seed", "8", "--json", "-"])[1])
     assert c["rms_input"] != a["rms_input"]
 

@@ -145,8 +145,9 @@ def test_cli_simulate_json_and_outputs(tmp_path, capsys):
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     for key in ("scenario", "controller", "gains", "disturbance", "seed", "duration", "rms_error", "rms_input",
-                "chattering", "wall_s"):
+                "chattering", "timing"):
         assert key in data
+    assert "wall_s" not in data and data["timing"]["wall_s"] > 0  # the seconds apart from the results
     assert set(data["rms_error"]) == {"x", "y", "z", "psi"}
     assert data["scenario"] == "hover" and data["controller"] == "csmc" and data["duration"] == 0.5
     assert data["duration_requested"] == 0.5
