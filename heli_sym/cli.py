@@ -385,7 +385,10 @@ def _number_list(text: str) -> list[float]:
                 raise argparse.ArgumentTypeError(f"start:stop:num needs finite start, stop and stop - start, got "
                                                  f"{a.strip()!r} and {b.strip()!r}")
             return [float(v) for v in np.linspace(start, stop, int(n))]
-        return [float(v) for v in text.split(",") if v.strip()]
+        items = text.split(",")
+        if any(not v.strip() for v in items):  # '5,,10' silently swept 5 and 10
+            raise argparse.ArgumentTypeError(f"an empty value in {text!r}; write numbers like 1,2,4 or start:stop:num")
+        return [float(v) for v in items]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected numbers like 1,2,4 or start:stop:num, got {text!r}") from None
 

@@ -453,7 +453,7 @@ def mpc_rules(values: Any, prefix: str, error: type[HeliSymError]) -> None:
         raise error(f"{prefix}dt: {values.dt} s is longer than the horizon {values.horizon_s} s")
     if round(values.horizon_s / values.dt) > MAX_MPC_INTERVALS:  # N as MPCOptions.n_intervals rounds it
         raise error(f"{prefix}horizon_s: {values.horizon_s:g} s at dt = {values.dt:g} s is "
-                    f"{round(values.horizon_s / values.dt)} intervals, more than the {MAX_MPC_INTERVALS} allowed")
+                    f"{values.horizon_s / values.dt:.4g} intervals, more than the {MAX_MPC_INTERVALS} allowed")
     if any(lo >= up for lo, up in zip(values.u_lower, values.u_upper)):
         raise error(f"{prefix}u_lower/u_upper: every lower bound must be below its upper bound, "
                     f"got {values.u_lower} / {values.u_upper}")

@@ -31,6 +31,13 @@ def test_a_range_with_no_finite_span_is_named(capsys, values):
     assert "needs finite start, stop and stop - start" in err and "nan" not in err
 
 
+@pytest.mark.parametrize("values", ["5,,10", "5,10,", ",5", " , "])
+def test_an_empty_value_in_a_list_is_named(capsys, values):
+    """'--values 5,,10' silently swept 5 and 10 (fault sweep 5)."""
+    err = _fails(capsys, ["sweep", "--param", "csmc.K_psi", "--values", values])
+    assert "an empty value in" in err and err.count("\n") == 1
+
+
 def test_values_whose_span_overflows_are_refused_before_the_runs(tmp_path):
     with pytest.raises(ConfigError, match="span more than the largest float"):
         sweep("csmc", param="csmc.K_psi", values=[1e308, -1e308], duration=0.1, out_dir=tmp_path / "o")

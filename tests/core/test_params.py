@@ -186,3 +186,14 @@ def test_helicopter_ranges_hold_the_paper_and_are_documented():
     # the ends themselves are allowed, and a heavy helicopter still derives
     HelicopterParams(m=1e5, Z_col=-1e-3)
     HelicopterParams(m=1e-3, J=(1e-6, 1e-6, 1e-6), Z_col=-1e6)
+
+
+def test_a_tiny_mpc_step_is_named_with_a_short_count():
+    """dt = 1e-300 printed the number of intervals with all its 301 digits."""
+    from heli_sym.params import GainSet, load_gains
+
+    assert isinstance(load_gains("default"), GainSet)
+    with pytest.raises(ParameterError) as err:
+        dataclasses.replace(load_gains("default").mpc, dt=1e-300)
+    msg = str(err.value)
+    assert "1.5e+300 intervals, more than the 200 allowed" in msg and len(msg) < 160, msg

@@ -210,6 +210,6 @@ def test_an_mpc_flight_off_a_terminal_counts_its_samples(progress, monkeypatch, 
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("heli-sym simulate hover/mpc: [")]
     if progress is None:
         assert lines and all("/20, " in ln for ln in lines), lines
-        assert any(ln.endswith("MPC samples of 0.05 s flown done") for ln in lines), lines
+        assert any(ln.endswith("MPC samples of 0.05 s done") for ln in lines), lines
     else:
         assert lines == []
