@@ -186,6 +186,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise
     if failing:  # one line, the run went ahead
         print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
+    from heli_sym.verify.flight import input_warning
+
+    if (beyond := input_warning(res.metrics)) is not None:
+        print(f"heli-sym: warning: {beyond}", file=sys.stderr)
     m = res.metrics
     if args.json != "-":
         asked = "" if m["duration"] == m["duration_requested"] else f" flown of {m['duration_requested']:g} s asked"

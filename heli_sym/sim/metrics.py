@@ -275,7 +275,8 @@ def compute_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, P_r: np.ndarray
     -------
     dict
         ``rms_error``, ``final_error``, ``max_error`` (per axis x, y, z [m] and psi [rad]), ``rms_input``,
-        ``chattering`` [rad] and ``total_variation_rate`` [rad/s] (per input), and possibly ``ftdo_convergence``.
+        ``max_input`` (largest magnitude), ``chattering`` [rad] and ``total_variation_rate`` [rad/s] (per input),
+        and possibly ``ftdo_convergence``.
     """
     # every statistic on contiguous (channel, sample) rows: one strided read of each input column
     n = x.shape[0]
@@ -292,6 +293,7 @@ def compute_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, P_r: np.ndarray
         "total_variation_rate": dict(zip(INPUTS, tv.tolist())),
         "final_error": dict(zip(names, eT[:, -1].tolist())),
         "max_error": dict(zip(names, np.max(np.abs(eT), axis=1).tolist())),
+        "max_input": dict(zip(INPUTS, np.max(np.abs(uT), axis=1).tolist())),
     }
     if d_true is not None and d_hat is not None and np.any(d_hat):
         out["ftdo_convergence"] = ftdo_convergence(t, d_true, d_hat, floor=d_floor)

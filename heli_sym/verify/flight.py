@@ -19,7 +19,7 @@ from heli_sym.checks import Check
 from heli_sym.params import GainSet
 from heli_sym.sim.reference import PiecewiseReference, builtin_reference, continuity_class, smoothness
 
-__all__ = ["NEEDED_ORDER", "FIRST_STEPS", "INPUT_LIMIT", "reference_finite_checks", "reference_checks", "disturbance_checks", "first_steps_checks"]
+__all__ = ["NEEDED_ORDER", "FIRST_STEPS", "INPUT_LIMIT", "input_warning", "reference_finite_checks", "reference_checks", "disturbance_checks", "first_steps_checks"]
 
 NEEDED_ORDER = {"x": 4, "y": 4, "z": 4, "psi": 2}
 
@@ -27,6 +27,31 @@ NEEDED_ORDER = {"x": 4, "y": 4, "z": 4, "psi": 2}
 FIRST_STEPS = 20
 #: |input| [rad] beyond which a first step fails :func:`first_steps_checks` (no swash plate deflects 1 rad).
 INPUT_LIMIT = 1.0
+
+
+def input_warning(metrics: dict[str, Any]) -> str | None:
+    """The one-line warning a flight whose inputs went beyond :data:`INPUT_LIMIT` deserves, or None.
+
+    The simulation flies the linear input model of eq. (1)-(4) whatever the inputs; an input of
+    more than 1 rad (no swash plate or tail rotor deflects that far) means the flight says nothing
+    about a helicopter (e.g. a tiny ``[helicopter] B`` that the law compensates with 1e5 rad).
+
+    Parameters
+    ----------
+    metrics : dict
+        A flight's metrics (:func:`heli_sym.sim.metrics.compute_metrics`: ``max_input``).
+
+    Returns
+    -------
+    str or None
+    """
+    big = {k: v for k, v in (metrics.get("max_input") or {}).items() if not v <= INPUT_LIMIT}
+    if not big:
+        return None
+    worst = max(big, key=lambda k: big[k] if big[k] == big[k] else float("inf"))
+    return (f"the inputs reached |{worst}| = {big[worst]:.3g} rad (beyond {INPUT_LIMIT:g} rad in "
+            f"{', '.join(sorted(big))}): no swash plate or tail rotor deflects that far, so this flight of the linear "
+            "input model says nothing about a helicopter; check the gains and [helicopter] B with 'heli-sym verify'")
 
 
 def reference_checks(reference: PiecewiseReference | None = None, name: str = "maneuver") -> list[Check]:

@@ -658,3 +658,25 @@ def test_an_error_quoting_a_path_with_a_newline_stays_one_line(tmp_path, capsys)
     code, _, err = run(capsys, ["simulate", "--gains", str(tmp_path / "a\nb.toml")])
     assert code == 2
     assert_one_line(err, r"cannot read gain file .*a\\nb\.toml")
+
+
+def test_a_flight_whose_inputs_leave_any_actuator_range_warns_in_one_line(tmp_path, capsys):
+    """A tiny but well-conditioned B flew with inputs of 1e5 rad and exit 0, silently (fault sweep 4)."""
+    g = tmp_path / "tiny_b.toml"
+    g.write_text("[helicopter]\nB = [[0.0, 0.0, 1.6895e-4, 0.0], [0.0, 8.945e-5, 0.0, 0.0], "
+                 "[-3.705e-8, 0.0, 0.0, 1.358e-5]]\n")
+    code, out, err = run(capsys, ["simulate", "--gains", str(g), "--duration", "0.5", "--backend", "casadi"])
+    assert code == 0
+    warn = [ln for ln in err.splitlines() if "inputs reached" in ln]
+    assert len(warn) == 1 and "beyond 1 rad" in warn[0] and "heli-sym verify" in warn[0]
+    code, out, err = run(capsys, ["simulate", "--duration", "0.5", "--backend", "casadi"])
+    assert code == 0 and "inputs reached" not in err
+
+
+def test_input_warning_names_the_largest_channel_and_treats_nan_as_beyond():
+    from heli_sym.verify.flight import input_warning
+
+    assert input_warning({"max_input": {"col": 0.3, "lon": 1.0}}) is None
+    w = input_warning({"max_input": {"col": 0.3, "lon": 2.0, "lat": 50.0}})
+    assert "|lat| = 50 rad" in w and "lat, lon" in w
+    assert "|ped| = nan" in input_warning({"max_input": {"col": 0.1, "ped": float("nan")}})
