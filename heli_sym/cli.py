@@ -231,6 +231,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from heli_sym.sim.scenario import load_scenario
 
     load_gains(args.gains), load_scenario(args.scenario)  # bad input is one line, before any progress line
+    failing = {n: f for n in names if (f := _failing_conditions(args.gains, n))}
+    if failing:  # one line, as simulate's: the flights go ahead
+        print("heli-sym: warning: the gains fail " + "; ".join(f"for {n}: {'; '.join(f)}" for n, f in failing.items())
+              + "; see 'heli-sym verify'", file=sys.stderr)
     bar = Progress("heli-sym compare", 2 if args.plot else 1, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     bar(f"flying {', '.join(names)} on {args.scenario}")
     result, runs = compare(scenario=args.scenario, controllers=controllers, gains=args.gains,

@@ -680,3 +680,14 @@ def test_input_warning_names_the_largest_channel_and_treats_nan_as_beyond():
     w = input_warning({"max_input": {"col": 0.3, "lon": 2.0, "lat": 50.0}})
     assert "|lat| = 50 rad" in w and "lat, lon" in w
     assert "|ped| = nan" in input_warning({"max_input": {"col": 0.1, "ped": float("nan")}})
+
+
+def test_compare_warns_once_about_gains_that_fail_their_conditions(capsys):
+    """Pre-flight warnings ran in simulate only; compare flew the printed gains without a word."""
+    code, out, err = run(capsys, ["compare", "--gains", "paper-printed", "--controller", "csmc,smc", "--duration",
+                                  "0.05", "--quiet", "--backend", "casadi"])
+    warn = [ln for ln in err.splitlines() if ln.startswith("heli-sym: warning: the gains fail")]
+    assert len(warn) == 1 and "for csmc: hurwitz.position.x" in warn[0] and warn[0].endswith("'heli-sym verify'")
+    code, out, err = run(capsys, ["compare", "--controller", "csmc", "--duration", "0.05", "--quiet",
+                                  "--backend", "casadi"])
+    assert "the gains fail" not in err
