@@ -4,12 +4,14 @@
 says so on stderr every few seconds when it is long (in the main thread), keeps the
 compiler's temporary files in the caller's build folder, and stops it with SIGTERM
 (then SIGKILL) on an interrupt or a timeout.  What is compiled and where it is
-cached is :mod:`heli_sym.jit`'s business.
+cached is :mod:`heli_sym.jit`'s business; :func:`disk_full` tells a compile that failed
+for its disk (a full file system, a quota) from one that failed for its source.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import signal
 import subprocess
@@ -20,7 +22,8 @@ from typing import Any
 from heli_sym.errors import CompileError
 from heli_sym.progress import Ticker
 
-__all__ = ["COMPILE_TIMEOUT_S", "COMPILE_TIMEOUT_S_PER_MB", "MAX_OUTPUT_BYTES", "compile_timeout", "run_compiler"]
+__all__ = ["COMPILE_TIMEOUT_S", "COMPILE_TIMEOUT_S_PER_MB", "MAX_OUTPUT_BYTES", "compile_timeout", "disk_full",
+           "run_compiler"]
 
 #: Seconds a compile may take at least, and more per MB of C source (:func:`compile_timeout`).
 COMPILE_TIMEOUT_S = 300.0
@@ -56,7 +59,8 @@ def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subp
     timeout : float
         Seconds before the compiler is stopped and :class:`~heli_sym.errors.CompileError` raised.
     tmpdir : str
-        The compiler's ``TMPDIR`` (the caller's build folder, removed with it).
+        The compiler's ``TMPDIR`` (the caller's build folder, removed with it).  The compiler
+        runs with ``LC_ALL=C``: its messages are not translated (:func:`disk_full` reads them).
 
     Returns
     -------
@@ -78,7 +82,8 @@ def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subp
     # its output into files, and the wait is for the compiler's own exit: a wrapper that leaves a child in the
     # background (a cache daemon, say) holds pipes open long after the compile, and communicate() waited for it
     with tempfile.TemporaryFile(dir=tmpdir) as fo, tempfile.TemporaryFile(dir=tmpdir) as fe:
-        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, env={**os.environ, "TMPDIR": tmpdir},
+        # the C locale: the messages of a full disk are the C library's own texts (disk_full), never translated
+        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, env={**os.environ, "TMPDIR": tmpdir, "LC_ALL": "C"},
                                 start_new_session=True)
         try:
             proc.wait(timeout=timeout)
@@ -94,6 +99,31 @@ def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subp
                 ticker.close()
         out, err = (_text(f) for f in (fo, fe))
     return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def disk_full(proc: subprocess.CompletedProcess) -> int | None:
+    """``errno.ENOSPC`` or ``errno.EDQUOT`` when a failed compile's output says its disk or quota is full.
+
+    The compiler, the assembler and the linker name a failed write by the C library's
+    text of its error (``No space left on device``, ``Disk quota exceeded``), untranslated
+    in the C locale :func:`run_compiler` gives them; such a compile failed for the
+    folder it wrote into, not for its source.
+
+    Parameters
+    ----------
+    proc : subprocess.CompletedProcess
+        What :func:`run_compiler` returned.
+
+    Returns
+    -------
+    int or None
+        The errno, or None when the output names neither.
+    """
+    text = f"{proc.stdout}\n{proc.stderr}".lower()
+    for code in (errno.ENOSPC, errno.EDQUOT):
+        if os.strerror(code).lower() in text:
+            return code
+    return None
 
 
 #: Bytes of a compiler's output kept (its messages; a runaway one is cut).

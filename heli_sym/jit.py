@@ -34,8 +34,8 @@ from pathlib import Path
 import casadi as ca
 
 from heli_sym.c_runtime import rewrite_runtime
-from heli_sym.compiler import compile_timeout, run_compiler
-from heli_sym.errors import CompileError, HeliSymError
+from heli_sym.compiler import compile_timeout, disk_full, run_compiler
+from heli_sym.errors import CompileError, HeliSymError, OutputError
 from heli_sym.fileio import sweep_stale, temp_prefix
 
 __all__ = [
@@ -339,8 +339,11 @@ def _recorded(path: Path) -> str | None:
         return None
 
 
-class _CacheUnwritable(Exception):
-    """The cache folder cannot hold a new entry (the caller falls back to the VM)."""
+class _CacheUnwritable(OSError):
+    """The cache folder cannot hold a new entry (the caller builds elsewhere, or falls back to the VM).
+
+    ``errno`` is ENOSPC or EDQUOT when the folder's file system or quota is full, ``strerror`` why.
+    """
 
 
 def _build(name: str, compiler: str, so: Path, src: str) -> None:
@@ -350,7 +353,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         sweep_stale(so.parent)
         tmp_dir = tempfile.TemporaryDirectory(dir=so.parent, prefix=temp_prefix("build"))
     except OSError as exc:
-        raise _CacheUnwritable(f"{so.parent}: {exc.strerror or exc}") from None
+        raise _CacheUnwritable(exc.errno, f"{so.parent}: {exc.strerror or exc}") from None
     with tmp_dir as tmp:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
@@ -358,6 +361,9 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         proc = run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
                              f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} "
                              "(cached for next time)", compile_timeout(len(src)), tmp)
+        full = disk_full(proc) if proc.returncode != 0 or not tmp_so.is_file() else None
+        if full is not None:  # the disk, not the source: build it elsewhere (never recorded in _FAILED)
+            raise _CacheUnwritable(full, f"{so.parent}: {os.strerror(full)}")
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[0]
             first = first.replace(f"{tmp}{os.sep}", "")  # the file's name, not its temporary folder
@@ -567,9 +573,23 @@ def build_source(name: str, source: str, compiler: str | None = None) -> Path:
     compiler, so = _target(name, source, compiler)
     try:
         _ensure_built(name, compiler, so, source)
-    except (_CacheUnwritable, OSError) as exc:
-        raise HeliSymError(f"compile cache not usable: {exc}; set HELI_SYM_CACHE to a writable folder") from None
+    except OSError as exc:
+        why, advice, error = _trouble(exc, so)
+        raise error(f"{why}; {advice}") from None
     return so
+
+
+def _trouble(exc: OSError, so: Path) -> tuple[str, str, type[HeliSymError]]:
+    """Why the cache could not take ``so`` (never a temporary name), what to do, and the error if nothing else works.
+
+    A full file system or quota (ENOSPC, EDQUOT: of a write, or of the compiler's output,
+    :func:`heli_sym.compiler.disk_full`) fails the run (exit 1), like a full disk under any output.
+    """
+    where = exc.strerror if isinstance(exc, _CacheUnwritable) else f"{so}: {exc.strerror or exc}"
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return f"compile cache full ({where})", "free space there or set HELI_SYM_CACHE to a folder with room", OutputError
+    kind = "not writable" if isinstance(exc, _CacheUnwritable) else "not usable"
+    return f"compile cache {kind} ({where})", "set HELI_SYM_CACHE to a writable folder", HeliSymError
 
 
 def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | None) -> tuple[ca.Function, Path | None]:
@@ -586,22 +606,18 @@ def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | 
             note(f"cached library {so} cannot be loaded: rebuilding it")
             _ensure_built(name, compiler, so, src, force=True)
             return ca.external(name, str(so)), so
-    except (_CacheUnwritable, OSError) as exc:
-        if isinstance(exc, _CacheUnwritable):
-            why = f"compile cache not writable ({exc})"
-        else:
-            why = f"compile cache not usable ({so}: {exc.strerror or exc})"  # (never a temporary name)
+    except OSError as exc:  # (a full cache included: its library is no compiler fault)
+        why, advice, error = _trouble(exc, so)
     try:  # the same library, built where this process alone uses it (the C backend asked for stays C)
         private = _uncached_folder() / so.name
         _ensure_built(name, compiler, private, src)
         loaded = ca.external(name, str(private))
-    except (_CacheUnwritable, OSError, RuntimeError):
+    except (OSError, RuntimeError):
         if fallback is None:
-            raise HeliSymError(f"{why}; set HELI_SYM_CACHE to a writable folder") from None
-        note(f"{why}: using the CasADi virtual machine (slower); set HELI_SYM_CACHE to a writable folder")
+            raise error(f"{why}; {advice}") from None
+        note(f"{why}: using the CasADi virtual machine (slower); {advice}")
         return fallback, None
-    note(f"{why}: compiled into a temporary folder, not kept (every run compiles again); "
-         "set HELI_SYM_CACHE to a writable folder")
+    note(f"{why}: compiled into a temporary folder, not kept (every run compiles again); {advice}")
     return loaded, private
 
 

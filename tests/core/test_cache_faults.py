@@ -1,0 +1,137 @@
+"""The compile cache under faults of its file system: full, in the way, shared by processes at once.
+
+A full cache (ENOSPC, EDQUOT) is no compiler fault: the library is built outside it,
+the C backend stays C, one line says so.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import pytest
+
+from heli_sym import jit
+from heli_sym.errors import OutputError
+
+needs_cc = pytest.mark.needs_cc
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _tiny(name: str) -> ca.Function:
+    x = ca.SX.sym("x", 3)
+    return ca.Function(name, [x], [ca.sin(x) * 2 + x[0]])
+
+
+def _value(fn: ca.Function) -> float:
+    return float(fn([0.1, 0.2, 0.3])[1])
+
+
+EXPECTED = 2 * math.sin(0.2) + 0.1
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """A fresh HELI_SYM_CACHE, notes printed again."""
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("HELI_SYM_CACHE", str(folder))
+    monkeypatch.setattr(jit, "_NOTED", set())
+    return folder
+
+
+def _inside(path, folder: Path) -> bool:
+    return Path(path).resolve().is_relative_to(folder.resolve())
+
+
+def _fill_writes(monkeypatch, folder: Path, step: str, code: int) -> None:
+    """Make ``step`` of a build fail with ``code`` for files in ``folder`` only (elsewhere it works)."""
+    if step == "source":
+        real = Path.write_text
+
+        def write_text(self, *args, **kwargs):
+            if _inside(self, folder):
+                raise OSError(code, os.strerror(code))
+            return real(self, *args, **kwargs)
+
+        monkeypatch.setattr(Path, "write_text", write_text)
+    elif step == "rename":
+        real_replace = os.replace
+
+        def replace(src, dst, *args, **kwargs):
+            if _inside(dst, folder):
+                raise OSError(code, os.strerror(code))
+            return real_replace(src, dst, *args, **kwargs)
+
+        monkeypatch.setattr(jit.os, "replace", replace)
+    else:  # the compiler's own output: what ld prints on a full disk (translated outside the C locale), exit 1
+        wrapper = folder.parent / "cc-full"
+        wrapper.write_text(f"""#!/bin/sh
+for a in "$@"; do case "$a" in "{folder}"/*)
+  if [ "$LC_ALL" = C ]; then echo "/usr/bin/ld: final link failed: {os.strerror(code)}" >&2
+  else echo "/usr/bin/ld: Fehler beim endgültigen Linken: Gerät voll" >&2; fi
+  echo "collect2: error: ld returned 1 exit status" >&2; exit 1;; esac; done
+exec {jit.find_compiler()} "$@"
+""")
+        wrapper.chmod(0o755)
+        monkeypatch.setenv("CC", str(wrapper))
+        monkeypatch.setenv("LC_ALL", "de_DE.UTF-8")  # the user's locale: not the compiler's
+
+
+@needs_cc
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EDQUOT])
+@pytest.mark.parametrize("step", ["source", "compiler output", "rename"])
+def test_a_full_cache_compiles_into_a_temporary_folder_with_one_line(cache, monkeypatch, capsys, step, code):
+    """It was a compiler fault (exit 1, "check the compiler (CC)") when the compiler's write hit the full disk."""
+    _fill_writes(monkeypatch, cache, step, code)
+    name = f"full_cache_{step.replace(' ', '_')}_{code}"
+    fn, so = jit.compile_source(name, jit.generate_source(_tiny(name)), fallback=_tiny(name))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert "compile cache full" in err[0] and os.strerror(code) in err[0] and "temporary folder" in err[0], err
+    assert "check the compiler" not in err[0] and ".build-" not in err[0]  # no compiler fault, no temporary name
+    assert jit.backend_of(fn) == "c" and so is not None and not _inside(so, cache)
+    assert abs(_value(fn) - EXPECTED) < 1e-12
+    assert not list(cache.glob("*.so")) and not list(cache.glob(".build-*"))  # nothing half-written left
+    assert not any(name in str(p) for p in jit._FAILED)  # not recorded as a source the compiler rejects
+
+
+@needs_cc
+def test_a_full_cache_and_temporary_folder_fail_the_run_when_there_is_no_fallback(cache, monkeypatch):
+    _fill_writes(monkeypatch, cache.parent, "source", errno.ENOSPC)  # the temporary folder is full too
+    monkeypatch.setattr(jit, "_uncached_folder", lambda: cache.parent / "private")
+    name = "full_cache_no_fallback"
+    with pytest.raises(OutputError, match="compile cache full .*No space left on device.*free space") as info:
+        jit.compile_source(name, jit.generate_source(_tiny(name)))
+    assert info.value.exit_code == 1  # a full disk fails the run, not the command line
+    fn = jit.compile_function(_tiny(name))  # with the VM as fallback: the same values, one line
+    assert jit.backend_of(fn) == "casadi" and abs(_value(fn) - EXPECTED) < 1e-12
+
+
+@needs_cc
+def test_simulate_on_a_full_cache_stays_on_the_c_backend(tmp_path):
+    """The command line: exit 0, backend c, one line on stderr."""
+    cache = tmp_path / "cache"
+    wrapper = tmp_path / "cc-full"
+    wrapper.write_text(f"""#!/bin/sh
+for a in "$@"; do case "$a" in "{cache}"/*) echo "cc1: error writing to {cache}/x.s: No space left on device" >&2
+  exit 1;; esac; done
+exec {jit.find_compiler()} "$@"
+""")
+    wrapper.chmod(0o755)
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "HELI_SYM_CACHE": str(cache), "CC": str(wrapper)}
+    proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "simulate", "--duration", "0.1", "--backend", "c",
+                             "--json", "-"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "compile cache full" in lines[0] and "Traceback" not in err, err
+    assert json.loads(out)["backend"] == "c"
+    assert not list(cache.glob("*.so"))
+    assert not list(Path(tempfile.gettempdir()).glob(f".build-{proc.pid}-*-uncached-*"))  # removed at exit
