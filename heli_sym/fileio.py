@@ -403,7 +403,7 @@ def folder_problem(folder: str | os.PathLike[str]) -> str | None:
     Returns
     -------
     str or None
-        E.g. ``"/x is not a directory"`` or ``"/x is not writable (Permission denied)"``.
+        E.g. ``"/x is a file, not a folder"`` or ``"/x is not writable (Permission denied)"``.
     """
     where = Path(folder)
     missing: list[str] = []
@@ -414,7 +414,7 @@ def folder_problem(folder: str | os.PathLike[str]) -> str | None:
             missing.append(where.name)
             where = where.parent
         if not where.is_dir():
-            return f"{where} is not a directory"
+            return f"{where} is a file, not a folder" if where.is_file() else f"{where} is not a directory"
         name_max = os.pathconf(where, "PC_NAME_MAX")
         if any(len(os.fsencode(n)) > name_max for n in missing):
             return f"a folder name on that path is longer than {name_max} bytes"

@@ -36,7 +36,7 @@ import casadi as ca
 from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.compiler import compile_timeout, disk_full, run_compiler
 from heli_sym.errors import CompileError, HeliSymError, OutputError
-from heli_sym.fileio import sweep_stale, temp_prefix
+from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 
 __all__ = [
     "BACKENDS",
@@ -353,7 +353,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         sweep_stale(so.parent)
         tmp_dir = tempfile.TemporaryDirectory(dir=so.parent, prefix=temp_prefix("build"))
     except OSError as exc:
-        raise _CacheUnwritable(exc.errno, f"{so.parent}: {exc.strerror or exc}") from None
+        raise _CacheUnwritable(exc.errno, _folder_trouble(so.parent, exc)) from None
     with tmp_dir as tmp:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
@@ -373,6 +373,18 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
             raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
                                "check the compiler (CC) or run with --backend casadi")
         _install(tmp_so, so)
+
+
+def _folder_trouble(folder: Path, exc: OSError) -> str:
+    """Why the cache ``folder`` cannot take a build (:func:`heli_sym.fileio.folder_problem`: a file in its way, ...).
+
+    Named ``HELI_SYM_CACHE=<folder>`` when the variable set it: "File exists" said neither.
+    """
+    named = f"HELI_SYM_CACHE={folder}" if os.environ.get("HELI_SYM_CACHE") and folder == cache_dir() else str(folder)
+    problem = None if exc.errno in (errno.ENOSPC, errno.EDQUOT) else folder_problem(folder)
+    if problem is None:
+        return f"{named}: {exc.strerror or exc}"
+    return named + problem[len(str(folder)):] if problem.startswith(f"{folder} ") else f"{named}: {problem}"
 
 
 def _install(tmp_file: Path, dest: Path) -> None:

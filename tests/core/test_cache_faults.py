@@ -135,3 +135,26 @@ exec {jit.find_compiler()} "$@"
     assert json.loads(out)["backend"] == "c"
     assert not list(cache.glob("*.so"))
     assert not list(Path(tempfile.gettempdir()).glob(f".build-{proc.pid}-*-uncached-*"))  # removed at exit
+
+
+@needs_cc
+@pytest.mark.parametrize("where", ["the cache", "its parent", "the default cache's parent"])
+def test_a_file_where_the_cache_folder_goes_is_named_in_one_line(tmp_path, monkeypatch, capsys, where):
+    """``HELI_SYM_CACHE`` naming a file said only "File exists"."""
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file")
+    monkeypatch.setattr(jit, "_NOTED", set())
+    if where == "the default cache's parent":
+        monkeypatch.delenv("HELI_SYM_CACHE", raising=False)
+        monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))
+        named = f"{blocker / 'heli-sym'}: {blocker} is a file, not a folder"
+    else:
+        cache = blocker if where == "the cache" else blocker / "cache"
+        monkeypatch.setenv("HELI_SYM_CACHE", str(cache))
+        named = f"HELI_SYM_CACHE={cache}" + (" is" if cache == blocker else f": {blocker} is") + " a file, not a folder"
+    fn = jit.compile_function(_tiny(f"file_cache_{len(where)}"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert named in err[0] and "File exists" not in err[0] and "set HELI_SYM_CACHE to a writable folder" in err[0]
+    assert jit.backend_of(fn) == "c" and abs(_value(fn) - EXPECTED) < 1e-12
+    assert blocker.read_text() == "a file"

@@ -565,7 +565,8 @@ def test_a_cache_folder_that_is_a_file_is_one_note(tmp_path, capsys, monkeypatch
     monkeypatch.setattr(step, "CHUNK_MEMO", {})  # compiled afresh: the cache is looked at
     code, _, err = run(capsys, ["simulate", "--duration", "0.1"])
     assert code == 0
-    assert_one_line(err, "compile cache not writable.*set HELI_SYM_CACHE to a writable folder")
+    named = re.escape(f"compile cache not writable (HELI_SYM_CACHE={blocker} is a file, not a folder)")
+    assert_one_line(err, named + ".*set HELI_SYM_CACHE to a writable folder")
 
 
 

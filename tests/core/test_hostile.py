@@ -139,7 +139,8 @@ def test_an_unwritable_cache_compiles_into_a_temporary_folder_with_one_line(tmp_
     proc = run_tiny(blocker / "cache")  # root can write anywhere, but not below a regular file
     assert proc.returncode == 0, proc.stderr
     line = one_line_error(proc)
-    assert "not writable" in line and "temporary folder" in line and "HELI_SYM_CACHE" in line
+    assert f"not writable (HELI_SYM_CACHE={blocker / 'cache'}: {blocker} is a file, not a folder)" in line
+    assert "temporary folder" in line and "set HELI_SYM_CACHE" in line
     value, kind, cached = proc.stdout.split()
     assert kind == "c" and cached == "False"
     assert abs(float(value) - (2 * math.sin(0.2) + 0.1)) < 1e-12
