@@ -8,9 +8,10 @@ user's cache directory (``$XDG_CACHE_HOME/heli-sym`` or ``~/.cache/heli-sym``).
 
 When no C compiler is found the caller falls back to CasADi's virtual machine
 (:func:`resolve_backend`) with one line saying why.  When the cache folder cannot
-take a library, it is built in a temporary folder of this process instead (removed
-at exit; the C backend asked for stays C), and only if that fails too does a caller
-with a fallback get the virtual machine; one line says which.
+take a library (unwritable, full), it is built in a temporary folder of this process
+instead (removed at exit; the C backend asked for stays C), and only if that fails too
+does a caller with a fallback get the virtual machine; one line says which.  Processes
+sharing the cache compile a library once: the others wait for its lock and load it.
 
 The same folder and the same rule of trust hold other derived artefacts (e.g. the
 serialised CasADi Functions of :func:`heli_sym.model.derivation.derive_terms`):
@@ -37,6 +38,7 @@ from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.compiler import compile_timeout, disk_full, run_compiler
 from heli_sym.errors import CompileError, HeliSymError, OutputError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
+from heli_sym.locks import entry_lock, lock_path
 
 __all__ = [
     "BACKENDS",
@@ -340,20 +342,15 @@ def _recorded(path: Path) -> str | None:
 
 
 class _CacheUnwritable(OSError):
-    """The cache folder cannot hold a new entry (the caller builds elsewhere, or falls back to the VM).
-
-    ``errno`` is ENOSPC or EDQUOT when the folder's file system or quota is full, ``strerror`` why.
-    """
+    """The cache folder cannot hold a new entry (``errno`` ENOSPC or EDQUOT: it is full; ``strerror``: why)."""
 
 
 def _build(name: str, compiler: str, so: Path, src: str) -> None:
-    """Compile ``src`` into ``so`` via a temporary file renamed into place, then its checksum."""
+    """Compile ``src`` into ``so`` (its folder made) via a temporary file renamed into place, then its checksum."""
     try:
-        so.parent.mkdir(parents=True, exist_ok=True)
-        sweep_stale(so.parent)
         tmp_dir = tempfile.TemporaryDirectory(dir=so.parent, prefix=temp_prefix("build"))
     except OSError as exc:
-        raise _CacheUnwritable(exc.errno, _folder_trouble(so.parent, exc)) from None
+        raise _CacheUnwritable(exc.errno, f"{so.parent}: {exc.strerror or exc}") from None
     with tmp_dir as tmp:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
@@ -373,18 +370,6 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
             raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
                                "check the compiler (CC) or run with --backend casadi")
         _install(tmp_so, so)
-
-
-def _folder_trouble(folder: Path, exc: OSError) -> str:
-    """Why the cache ``folder`` cannot take a build (:func:`heli_sym.fileio.folder_problem`: a file in its way, ...).
-
-    Named ``HELI_SYM_CACHE=<folder>`` when the variable set it: "File exists" said neither.
-    """
-    named = f"HELI_SYM_CACHE={folder}" if os.environ.get("HELI_SYM_CACHE") and folder == cache_dir() else str(folder)
-    problem = None if exc.errno in (errno.ENOSPC, errno.EDQUOT) else folder_problem(folder)
-    if problem is None:
-        return f"{named}: {exc.strerror or exc}"
-    return named + problem[len(str(folder)):] if problem.startswith(f"{folder} ") else f"{named}: {problem}"
 
 
 def _install(tmp_file: Path, dest: Path) -> None:
@@ -465,10 +450,9 @@ def read_cached(path: Path, what: str = "cached") -> bytes | None:
 def compile_function(fn: ca.Function, compiler: str | None = None) -> ca.Function:
     """Compile ``fn`` (or reuse the cached library) and load it with ``casadi.external``.
 
-    A cache entry is loaded only when its checksum matches (:func:`entry_state`); a
-    missing, truncated or corrupt one is rebuilt with one line on stderr.  When the
-    cache folder cannot be written, ``fn`` itself (CasADi's virtual machine) is
-    returned with one line saying why.
+    A cache entry is loaded only when its checksum matches (:func:`entry_state`); a missing,
+    truncated or corrupt one is rebuilt with one line on stderr.  An unusable cache builds in a
+    temporary folder, else returns ``fn`` itself (the virtual machine), with one line saying why.
 
     Parameters
     ----------
@@ -480,7 +464,7 @@ def compile_function(fn: ca.Function, compiler: str | None = None) -> ca.Functio
     Returns
     -------
     casadi.Function
-        The compiled function (or ``fn`` when the cache is unwritable), same signature.
+        The compiled function (or ``fn`` when neither the cache nor a temporary folder takes it), same signature.
     """
     compiled, _ = _compile(fn.name(), generate_source(fn), compiler, fn)
     return compiled
@@ -523,29 +507,38 @@ _FAILED: dict[Path, str] = {}
 
 
 def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = False) -> None:
-    """Build ``so`` from ``src`` unless the cache holds a whole copy (one build per library per process).
+    """Build ``so`` from ``src`` unless the cache holds a whole copy (one build per library at a time).
 
-    ``force`` rebuilds a whole-looking copy too (one that would not load).  A source the
-    compiler rejected is not compiled again in this process (the library's name is the hash
-    of the source, the compiler and its flags): the same :class:`CompileError` is raised at
-    once (:data:`_FAILED`), so a build queued ahead of its use that fails costs one compile.
+    ``force`` rebuilds a whole-looking copy too (one that would not load).  Threads wait for one build
+    (:data:`_BUILDING`), other processes for the lock beside the entry (:func:`heli_sym.locks.entry_lock`,
+    at most the compile's time bound), then use what it built.  A source the compiler rejected is not
+    compiled again in this process (its library's name hashes the source, the compiler and its flags):
+    the same :class:`CompileError` is raised at once (:data:`_FAILED`).
     """
     with _BUILDING_GUARD:
         lock = _BUILDING.setdefault(so, threading.Lock())
     with lock:
         if so in _FAILED:
             raise CompileError(_FAILED[so])
-        if not force:
-            state = entry_state(so)
+        if not force and entry_state(so) == "ok":
+            return
+        try:
+            so.parent.mkdir(parents=True, exist_ok=True)
+            sweep_stale(so.parent)
+        except OSError as exc:
+            raise _CacheUnwritable(exc.errno, f"{so.parent}: {exc.strerror or exc}") from None
+        with entry_lock(lock_path(so), f"waiting for another heli-sym process compiling {name}",
+                        compile_timeout(len(src)), note):
+            state = "rebuilt" if force else entry_state(so)  # another process may have built it meanwhile
             if state == "ok":
                 return
-            if state not in ("missing", "has no checksum"):  # no checksum: old or cut-short build
+            if state not in ("rebuilt", "missing", "has no checksum"):  # no checksum: old or cut-short build
                 note(f"cached library {so} {state}: rebuilding it")
-        try:
-            _build(name, compiler, so, src)
-        except CompileError as exc:
-            _FAILED[so] = str(exc)
-            raise
+            try:
+                _build(name, compiler, so, src)
+            except CompileError as exc:
+                _FAILED[so] = str(exc)
+                raise
 
 
 def _target(name: str, src: str, compiler: str | None) -> tuple[str, Path]:
@@ -594,22 +587,24 @@ def build_source(name: str, source: str, compiler: str | None = None) -> Path:
 def _trouble(exc: OSError, so: Path) -> tuple[str, str, type[HeliSymError]]:
     """Why the cache could not take ``so`` (never a temporary name), what to do, and the error if nothing else works.
 
-    A full file system or quota (ENOSPC, EDQUOT: of a write, or of the compiler's output,
-    :func:`heli_sym.compiler.disk_full`) fails the run (exit 1), like a full disk under any output.
+    A full file system or quota (of a write, or in the compiler's output: :func:`heli_sym.compiler.disk_full`)
+    fails the run (exit 1) like a full disk under any output; a cache folder that cannot be made is named as
+    ``HELI_SYM_CACHE`` set it, with what is in its way (:func:`heli_sym.fileio.folder_problem`).
     """
     where = exc.strerror if isinstance(exc, _CacheUnwritable) else f"{so}: {exc.strerror or exc}"
     if exc.errno in (errno.ENOSPC, errno.EDQUOT):
         return f"compile cache full ({where})", "free space there or set HELI_SYM_CACHE to a folder with room", OutputError
-    kind = "not writable" if isinstance(exc, _CacheUnwritable) else "not usable"
-    return f"compile cache {kind} ({where})", "set HELI_SYM_CACHE to a writable folder", HeliSymError
+    if not isinstance(exc, _CacheUnwritable):
+        return f"compile cache not usable ({where})", "set HELI_SYM_CACHE to a writable folder", HeliSymError
+    folder, problem = so.parent, folder_problem(so.parent) or where
+    named = f"HELI_SYM_CACHE={folder}" if os.environ.get("HELI_SYM_CACHE") and folder == cache_dir() else str(folder)
+    problem = named + problem[len(str(folder)):] if problem.startswith(str(folder)) else f"{named}: {problem}"
+    return f"compile cache not writable ({problem})", "set HELI_SYM_CACHE to a writable folder", HeliSymError
 
 
 def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | None) -> tuple[ca.Function, Path | None]:
     """Load ``src``'s library from the cache, building it first when needed (see :func:`compile_function`)."""
     compiler, so = _target(name, src, compiler)
-    # concurrent builders in other processes (campaign workers) need no lock: each builds in its
-    # own temporary folder and renames complete files into place, so a loaded library is always
-    # whole; threads of this process wait for one build (_ensure_built)
     try:
         _ensure_built(name, compiler, so, src)
         try:

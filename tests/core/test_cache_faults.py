@@ -6,13 +6,16 @@ the C backend stays C, one line says so.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import casadi as ca
@@ -158,3 +161,92 @@ def test_a_file_where_the_cache_folder_goes_is_named_in_one_line(tmp_path, monke
     assert named in err[0] and "File exists" not in err[0] and "set HELI_SYM_CACHE to a writable folder" in err[0]
     assert jit.backend_of(fn) == "c" and abs(_value(fn) - EXPECTED) < 1e-12
     assert blocker.read_text() == "a file"
+
+
+SHARED = """
+import sys
+from heli_sym import jit, locks
+locks.WAIT_NOTE_S = 0.2  # the line early: the compile here is short
+import casadi as ca
+x = ca.SX.sym("x", 3)
+fn = jit.compile_function(ca.Function("shared_tiny", [x], [ca.sin(x) * 2 + x[0]]))
+print(jit.backend_of(fn), float(fn([0.1, 0.2, 0.3])[1]))
+"""
+
+
+@pytest.fixture
+def shared(tmp_path):
+    """``(start, log)``: ``start(**env)`` runs :data:`SHARED` on a fresh cache with a compiler wrapper that logs
+    its pid per call and, with ``$CC_GO`` set, compiles once that file exists; what is left running is killed."""
+    cache, log, wrapper = tmp_path / "cache", tmp_path / "cc.log", tmp_path / "cc-counting"
+    wrapper.write_text(f'''#!/bin/sh
+echo $$ >> "{log}"
+if [ -n "$CC_GO" ]; then while [ ! -e "$CC_GO" ]; do sleep 0.05; done; fi
+exec {jit.find_compiler()} "$@"
+''')
+    wrapper.chmod(0o755)
+    started: list[subprocess.Popen] = []
+
+    def start(**env: str) -> subprocess.Popen:
+        full = {**os.environ, "PYTHONPATH": str(ROOT), "HELI_SYM_CACHE": str(cache), "CC": str(wrapper)}
+        full.pop("CC_GO", None)
+        started.append(subprocess.Popen([sys.executable, "-c", SHARED], stdout=subprocess.PIPE,
+                                        stderr=subprocess.PIPE, text=True, env={**full, **env}))
+        return started[-1]
+
+    yield start, log
+    for proc in started:  # a failed test must not leave a process waiting for its go
+        proc.kill()
+        proc.communicate()
+    for pid in (log.read_text().split() if log.exists() else []):  # the wrappers run in sessions of their own
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(int(pid), signal.SIGKILL)
+
+
+def _first_call(log: Path, proc: subprocess.Popen) -> str:
+    """The pid of the first compiler call ``proc`` makes."""
+    while not log.exists() or not log.read_text().split():
+        if proc.poll() is not None:
+            pytest.fail(f"exit {proc.returncode} before compiling: {proc.communicate()}")
+        threading.Event().wait(0.02)
+    return log.read_text().split()[0]
+
+
+WAITING = "heli-sym: waiting for another heli-sym process compiling shared_tiny"
+
+
+@needs_cc
+def test_processes_sharing_an_empty_cache_compile_a_library_once(tmp_path, shared):
+    """Each process compiled the same library; now the second waits for the first's lock and loads its build."""
+    start, log = shared
+    go = tmp_path / "go"
+    first = start(CC_GO=str(go))
+    _first_call(log, first)  # the first compiles, holding the lock (its compiler waits for the go)
+    second = start()
+    assert second.stderr.readline().strip() == WAITING  # the second waits, it does not compile
+    go.touch()
+    outs = [p.communicate(timeout=300) for p in (first, second)]
+    assert [p.returncode for p in (first, second)] == [0, 0], outs
+    assert len(log.read_text().split()) == 1  # one compile for two processes
+    assert outs[0][0] == outs[1][0] and outs[0][0].split()[0] == "c"
+    assert outs[0][1] == "" and outs[1][1] == ""  # nothing more than the waiting line
+    cache = tmp_path / "cache"
+    (so,) = cache.glob("*.so")
+    assert sorted(p.name for p in cache.iterdir()) == [so.name, so.name + ".sha256"]  # no lock file left
+
+
+@needs_cc
+def test_a_compiling_process_that_is_killed_blocks_no_other(tmp_path, shared):
+    """flock goes with its holder: the waiter compiles the library itself, at once."""
+    start, log = shared
+    first = start(CC_GO=str(tmp_path / "never"))
+    _first_call(log, first)
+    second = start()
+    assert second.stderr.readline().strip() == WAITING
+    first.kill()
+    first.communicate(timeout=60)
+    out, err = second.communicate(timeout=300)
+    assert second.returncode == 0, err
+    assert out.split()[0] == "c" and abs(float(out.split()[1]) - EXPECTED) < 1e-12
+    assert len(log.read_text().split()) == 2  # compiled by the second, once the first was gone
+    assert "Traceback" not in err and jit.entry_state(next((tmp_path / "cache").glob("*.so"))) == "ok"
