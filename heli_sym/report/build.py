@@ -56,7 +56,9 @@ Atomicity
 Everything is built in a temporary directory next to ``out_dir`` and moved
 into place at the end (``verification.html`` last); if the build is
 interrupted or fails, ``out_dir`` keeps what it had and the temporary
-directory is removed.
+directory is removed.  Two reports finishing into one ``out_dir`` at once
+install one after the other (a lock file in it while they do), so it holds
+one whole report, never files of both.
 """
 
 from __future__ import annotations
@@ -80,6 +82,7 @@ from heli_sym._validate import seed as check_seed
 from heli_sym.conventions import PAPER_TITLE
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
+from heli_sym.locks import entry_lock
 from heli_sym.report.constants import CONVENTIONS, DURATIONS, PAPER_CONTROLLERS, QUICK_DURATIONS
 from heli_sym.report.context import FIG_DIR, Context, error_message
 from heli_sym.report.jsonable import jsonable
@@ -179,13 +182,21 @@ def _render_html(ctx: Context, sections: list[dict[str, Any]], summary: dict[str
                       date=ctx.provenance["date_utc"], commit=ctx.provenance["git"]["commit"])
 
 
+#: The lock file in ``--out`` while a report is installed there (:func:`_install`; removed after).
+_LOCK_NAME = ".heli-sym-report.lock"
+#: Seconds an install waits for another one into the same folder (a few renames: a holder this slow is stuck).
+_INSTALL_WAIT_S = 60.0
+
+
 def _install(build_dir: Path, out: Path) -> None:
     """Move the built report into ``out`` whole or not at all: JSON, figures, then the HTML (last: complete).
 
     A folder where one of the report's files goes (or a file where its figures folder
     goes) fails before anything moves, naming it.  The previous report's entries are
     moved aside into ``build_dir`` first and put back if a later move fails (or a
-    Ctrl-C / SIGTERM lands between two), so ``out`` never mixes two reports.
+    Ctrl-C / SIGTERM lands between two), so ``out`` never mixes two reports.  Two
+    reports installing into one ``out`` at once take turns (:func:`heli_sym.locks.entry_lock`
+    on :data:`_LOCK_NAME`): the later one's report is what stays, whole.
 
     Raises
     ------
@@ -194,6 +205,19 @@ def _install(build_dir: Path, out: Path) -> None:
     """
     made = [q for q in (out, *out.parents) if not q.exists()]
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        with entry_lock(out / _LOCK_NAME, f"waiting for another heli-sym report installing into {out}",
+                        _INSTALL_WAIT_S):
+            _move_in(build_dir, out)
+    except BaseException:
+        for folder in made:  # deepest first: only the folders this install made, and only when empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+
+
+def _move_in(build_dir: Path, out: Path) -> None:
+    """:func:`_install`'s moves into the existing ``out``: every old entry set aside, put back on a failure."""
     names = (JSON_NAME, FIG_DIR, HTML_NAME)  # every one set aside, so a report without figures leaves no old ones
     for name in names:
         dest = out / name
@@ -230,9 +254,6 @@ def _install(build_dir: Path, out: Path) -> None:
                         dest.unlink()
                 if os.path.lexists(aside / name):
                     os.replace(aside / name, dest)
-        for folder in made:  # deepest first: only the folders this install made, and only when empty
-            with contextlib.suppress(OSError):
-                folder.rmdir()
         raise
 
 
