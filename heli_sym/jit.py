@@ -15,8 +15,8 @@ sharing the cache compile a library once: the others wait for its lock and load 
 
 The same folder and the same rule of trust hold other derived artefacts (e.g. the
 serialised CasADi Functions of :func:`heli_sym.model.derivation.derive_terms`):
-:func:`content_hash` names an entry, :func:`write_cached` installs it with its
-checksum file last, :func:`read_cached` returns its bytes only when they match.
+:func:`content_hash` names an entry, :mod:`heli_sym.disk_cache` installs it with its
+checksum file last and returns its bytes only when they match.
 """
 
 from __future__ import annotations
@@ -26,8 +26,6 @@ import errno
 import hashlib
 import os
 import shutil
-import stat
-import sys
 import tempfile
 import threading
 from pathlib import Path
@@ -36,19 +34,19 @@ import casadi as ca
 
 from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.compiler import compile_timeout, disk_full, run_compiler
+from heli_sym.disk_cache import file_digest, install_entry, recorded_digest
 from heli_sym.errors import CompileError, HeliSymError, OutputError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.locks import entry_lock, lock_path
+from heli_sym.progress import note
 
 __all__ = [
     "BACKENDS",
     "CFLAGS",
     "compile_to_library",
-    "read_entry",
     "CompileError",
     "cache_dir",
     "find_compiler",
-    "note",
     "resolve_backend",
     "generate_source",
     "source_hash",
@@ -58,12 +56,9 @@ __all__ = [
     "build_source",
     "source_library_path",
     "is_cached",
-    "checksum_path",
     "entry_state",
     "backend_of",
     "content_hash",
-    "read_cached",
-    "write_cached",
 ]
 
 BACKENDS = ("auto", "c", "casadi")
@@ -72,7 +67,6 @@ BACKENDS = ("auto", "c", "casadi")
 #: virtual machine does (clang contracts within an expression by default, which on a processor with
 #: FMA, e.g. arm64, changes the last bits; GCC's ISO C mode contracts nothing already).
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-ffp-contract=off")
-_NOTED: set[str] = set()
 
 
 def cache_dir() -> Path:
@@ -115,19 +109,6 @@ def _no_compiler() -> str:
         return (f"no C compiler found: CC={os.environ['CC']!r} is not an executable on PATH (CC names the "
                 "compiler alone, without flags; unset CC to use cc, gcc or clang)")
     return "no C compiler found (cc, gcc or clang, or set CC)"
-
-
-def note(message: str) -> None:
-    """Print a one-line note to stderr once per process.
-
-    Parameters
-    ----------
-    message : str
-        The note, printed as ``heli-sym: <message>``; a message already printed is skipped.
-    """
-    if message not in _NOTED:
-        _NOTED.add(message)
-        print(f"heli-sym: {message}", file=sys.stderr)
 
 
 def resolve_backend(backend: str) -> str:
@@ -256,54 +237,6 @@ def source_library_path(name: str, source: str, compiler: str | None = None) -> 
     return cache_dir() / f"{name}_{source_hash(source, compiler)[:20]}.so"
 
 
-def read_entry(path: Path) -> bytes:
-    """The bytes of the cache file ``path``, which must be a regular file.
-
-    Opened without blocking and checked on the open descriptor, so a FIFO or a device
-    where an entry belongs (a damaged cache) is an ``OSError``, never a read that waits
-    forever.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        The file to read.
-
-    Returns
-    -------
-    bytes
-
-    Raises
-    ------
-    OSError
-        Missing, unreadable, or not a regular file (``EINVAL``, naming ``path``).
-    """
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    with os.fdopen(fd, "rb") as fh:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise OSError(errno.EINVAL, "not a regular file", str(path))
-        return fh.read()
-
-
-def _digest(path: Path) -> str:
-    return hashlib.sha256(read_entry(path)).hexdigest()
-
-
-def checksum_path(so: Path) -> Path:
-    """The file holding the SHA-256 of a cached library, written after a complete build.
-
-    Parameters
-    ----------
-    so : pathlib.Path
-        The cache entry (library or other artefact).
-
-    Returns
-    -------
-    pathlib.Path
-        ``so`` with ``.sha256`` appended to its name.
-    """
-    return so.with_name(so.name + ".sha256")
-
-
 def entry_state(so: Path) -> str:
     """``"ok"``, ``"missing"`` or why the cache entry ``so`` cannot be trusted.
 
@@ -323,22 +256,14 @@ def entry_state(so: Path) -> str:
     """
     if not so.exists():
         return "missing"
-    recorded = _recorded(so)
+    recorded = recorded_digest(so)
     if recorded is None:
         return "has no checksum"
     try:
-        actual = _digest(so)
+        actual = file_digest(so)
     except OSError as exc:
         return f"cannot be read ({exc.strerror or exc})"
     return "ok" if actual == recorded else "fails its checksum"
-
-
-def _recorded(path: Path) -> str | None:
-    """The SHA-256 recorded beside a cache entry, or None when its checksum file cannot be read."""
-    try:
-        return read_entry(checksum_path(path)).decode("ascii").strip()
-    except (OSError, UnicodeDecodeError):
-        return None
 
 
 class _CacheUnwritable(OSError):
@@ -369,82 +294,7 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         if not tmp_so.is_file():  # e.g. CC=/bin/true: "success" without a library
             raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
                                "check the compiler (CC) or run with --backend casadi")
-        _install(tmp_so, so)
-
-
-def _install(tmp_file: Path, dest: Path) -> None:
-    """Move a complete ``tmp_file`` (in the cache folder) to ``dest``, then its checksum file.
-
-    The entry first, its checksum last: an entry whose checksum is missing or does not
-    match (a write cut short, a concurrent writer) is rebuilt, never used.
-    """
-    tmp_sum = tmp_file.with_name(tmp_file.name + ".sha256")
-    tmp_sum.write_text(_digest(tmp_file) + "\n")
-    for target in (dest, checksum_path(dest)):  # a folder where an entry goes (a damaged cache): ours, cleared
-        if target.is_dir() and not target.is_symlink():
-            note(f"cache entry {target} is a folder: replacing it")
-            shutil.rmtree(target)
-    os.replace(tmp_file, dest)
-    os.replace(tmp_sum, checksum_path(dest))
-
-
-def write_cached(path: Path, data: bytes) -> bool:
-    """Install ``data`` as the cache entry ``path`` (atomically, its checksum file last).
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        The entry, in :func:`cache_dir`.
-    data : bytes
-        Its content.
-
-    Returns
-    -------
-    bool
-        False when the cache folder cannot be written (nothing is left behind; the
-        caller goes on without the cache).
-    """
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        sweep_stale(path.parent)
-        with tempfile.TemporaryDirectory(dir=path.parent, prefix=temp_prefix("write")) as tmp:
-            tmp_file = Path(tmp) / path.name
-            tmp_file.write_bytes(data)
-            _install(tmp_file, path)
-    except OSError:
-        return False
-    return True
-
-
-def read_cached(path: Path, what: str = "cached") -> bytes | None:
-    """The bytes of the cache entry ``path`` when its checksum matches, else None.
-
-    A missing entry is None silently; one that fails its checksum (or has none, or
-    cannot be read) is None with one line on stderr saying it is rebuilt.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        The entry, in :func:`cache_dir`.
-    what : str, default "cached"
-        How the line names the entry (for example "cached report section 'derivations'").
-
-    Returns
-    -------
-    bytes or None
-    """
-    try:
-        data = read_entry(path)
-    except (FileNotFoundError, NotADirectoryError):  # no entry; or the cache folder is a file (noted on writing)
-        return None
-    except OSError as exc:
-        note(f"{what} {path} cannot be read ({exc.strerror or exc}): computing it afresh")
-        return None
-    recorded = _recorded(path) or ""
-    if hashlib.sha256(data).hexdigest() != recorded:
-        note(f"{what} {path} {'fails its checksum' if recorded else 'has no checksum'}: rebuilding it")
-        return None
-    return data
+        install_entry(tmp_so, so)
 
 
 def compile_function(fn: ca.Function, compiler: str | None = None) -> ca.Function:

@@ -15,7 +15,7 @@ import threading
 import time
 from typing import Any, TextIO
 
-__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar"]
+__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar", "note"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
 DELAY_S = 2.0
@@ -24,6 +24,23 @@ TICK_S = 5.0
 #: No :class:`Ticker` line at all (set by a command's ``--quiet``: the tickers of compiles and flights
 #: deep in the library cannot be handed the flag).
 SILENT = False
+
+
+#: The notes :func:`note` has printed in this process (each is printed once).
+_NOTED: set[str] = set()
+
+
+def note(message: str) -> None:
+    """Print a one-line note to stderr once per process.
+
+    Parameters
+    ----------
+    message : str
+        The note, printed as ``heli-sym: <message>``; a message already printed is skipped.
+    """
+    if message not in _NOTED:
+        _NOTED.add(message)
+        print(f"heli-sym: {message}", file=sys.stderr)
 
 
 def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:

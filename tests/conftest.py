@@ -15,7 +15,7 @@ import os
 
 import pytest
 
-from heli_sym import jit
+from heli_sym import jit, progress
 
 
 NO_CC_REQUIRED = "a C compiler is required here (HELI_SYM_REQUIRE_CC=1) and none was found"
@@ -49,7 +49,7 @@ def pytest_runtest_setup(item):
 def no_compiler(monkeypatch):
     """Make heli-sym find no C compiler (and print its fallback note again)."""
     monkeypatch.setenv("CC", "")
-    monkeypatch.setattr(jit, "_NOTED", set())  # the fallback note is printed once per process
+    monkeypatch.setattr(progress, "_NOTED", set())  # the fallback note is printed once per process
 
 
 @pytest.fixture(scope="module")

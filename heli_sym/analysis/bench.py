@@ -45,6 +45,7 @@ import numpy as np
 
 from heli_sym import jit
 from heli_sym.analysis import numpy_loop
+from heli_sym.progress import note
 
 __all__ = ["TARGETS", "MPC_TARGETS", "MPC_SAMPLES", "run_benchmarks", "CAMPAIGN_TARGETS", "format_report", "WIDTH",
            "bench_document", "missed_targets", "STAGES", "wind_table_figures"]
@@ -359,7 +360,7 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
     compiler = jit.find_compiler()
     have_cc = compiler is not None
     if not have_cc:
-        jit.note("no C compiler found (cc/gcc/clang or $CC): the C rows of the benchmark are n/a")
+        note("no C compiler found (cc/gcc/clang or $CC): the C rows of the benchmark are n/a")
     res: dict[str, Any] = {
         "quick": bool(quick),
         "environment": {"python": platform.python_version(), "casadi": ca.__version__, "numpy": np.__version__,

@@ -83,12 +83,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from heli_sym import __version__, jit
+from heli_sym import __version__, disk_cache, jit
 from heli_sym._validate import workers as check_workers
 from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_space
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
 from heli_sym.errors import ConfigError, SimulationError
-from heli_sym.progress import Ticker
+from heli_sym.progress import Ticker, note
 
 __all__ = ["DIVERGED_PENALTY", "WITHIN", "CACHE_VERSION", "COLUMNS", "reproduce", "fly", "fly_batch", "cells_distance",
            "flight_cache_dir", "format_study"]
@@ -260,7 +260,7 @@ class _Flights:
         if not self.use_cache:
             return None
         path = self.dir / f"{key}.json"
-        data = jit.read_cached(path, "cached flight")  # checksummed: a damaged record is flown again
+        data = disk_cache.read_cached(path, "cached flight")  # checksummed: a damaged record is flown again
         if data is None:
             return None
         try:
@@ -268,7 +268,7 @@ class _Flights:
         except ValueError:
             rec = None
         if not _is_record(rec):
-            jit.note(f"cached flight {path} is not a flight record: flying it again")
+            note(f"cached flight {path} is not a flight record: flying it again")
             return None
         self.memo[key] = rec
         self.cached += 1
@@ -279,7 +279,7 @@ class _Flights:
         self.flown += 1
         if self.use_cache:
             # the record, then its checksum; a read-only cache only costs speed
-            jit.write_cached(self.dir / f"{key}.json", (json.dumps(rec) + "\n").encode("utf-8"))
+            disk_cache.write_cached(self.dir / f"{key}.json", (json.dumps(rec) + "\n").encode("utf-8"))
 
     def run(self, specs: dict[str, dict[str, Any]], label: str) -> None:
         """Fly every spec not in the memo or the disk cache."""

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 
-from heli_sym import jit
+from heli_sym import jit, progress
 from heli_sym._validate import MAX_WORKERS, integer
 from heli_sym._validate import seed as check_seed
 from heli_sym._validate import workers as check_workers
@@ -184,7 +184,7 @@ def cap_workers(prep: dict[str, Any], n_tasks: int) -> dict[str, Any]:
     capped = max(1, min(asked, n_tasks, cores))
     if capped != asked:
         why = f"{n_tasks} runs" if n_tasks <= cores else f"{cores} cores"
-        jit.note(f"note: using {capped} workers instead of {asked} ({why})")
+        progress.note(f"note: using {capped} workers instead of {asked} ({why})")
         prep["workers"] = capped
     return prep
 

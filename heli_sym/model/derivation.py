@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from heli_sym import jit
+from heli_sym import disk_cache, jit, progress
 from heli_sym.errors import ParameterError
 from heli_sym.model.plant import (
     CASADI,
@@ -484,15 +484,15 @@ def derive_terms(params: HelicopterParams | None = None) -> DerivedTerms:
     except OSError:  # the package's source cannot be read (e.g. a zip import): no cache
         path = None
     if path is not None:
-        data = jit.read_cached(path)
+        data = disk_cache.read_cached(path)
         fns = _unpack(data) if data is not None else None
         if data is not None and fns is None:
-            jit.note(f"cached {path} is not a derivation of this version: rebuilding it")
+            progress.note(f"cached {path} is not a derivation of this version: rebuilding it")
         if fns is not None:
             return DerivedTerms(params, **fns, source="cache")
     terms = _derive(params)
     if path is not None:
-        jit.write_cached(path, _pack(terms))
+        disk_cache.write_cached(path, _pack(terms))
     return terms
 
 
@@ -511,7 +511,7 @@ def export_terms(params: HelicopterParams) -> dict[str, Any] | None:
     """
     derive_terms(params)
     path = terms_cache_path(params)
-    data = jit.read_cached(path)
+    data = disk_cache.read_cached(path)
     return None if data is None else {"file": path.name, "data": data}
 
 
@@ -539,7 +539,7 @@ def import_terms(params: HelicopterParams, shipped: dict[str, Any]) -> bool:
     data = shipped.get("data")
     if shipped.get("file") != path.name or not isinstance(data, bytes) or _unpack(data) is None:
         return False
-    return jit.write_cached(path, data)
+    return disk_cache.write_cached(path, data)
 
 
 def _derive(params: HelicopterParams) -> DerivedTerms:
@@ -624,7 +624,7 @@ def sympy_forms(params: HelicopterParams) -> dict[str, Any]:
         path: Path | None = forms_cache_path()
     except OSError:  # the package's source cannot be read: no cache
         path = None
-    data = jit.read_cached(path) if path is not None else None
+    data = disk_cache.read_cached(path) if path is not None else None
     if data is not None:
         try:
             forms = pickle.loads(data)
@@ -632,10 +632,10 @@ def sympy_forms(params: HelicopterParams) -> dict[str, Any]:
                 raise ValueError("format")
             return {**forms, "ext": extended_system(symparams, SYMPY)}  # type: ignore[arg-type]
         except Exception:  # noqa: BLE001 - anything unreadable is derived again
-            jit.note(f"cached {path} is not a sympy derivation of this version: rebuilding it")
+            progress.note(f"cached {path} is not a sympy derivation of this version: rebuilding it")
     forms = _sympy_forms(symparams)
     if path is not None:
-        jit.write_cached(path, pickle.dumps({**{k: v for k, v in forms.items() if k != "ext"},
+        disk_cache.write_cached(path, pickle.dumps({**{k: v for k, v in forms.items() if k != "ext"},
                                              "format": _FORMS_FORMAT}, protocol=4))
     return forms
 

@@ -9,7 +9,7 @@ SHA-256 of all of these, so a changed input always misses; an unchanged report
 is rebuilt from the cache in seconds.
 
 The entries live in ``heli_sym.jit.cache_dir() / "report"`` and are written and
-read by :func:`heli_sym.jit.write_cached` / :func:`heli_sym.jit.read_cached`, the
+read by :func:`heli_sym.disk_cache.write_cached` / :func:`heli_sym.disk_cache.read_cached`, the
 compile cache's own discipline: a checksum beside every entry, an entry that
 fails it (truncated, overwritten) is rebuilt with one line on stderr, never used.
 A section that reports errors is not stored (an error may be passing: a full
@@ -30,7 +30,7 @@ from importlib import metadata
 from pathlib import Path, PurePosixPath
 from typing import Any, Callable
 
-from heli_sym import jit
+from heli_sym import disk_cache, jit, progress
 
 __all__ = ["CACHE_VERSION", "KEEP", "LIBRARIES", "cache_folder", "package_hash", "inputs_fingerprint", "section_key", "entry_path",
            "cached_section"]
@@ -206,7 +206,7 @@ def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: 
         return compute(), False
     key = section_key(name, seed, quick)
     path = entry_path(name, seed, quick)
-    blob = jit.read_cached(path, f"cached report section {name!r}")
+    blob = disk_cache.read_cached(path, f"cached report section {name!r}")
     if blob is not None:
         try:
             rec = pickle.loads(blob)
@@ -215,7 +215,7 @@ def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: 
         except Exception:  # noqa: BLE001 - a checksummed entry of an older layout: rebuilt
             why = "cannot be read"
         if why:
-            jit.note(f"cached report section {name!r} {path} {why}: rebuilding it")
+            progress.note(f"cached report section {name!r} {path} {why}: rebuilding it")
         else:
             for rel, content in files.items():
                 target = build_dir / rel
@@ -232,7 +232,7 @@ def cached_section(name: str, seed: int, quick: bool, build_dir: Path, compute: 
             pickle.dump({"section": name, "key": key, "result": result, "files": files}, buf, protocol=4)
         except Exception:  # noqa: BLE001 - a result that cannot be pickled is simply not cached
             return result, False
-        if jit.write_cached(path, buf.getvalue()):
+        if disk_cache.write_cached(path, buf.getvalue()):
             _prune(name)
     return result, False
 
@@ -264,7 +264,7 @@ def _prune(name: str) -> None:
         except OSError:
             pass
     for _, p in sorted(entries, reverse=True)[KEEP:]:
-        for f in (p, jit.checksum_path(p)):
+        for f in (p, disk_cache.checksum_path(p)):
             try:
                 f.unlink()
             except OSError:

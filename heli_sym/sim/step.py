@@ -43,7 +43,7 @@ from typing import Any
 import casadi as ca
 import jinja2
 
-from heli_sym import jit
+from heli_sym import disk_cache, jit
 from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.control.base import N_DHAT, Controller
 from heli_sym.conventions import H
@@ -304,7 +304,7 @@ def chunk_function(controller: Controller, scenario: Scenario, terms: tuple[str,
         if backend == "c":
             fn, so = jit.compile_source(*chunk_source(step, chunk), fallback=fn)
         if backend == "c" and so is not None:  # nothing to ship when the cache fell back to the VM
-            ARTEFACTS[key] = {"name": fn.name(), "file": so.name, "sha256": _sha256(jit.read_entry(so)),
+            ARTEFACTS[key] = {"name": fn.name(), "file": so.name, "sha256": _sha256(disk_cache.read_entry(so)),
                               "key": _key_digest(key), "path": str(so)}  # (the cache, or this process's own folder)
         CHUNK_MEMO[key] = fn
     return CHUNK_MEMO[key]
@@ -332,7 +332,7 @@ def chunk_artefact(controller: Controller, scenario: Scenario, terms: tuple[str,
         return None
     out: dict[str, Any] = {k: v for k, v in art.items() if k != "path"}  # a path means nothing elsewhere
     if with_data:
-        out["data"] = jit.read_entry(Path(art["path"]))
+        out["data"] = disk_cache.read_entry(Path(art["path"]))
     return out
 
 
@@ -371,12 +371,12 @@ def load_chunk_artefact(controller: Controller, scenario: Scenario, terms: tuple
     data = artefact.get("data")
     if path.exists():
         try:
-            if _sha256(jit.read_entry(path)) != artefact.get("sha256"):
+            if _sha256(disk_cache.read_entry(path)) != artefact.get("sha256"):
                 return False
         except OSError:  # a folder or a FIFO where the library belongs: build it instead
             return False
     elif isinstance(data, bytes) and _sha256(data) == artefact.get("sha256"):
-        if not jit.write_cached(path, data):  # atomic, its checksum file last: never half-written in the cache
+        if not disk_cache.write_cached(path, data):  # atomic, its checksum file last: never half-written in the cache
             return False
     else:
         return False

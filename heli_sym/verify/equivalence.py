@@ -179,10 +179,11 @@ def _c_test_cache(key: str) -> Path:
 def _cached_c_test(key: str) -> dict[str, Any] | None:
     """The recorded ``make check`` result of an export with exactly these files and this compiler, if any.
 
-    Trusted only with its checksum (:func:`heli_sym.jit.read_cached`) and the shape of a result
+    Trusted only with its checksum (:func:`heli_sym.disk_cache.read_cached`) and the shape of a result
     (``status`` and ``detail`` strings): a damaged record runs the test again.
     """
-    from heli_sym.jit import note, read_cached
+    from heli_sym.disk_cache import read_cached
+    from heli_sym.progress import note
 
     data = read_cached(_c_test_cache(key), "cached C test result")
     if data is None:
@@ -198,7 +199,7 @@ def _cached_c_test(key: str) -> dict[str, Any] | None:
 
 
 def _store_c_test(key: str, result: dict[str, Any]) -> None:
-    from heli_sym.jit import write_cached
+    from heli_sym.disk_cache import write_cached
 
     # the record, then its checksum; a read-only cache only costs the next run a rebuild
     write_cached(_c_test_cache(key), json.dumps(result, sort_keys=True).encode("utf-8"))

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from heli_sym import disk_cache, progress
 from heli_sym.analysis import reproduce as rp
 from heli_sym.analysis.reproduce_space import load_space
 from heli_sym.cli import main
@@ -130,17 +131,17 @@ def test_damaged_flight_records_are_flown_again_with_one_line(study, monkeypatch
     cache = tmp_path / "cache"
     shutil.copytree(study["dir"] / "cache", cache)
     monkeypatch.setattr(rp, "flight_cache_dir", lambda: cache)
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     entries = sorted(p for p in cache.glob("*.json"))
     assert len(entries) == 4 * 3 * len(SEEDS) and all(jit.entry_state(p) == "ok" for p in entries)
     entries[0].write_text(entries[0].read_text().replace("1", "7"))  # parses, but is not what was flown
-    assert jit.write_cached(entries[1], b'{"status": "ok"}')  # trusted bytes, not a flight record
+    assert disk_cache.write_cached(entries[1], b'{"status": "ok"}')  # trusted bytes, not a flight record
     rec = json.loads(entries[2].read_text())
     rec["sums"] = [[str(v) for v in row] for row in rec["sums"]]  # numbers as strings: a TypeError traceback
-    assert jit.write_cached(entries[2], json.dumps(rec).encode())
+    assert disk_cache.write_cached(entries[2], json.dumps(rec).encode())
     rec = json.loads(entries[3].read_text())
     rec["sums"] = [row[:5] for row in rec["sums"]]  # short rows: NaN distances, silently
-    assert jit.write_cached(entries[3], json.dumps(rec).encode())
+    assert disk_cache.write_cached(entries[3], json.dumps(rec).encode())
     capsys.readouterr()
     again = rp.reproduce(str(study["space"]), workers=1, backend="c", paper=study["paper"], progress=False)
     err = capsys.readouterr().err

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from heli_sym import jit
+from heli_sym import jit, progress
 from heli_sym.campaign import tasks
 from heli_sym.params import load_gains
 from heli_sym.sim import step
@@ -97,7 +97,7 @@ def test_a_chunk_built_outside_an_unusable_cache_is_shipped_from_where_it_was_bu
     monkeypatch.setenv("HELI_SYM_CACHE", str(blocker))
     monkeypatch.setattr(step, "CHUNK_MEMO", {})
     monkeypatch.setattr(step, "ARTEFACTS", {})
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     rec = tasks.warm_task(_spec(return_artefact=True))
     assert rec["error"] is None, rec["error"]
     art = rec["artefact"]

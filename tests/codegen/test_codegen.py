@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from heli_sym import jit
+from heli_sym import jit, progress
 from heli_sym.codegen import controller as codegen_controller
 from heli_sym.codegen import export as codegen
 from heli_sym.control.registry import get_controller
@@ -154,7 +154,7 @@ def test_changed_model_changes_the_cache_key():
 
 def test_no_compiler_falls_back_to_the_vm_with_one_line(monkeypatch, capsys):
     monkeypatch.setenv("CC", "")
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     assert jit.find_compiler() is None
     assert jit.resolve_backend("auto") == "casadi"
     assert jit.resolve_backend("auto") == "casadi"

@@ -21,7 +21,7 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from heli_sym import jit
+from heli_sym import jit, progress
 from heli_sym.errors import OutputError
 
 needs_cc = pytest.mark.needs_cc
@@ -45,7 +45,7 @@ def cache(tmp_path, monkeypatch):
     """A fresh HELI_SYM_CACHE, notes printed again."""
     folder = tmp_path / "cache"
     monkeypatch.setenv("HELI_SYM_CACHE", str(folder))
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     return folder
 
 
@@ -146,7 +146,7 @@ def test_a_file_where_the_cache_folder_goes_is_named_in_one_line(tmp_path, monke
     """``HELI_SYM_CACHE`` naming a file said only "File exists"."""
     blocker = tmp_path / "blocker"
     blocker.write_text("a file")
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     if where == "the default cache's parent":
         monkeypatch.delenv("HELI_SYM_CACHE", raising=False)
         monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))

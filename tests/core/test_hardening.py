@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from heli_sym import cli, jit
+from heli_sym import cli, progress
 from heli_sym.sim import step
 
 UNWRITABLE_REASON = ("cli.main catches HeliSymError only: an OSError from an output path (atomic_write_bytes / "
@@ -385,7 +385,7 @@ def test_missing_compiler_with_backend_c_is_a_usage_error(no_compiler, capsys):
 
 def test_compiler_that_is_not_on_path_falls_back(monkeypatch, capsys):
     monkeypatch.setenv("CC", "/nonexistent/bin/cc")
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     code, _, err = run(capsys, ["simulate", "--duration", "0.2"])
     assert code == 0
     assert_one_line(err, "no C compiler found: CC='/nonexistent/bin/cc' is not an executable.*virtual machine")
@@ -587,7 +587,7 @@ def test_a_cache_folder_that_is_a_file_is_one_note(tmp_path, capsys, monkeypatch
     blocker = tmp_path / "cache"
     blocker.write_text("")
     monkeypatch.setenv("HELI_SYM_CACHE", str(blocker))
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     monkeypatch.setattr(step, "CHUNK_MEMO", {})  # compiled afresh: the cache is looked at
     code, _, err = run(capsys, ["simulate", "--duration", "0.1"])
     assert code == 0

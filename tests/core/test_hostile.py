@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from heli_sym import jit
+from heli_sym import disk_cache, jit, progress
 
 ROOT = Path(__file__).resolve().parents[2]
 needs_cc = pytest.mark.needs_cc
@@ -68,7 +68,7 @@ def test_a_damaged_cache_entry_is_rebuilt_with_one_line(tmp_path, damage):
     first = run_tiny(tmp_path)
     assert first.returncode == 0 and first.stderr == "", first.stderr
     so = the_entry(tmp_path)
-    assert jit.checksum_path(so).read_text().strip() == hashlib.sha256(so.read_bytes()).hexdigest()
+    assert disk_cache.checksum_path(so).read_text().strip() == hashlib.sha256(so.read_bytes()).hexdigest()
     size = so.stat().st_size
     with open(so, "r+b") as fh:
         if damage == "truncate":
@@ -97,7 +97,7 @@ def test_a_fifo_or_folder_where_a_cache_entry_goes_is_replaced_not_waited_on(tmp
     first = run_tiny(tmp_path)
     assert first.returncode == 0, first.stderr
     so = the_entry(tmp_path)
-    target = so if which == "library" else jit.checksum_path(so)
+    target = so if which == "library" else disk_cache.checksum_path(so)
     target.unlink()
     if kind == "fifo":
         os.mkfifo(target)
@@ -106,7 +106,7 @@ def test_a_fifo_or_folder_where_a_cache_entry_goes_is_replaced_not_waited_on(tmp
     again = run_tiny(tmp_path)  # timeout=60 in run_tiny: a blocked open fails the test
     assert again.returncode == 0 and "Traceback" not in again.stderr, again.stderr
     assert again.stdout == first.stdout  # compiled, the same value
-    assert jit.entry_state(so) == "ok" and so.is_file() and jit.checksum_path(so).is_file()  # repaired
+    assert jit.entry_state(so) == "ok" and so.is_file() and disk_cache.checksum_path(so).is_file()  # repaired
     third = run_tiny(tmp_path)
     assert third.returncode == 0 and third.stderr == ""
 
@@ -115,15 +115,15 @@ def test_read_entry_refuses_what_is_not_a_regular_file_without_blocking(tmp_path
     fifo = tmp_path / "entry"
     os.mkfifo(fifo)
     with pytest.raises(OSError, match="not a regular file"):
-        jit.read_entry(fifo)
-    assert jit.read_cached(fifo) is None
+        disk_cache.read_entry(fifo)
+    assert disk_cache.read_cached(fifo) is None
 
 
 @needs_cc
 def test_an_entry_without_checksum_is_rebuilt_not_loaded(tmp_path):
     assert run_tiny(tmp_path).returncode == 0
     so = the_entry(tmp_path)
-    jit.checksum_path(so).unlink()
+    disk_cache.checksum_path(so).unlink()
     so.write_bytes(b"\x7fELF not really")  # what a build cut short between the renames could leave
     again = run_tiny(tmp_path)
     assert again.returncode == 0 and "Traceback" not in again.stderr
@@ -154,7 +154,7 @@ def test_an_unwritable_cache_and_temporary_folder_fall_back_to_the_vm_with_one_l
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     monkeypatch.setenv("HELI_SYM_CACHE", str(blocker / "cache"))
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
 
     def no_temporary_folder():
         raise OSError(30, "Read-only file system", "/tmp")
@@ -345,7 +345,7 @@ def test_a_two_dimensional_grid_is_bounded_before_it_is_built(tmp_path):
 
 
 def test_workers_are_capped_to_runs_and_cores_with_one_note(capsys, monkeypatch):
-    jit._NOTED.clear()
+    progress._NOTED.clear()
     monkeypatch.setattr(campaign_arguments, "usable_cores", lambda: 2)
     prep = campaign_arguments.cap_workers({"workers": 64, "scheduler": None}, n_tasks=1)
     assert prep["workers"] == 1

@@ -11,7 +11,7 @@ import time
 import casadi as ca
 import pytest
 
-from heli_sym import fileio, jit
+from heli_sym import disk_cache, fileio, jit
 
 
 def _dead_pid() -> int:
@@ -55,7 +55,7 @@ def test_a_write_sweeps_its_own_folder(tmp_path):
     stale = sub / f".write-{_dead_pid()}-{fileio.host_digest()}-left"
     stale.mkdir()
     _old(stale)
-    assert jit.write_cached(sub / "entry.json", b"{}")
+    assert disk_cache.write_cached(sub / "entry.json", b"{}")
     assert not stale.exists() and (sub / "entry.json").read_bytes() == b"{}"
 
 

@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
-from heli_sym import jit
+from heli_sym import disk_cache, jit, progress
 from heli_sym.model import derivation
 from heli_sym.model.derivation import TERM_FUNCTIONS, derive_terms, terms_cache_path
 from heli_sym.params import HelicopterParams
@@ -54,10 +54,10 @@ def test_a_corrupt_entry_is_rebuilt_with_one_line(derived, damage, monkeypatch, 
     if damage == "bytes":
         path.write_bytes(good[: len(good) // 2])
     elif damage == "checksum":
-        jit.checksum_path(path).write_text("0" * 64 + "\n")
+        disk_cache.checksum_path(path).write_text("0" * 64 + "\n")
     else:  # a trusted file that is not a derivation of this format
-        assert jit.write_cached(path, b'{"format": "something else"}')
-    monkeypatch.setattr(jit, "_NOTED", set())
+        assert disk_cache.write_cached(path, b'{"format": "something else"}')
+    monkeypatch.setattr(progress, "_NOTED", set())
     terms = fresh_terms(P)
     err = capsys.readouterr().err.strip().splitlines()
     assert terms.source == "derived"
@@ -119,8 +119,8 @@ def test_sympy_forms_hit_equals_miss_and_rebuilds_a_corrupt_entry(private_cache,
         if damage == "bytes":
             path.write_bytes(good[:100])
         else:  # trusted bytes that do not unpickle to forms
-            assert jit.write_cached(path, b"not a pickle")
-        monkeypatch.setattr(jit, "_NOTED", set())
+            assert disk_cache.write_cached(path, b"not a pickle")
+        monkeypatch.setattr(progress, "_NOTED", set())
         capsys.readouterr()
         rebuilt = fresh_forms(P)
         err = [ln for ln in capsys.readouterr().err.splitlines() if "rebuilding" in ln]

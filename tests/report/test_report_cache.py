@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from heli_sym import disk_cache
 from heli_sym.report import build as report
 from heli_sym.report import cache
 
@@ -157,8 +158,6 @@ def _fake(name: str, key: str, files: dict | None = None, **over) -> bytes:
 def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: Path, tmp_path: Path,
                                                                   capsys: pytest.CaptureFixture) -> None:
     """Another section's entry copied over this one's name with its checksum was shown in its place."""
-    from heli_sym import jit
-
     key = cache.section_key("montecarlo", 0, True)
     blob = {"other section": _fake("assumptions", key), "other key": _fake("montecarlo", "0" * 64),
             "no result": _fake("montecarlo", key, result=[1, 2]),
@@ -166,7 +165,7 @@ def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: 
             "absolute file": _fake("montecarlo", key, files={str(tmp_path / "abs.txt"): b"x"})}[case]
     path = cache.entry_path("montecarlo", 0, True)
     path.parent.mkdir(parents=True)
-    assert jit.write_cached(path, blob)
+    assert disk_cache.write_cached(path, blob)
     calls = []
     build = tmp_path / "build"
     build.mkdir()

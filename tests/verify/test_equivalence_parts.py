@@ -28,7 +28,7 @@ import heli_sym.params as params
 import heli_sym.sim.disturbance as disturbance
 import heli_sym.sim.scenario as scenario
 import heli_sym.sim.step as simstep
-from heli_sym import jit
+from heli_sym import disk_cache, jit, progress
 from heli_sym.codegen import common
 from heli_sym.conventions import H
 from heli_sym.verify import equivalence as eq
@@ -260,17 +260,17 @@ def test_a_damaged_c_test_record_is_not_trusted(monkeypatch, tmp_path, capsys):
     from heli_sym import jit
 
     monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path))
-    monkeypatch.setattr(jit, "_NOTED", set())
+    monkeypatch.setattr(progress, "_NOTED", set())
     eq._store_c_test("k", {"status": "fail", "detail": "make check exited 2"})
     assert jit.entry_state(eq._c_test_cache("k")) == "ok"
     path = eq._c_test_cache("k")
     path.write_text('{"detail": "ok", "status": "pass"}')  # edited on disk: a failure turned into a pass
     assert eq._cached_c_test("k") is None
     assert f"cached C test result {path} fails its checksum: rebuilding it" in capsys.readouterr().err
-    assert jit.write_cached(path, b'{"status": 1}')  # trusted bytes, not a result
+    assert disk_cache.write_cached(path, b'{"status": 1}')  # trusted bytes, not a result
     assert eq._cached_c_test("k") is None
     assert capsys.readouterr().err.strip() == f"heli-sym: cached C test result {path} is not a test result: running the test again"
-    assert jit.write_cached(path, b'["pass"]') and eq._cached_c_test("k") is None
+    assert disk_cache.write_cached(path, b'["pass"]') and eq._cached_c_test("k") is None
 
 
 def test_store_c_test_in_an_unwritable_cache_is_silent(monkeypatch, tmp_path):
@@ -359,9 +359,7 @@ def test_codegen_export_files_hashes_and_c_test(export_rig, tmp_path):
                                      "version": "cc 1.0"}, sort_keys=True).encode()).hexdigest()
     stored = tmp_path / "cache" / "c-tests" / f"{key}.json"
     assert json.loads(stored.read_text()) == out["smc"]["c_test"]
-    from heli_sym import jit
-
-    assert jit.write_cached(stored, json.dumps({"status": "pass", "detail": "from the cache"}).encode())
+    assert disk_cache.write_cached(stored, json.dumps({"status": "pass", "detail": "from the cache"}).encode())
     again = eq.codegen_export(include_mpc=False, timeout=7)
     assert list(again) == ["csmc", "smc"] and again["smc"]["c_test"]["detail"] == "from the cache"
     assert len(export_rig.make.checks) == 3  # nothing rebuilt
