@@ -26,6 +26,8 @@ import errno
 import hashlib
 import os
 import shutil
+import struct
+import sys
 import tempfile
 import threading
 from pathlib import Path
@@ -34,7 +36,7 @@ import casadi as ca
 
 from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.compiler import compile_timeout, disk_full, run_compiler
-from heli_sym.disk_cache import file_digest, install_entry, recorded_digest
+from heli_sym.disk_cache import install_entry, read_entry, recorded_digest
 from heli_sym.errors import CompileError, HeliSymError, OutputError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.locks import entry_lock, lock_path
@@ -57,6 +59,7 @@ __all__ = [
     "source_library_path",
     "is_cached",
     "entry_state",
+    "library_problem",
     "backend_of",
     "content_hash",
 ]
@@ -260,10 +263,52 @@ def entry_state(so: Path) -> str:
     if recorded is None:
         return "has no checksum"
     try:
-        actual = file_digest(so)
+        data = read_entry(so)
     except OSError as exc:
         return f"cannot be read ({exc.strerror or exc})"
-    return "ok" if actual == recorded else "fails its checksum"
+    if hashlib.sha256(data).hexdigest() != recorded:
+        return "fails its checksum"
+    return library_problem(data) if so.suffix == ".so" else "ok"
+
+
+def library_problem(data: bytes) -> str:
+    """``"ok"``, or why the bytes of a cached ``.so`` cannot be a whole ELF library.
+
+    A checksum says the bytes are the ones recorded, not that they are a library: a
+    truncated library whose checksum file was rewritten passed, and ``dlopen`` ended the
+    process with SIGBUS.  The ELF header, the program and section header tables and every
+    loaded segment must lie inside the file.  A file that is not ELF (macOS's Mach-O) is
+    left to ``dlopen``.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's content.
+
+    Returns
+    -------
+    str
+    """
+    if data[:4] != b"\x7fELF":
+        return "is not an ELF library" if sys.platform.startswith("linux") else "ok"
+    if len(data) < 52 or data[4] not in (1, 2) or data[5] not in (1, 2):
+        return "is a truncated ELF library (no whole header)"
+    wide, end = data[4] == 2, "<" if data[5] == 1 else ">"
+    head = struct.Struct(end + ("16xHHIQQQIHHHHHH" if wide else "16xHHIIIIIHHHHHH"))
+    if len(data) < head.size:
+        return "is a truncated ELF library (no whole header)"
+    _, _, _, _, phoff, shoff, _, _, phentsize, phnum, shentsize, shnum, _ = head.unpack_from(data)
+    if phoff + phentsize * phnum > len(data) or shoff + shentsize * shnum > len(data):
+        return f"is a truncated ELF library ({len(data)} bytes, its header tables reach beyond)"
+    seg = struct.Struct(end + ("IIQQQQQQ" if wide else "IIIIIIII"))
+    if phnum and phentsize < seg.size:
+        return "is a malformed ELF library (program headers too short)"
+    for i in range(phnum):
+        f = seg.unpack_from(data, phoff + i * phentsize)
+        p_type, offset, filesz = (f[0], f[2], f[5]) if wide else (f[0], f[1], f[4])
+        if p_type == 1 and offset + filesz > len(data):  # PT_LOAD
+            return f"is a truncated ELF library ({len(data)} bytes, a loaded segment reaches beyond)"
+    return "ok"
 
 
 class _CacheUnwritable(OSError):

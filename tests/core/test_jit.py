@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from heli_sym import jit
+from heli_sym import disk_cache, jit
 
 
 def _square() -> ca.Function:
@@ -190,3 +190,46 @@ def test_a_compiler_wrapper_that_leaves_a_child_behind_is_not_waited_for(tmp_pat
     finally:
         subprocess.run(["pkill", "-f", f"sleep {marker}"], capture_output=True)
     assert (res.returncode, res.stdout, res.stderr) == (0, "compiled\n", "note\n")
+
+
+_PROBE = """
+import casadi as ca, numpy as np
+from heli_sym import jit
+x = ca.SX.sym("x", 3)
+f = jit.compile_function(ca.Function("jit_probe_truncated", [x], [x * x + 1]))
+print(jit.backend_of(f), float(f(np.array([2.0, 0.0, 0.0]))[0]))
+"""
+
+
+@pytest.mark.needs_cc
+@pytest.mark.parametrize("cut", [1000, 0.6, 64])
+def test_a_truncated_library_with_a_matching_checksum_is_rebuilt_not_loaded(tmp_path, cut):
+    """A .so cut short whose .sha256 was rewritten passed the checksum, and dlopen ended the process with SIGBUS."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "HELI_SYM_CACHE": str(tmp_path)}
+    first = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=120)
+    assert first.returncode == 0 and first.stdout.split() == ["c", "5.0"], first.stderr
+    (so,) = [p for p in tmp_path.glob("jit_probe_truncated_*.so")]
+    data = so.read_bytes()
+    assert jit.library_problem(data) == "ok"
+    keep = data[: int(len(data) * cut) if isinstance(cut, float) else cut]
+    assert jit.library_problem(keep) != "ok"
+    so.write_bytes(keep)
+    disk_cache.checksum_path(so).write_text(hashlib.sha256(keep).hexdigest() + "\n")
+    assert jit.entry_state(so).startswith("is a truncated ELF library")
+    again = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0 and again.stdout.split() == ["c", "5.0"], (again.returncode, again.stderr)
+    assert "is a truncated ELF library" in again.stderr and "rebuilding it" in again.stderr
+    assert jit.entry_state(so) == "ok"
+
+
+def test_library_problem_reads_the_elf_tables_and_leaves_other_formats_to_dlopen(monkeypatch):
+    assert jit.library_problem(b"\x7fELF\x02\x01" + b"\0" * 10).startswith("is a truncated ELF library")
+    monkeypatch.setattr(jit.sys, "platform", "linux")
+    assert jit.library_problem(b"garbage") == "is not an ELF library"
+    monkeypatch.setattr(jit.sys, "platform", "darwin")
+    assert jit.library_problem(b"\xcf\xfa\xed\xfe...") == "ok"
