@@ -161,6 +161,8 @@ def read_cached(path: Path, what: str = "cached") -> bytes | None:
     except (FileNotFoundError, NotADirectoryError):  # no entry; or the cache folder is a file (noted on writing)
         return None
     except OSError as exc:
+        if exc.errno == errno.ELOOP and not path.parent.is_dir():  # the folder is a loop of links: noted on writing
+            return None
         note(f"{what} {path} cannot be read ({exc.strerror or exc}): computing it afresh")
         return None
     recorded = recorded_digest(path) or ""

@@ -410,7 +410,12 @@ def folder_problem(folder: str | os.PathLike[str]) -> str | None:
     missing: list[str] = []
     try:
         while not where.exists() and where != where.parent:  # the nearest existing folder on its path
-            if os.path.lexists(where):  # a symbolic link to nothing: mkdir would fail on it after the work
+            if os.path.lexists(where):  # a symbolic link to nothing (or to itself): mkdir would fail on it
+                try:
+                    os.stat(where)
+                except OSError as exc:
+                    if exc.errno == errno.ELOOP:
+                        return f"{where} is a loop of symbolic links ({os.readlink(where)!r} leads back to it)"
                 return f"{where} is a symbolic link to a missing {os.readlink(where)!r}"
             missing.append(where.name)
             where = where.parent

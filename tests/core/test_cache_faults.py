@@ -21,7 +21,7 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from heli_sym import jit, progress
+from heli_sym import disk_cache, jit, progress
 from heli_sym.errors import OutputError
 
 needs_cc = pytest.mark.needs_cc
@@ -161,6 +161,20 @@ def test_a_file_where_the_cache_folder_goes_is_named_in_one_line(tmp_path, monke
     assert named in err[0] and "File exists" not in err[0] and "set HELI_SYM_CACHE to a writable folder" in err[0]
     assert jit.backend_of(fn) == "c" and abs(_value(fn) - EXPECTED) < 1e-12
     assert blocker.read_text() == "a file"
+
+
+def test_a_cache_folder_that_is_a_loop_of_links_is_one_line_naming_the_loop(tmp_path, monkeypatch, capsys):
+    """HELI_SYM_CACHE=A with A -> B -> A gave two lines, the second blaming a 'missing' target (fault sweep 5)."""
+    a, b = tmp_path / "A", tmp_path / "B"
+    a.symlink_to(b)
+    b.symlink_to(a)
+    monkeypatch.setattr(progress, "_NOTED", set())
+    monkeypatch.setenv("HELI_SYM_CACHE", str(a))
+    assert disk_cache.read_cached(a / "entry.json") is None  # no line of its own: the folder is named on writing
+    fn = jit.compile_function(_tiny("loop_cache"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"HELI_SYM_CACHE={a} is a loop of symbolic links" in err[0], err
+    assert jit.backend_of(fn) == "c" and abs(_value(fn) - EXPECTED) < 1e-12
 
 
 SHARED = """
