@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import resource
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -13,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from heli_sym import jit
+from heli_sym.compiler import compile_timeout, run_compiler
 from heli_sym.control.mpc.options import RTI_SOLVERS, MPCOptions
 from heli_sym.control.mpc.solver import NMPC, get_nmpc, reference_states
 from heli_sym.conventions import H
@@ -114,8 +114,10 @@ def compile_cpu_seconds(fn: Any, compiler: str | None = None) -> dict[str, Any]:
         c_file = Path(tmp) / f"{fn.name()}.c"
         c_file.write_text(src)
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        proc = subprocess.run([compiler, *jit.CFLAGS, str(c_file), "-o", str(Path(tmp) / "f.so"), "-lm"],
-                              capture_output=True, text=True)
+        # the compiler runs as every build does: bounded in time, its output to files, a progress line if long
+        proc = run_compiler([compiler, *jit.CFLAGS, str(c_file), "-o", str(Path(tmp) / "f.so"), "-lm"],
+                            f"compiling {fn.name()} ({len(src) / 1e6:.1f} MB of C) to time it",
+                            compile_timeout(len(src)), tmp)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise jit.CompileError(f"compiling {fn.name()} failed: {(proc.stderr.strip().splitlines() or [''])[0]}")

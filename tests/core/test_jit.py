@@ -233,3 +233,17 @@ def test_library_problem_reads_the_elf_tables_and_leaves_other_formats_to_dlopen
     assert jit.library_problem(b"garbage") == "is not an ELF library"
     monkeypatch.setattr(jit.sys, "platform", "darwin")
     assert jit.library_problem(b"\xcf\xfa\xed\xfe...") == "ok"
+
+
+@pytest.mark.needs_cc
+def test_the_benchmarks_compile_timer_runs_the_compiler_like_every_build(monkeypatch):
+    """mpc_bench ran the compiler with subprocess.run: no time bound, no progress, its own error text."""
+    from heli_sym import compiler
+    from heli_sym.analysis import mpc_bench
+
+    calls = []
+    real = compiler.run_compiler
+    monkeypatch.setattr(mpc_bench, "run_compiler", lambda *a, **k: calls.append(a) or real(*a, **k))
+    x = ca.SX.sym("x", 3)
+    rec = mpc_bench.compile_cpu_seconds(ca.Function("timed_probe", [x], [ca.sin(x) + 1]))
+    assert len(calls) == 1 and calls[0][2] > 0 and rec["cpu_s"] >= 0 and rec["source_bytes"] > 0
