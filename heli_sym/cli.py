@@ -231,10 +231,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from heli_sym.sim.scenario import load_scenario
 
     load_gains(args.gains), load_scenario(args.scenario)  # bad input is one line, before any progress line
-    failing = {n: f for n in names if (f := _failing_conditions(args.gains, n))}
-    if failing:  # one line, as simulate's: the flights go ahead
-        print("heli-sym: warning: the gains fail " + "; ".join(f"for {n}: {'; '.join(f)}" for n, f in failing.items())
-              + "; see 'heli-sym verify'", file=sys.stderr)
     bar = Progress("heli-sym compare", 2 if args.plot else 1, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     bar(f"flying {', '.join(names)} on {args.scenario}")
     result, runs = compare(scenario=args.scenario, controllers=controllers, gains=args.gains,
@@ -250,6 +246,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
         figs = make_figures(ok, result["scenario"])
         paths = save_figures(figs, args.out)
     bar.close()
+    shared = _failing_conditions(args.gains, "surface")  # the surface checks every sliding-mode law shares
+    own = {n: [f for f in _failing_conditions(args.gains, n) if f not in shared] for n in names}
+    failing = shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
+    if failing:  # one line, as simulate's (the names were checked by compare): the flights went ahead
+        print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
     if args.json != "-":
         print(format_tables(result))
         if args.plot:

@@ -57,7 +57,18 @@ def read_entry(path: Path) -> bytes:
 
 
 def file_digest(path: Path) -> str:
-    """SHA-256 (hex) of the regular file ``path`` (:func:`read_entry`)."""
+    """SHA-256 (hex) of the regular file ``path`` (read by :func:`read_entry`).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    str
+        64 hex digits.
+    """
     return hashlib.sha256(read_entry(path)).hexdigest()
 
 
@@ -100,6 +111,13 @@ def install_entry(tmp_file: Path, dest: Path) -> None:
 
     The entry first, its checksum last: an entry whose checksum is missing or does not
     match (a write cut short, a concurrent writer) is rebuilt, never used.
+
+    Parameters
+    ----------
+    tmp_file : pathlib.Path
+        The complete new entry, in a temporary folder inside the cache folder.
+    dest : pathlib.Path
+        Where the entry goes; a folder there (a damaged cache) is removed first.
     """
     tmp_sum = tmp_file.with_name(tmp_file.name + ".sha256")
     tmp_sum.write_text(file_digest(tmp_file) + "\n")
@@ -117,7 +135,7 @@ def write_cached(path: Path, data: bytes) -> bool:
     Parameters
     ----------
     path : pathlib.Path
-        The entry, in :func:`cache_dir`.
+        The entry, in :func:`heli_sym.jit.cache_dir`.
     data : bytes
         Its content.
 
@@ -148,7 +166,7 @@ def read_cached(path: Path, what: str = "cached") -> bytes | None:
     Parameters
     ----------
     path : pathlib.Path
-        The entry, in :func:`cache_dir`.
+        The entry, in :func:`heli_sym.jit.cache_dir`.
     what : str, default "cached"
         How the line names the entry (for example "cached report section 'derivations'").
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import errno as _errno
 
 __all__ = ["HeliSymError", "ParameterError", "ConfigError", "SimulationError", "OutputError", "CompileError",
-           "RUN_FAILURE_ERRNOS", "write_error"]
+           "WorkerCodeError", "RUN_FAILURE_ERRNOS", "write_error"]
 
 
 class HeliSymError(Exception):
@@ -44,6 +44,10 @@ class CompileError(HeliSymError):
     """The C compiler failed on generated code (or did not finish in time)."""
 
     exit_code = 1
+
+
+class WorkerCodeError(HeliSymError):
+    """A process runs different heli-sym code from the one that sent it work (:mod:`heli_sym.identity`)."""
 
 
 #: errno values of a write that fails the run (exit 1) rather than the command line (exit 2).

@@ -4,13 +4,15 @@ Two processes give the same numbers for the same inputs only when they run the s
 code.  A campaign's workers on a given scheduler (``--scheduler``) may have been started
 from another checkout or another version; :func:`package_hash` is what the campaign
 compares before it trusts a worker (:func:`heli_sym.campaign.runner.cluster_client`),
-and what every task spec carries so a worker that joins later refuses the spec
-(:func:`check_same_code`).
+and the first argument of every task the campaign submits (:func:`run_checked`), so a
+worker that joins later refuses the work.
 
 The hash covers the files a wheel of heli-sym ships (:data:`SUFFIXES`: the sources, the
-data tables, the C and Jinja templates; a scratch file left in a checkout, ``__pycache__``
-and compiled libraries do not count), in sorted relative-path order, each as
-``path NUL size NUL bytes``, after the version; it is computed once per process (about 5 ms).
+data tables, the C and Jinja templates; files of other types, ``__pycache__`` and compiled
+libraries do not count, but a scratch ``.py`` left in the package folder does), in sorted relative-path order, each as
+``path NUL size NUL bytes``, after the version.  It is computed once per process, when this
+module is imported (about 5 ms): the files a process loaded its code from may change later (a
+``git pull`` in the checkout), and the hash must be that of the code it runs.
 """
 
 from __future__ import annotations
@@ -20,18 +22,14 @@ from pathlib import Path
 from typing import Any, Callable
 
 from heli_sym import __version__
-from heli_sym.errors import HeliSymError
+from heli_sym.errors import WorkerCodeError
 
-__all__ = ["SUFFIXES", "package_hash", "tree_hash", "check_same_code", "run_checked", "WorkerCodeError"]
+__all__ = ["SUFFIXES", "package_hash", "tree_hash", "check_same_code", "run_checked"]
 
 #: File types of the package that make up its code (what ``pyproject.toml`` ships: sources and package data).
 SUFFIXES = (".py", ".toml", ".j2", ".c", ".h")
 _SKIP_DIRS = {"__pycache__"}
 _HASH: list[str] = []
-
-
-class WorkerCodeError(HeliSymError):
-    """A process runs different heli-sym code from the one that sent it work."""
 
 
 def _files(root: Path) -> list[Path]:
@@ -79,7 +77,7 @@ def check_same_code(expected: str | None, where: str = "this worker") -> None:
     Parameters
     ----------
     expected : str or None
-        The sender's hash; None (a spec from a caller that sends none) is accepted.
+        The sender's hash; None (a caller that sends none: nothing to compare) is accepted.
     where : str, default "this worker"
         Names the process in the message.
 
@@ -120,3 +118,6 @@ def run_checked(expected: str, func: Callable[..., Any], *args: Any) -> Any:
     """
     check_same_code(expected)
     return func(*args)
+
+
+package_hash()  # at import: the code this process loaded, whatever its files become later

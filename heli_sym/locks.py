@@ -13,7 +13,8 @@ into the same report folder at once.  It never makes things worse than no lock:
   on unlocked (every writer renames complete files into place, so an unlocked
   race wastes work, never corrupts it).
 
-The lock file is removed by its holder on release, so nothing stays on disk; a
+The lock file is removed by its holder on release (a holder killed meanwhile leaves an
+empty, unlocked file, which the next holder reuses and removes); a
 waiter that then holds the removed file's lock sees the path name another file
 (or none) and takes the lock again on the current one.
 """

@@ -257,7 +257,8 @@ class Ticker:
         self.close()
 
 
-def count_bar(label: str, total: int, unit: str, progress: bool | None, min_total: int = 4) -> Any:
+def count_bar(label: str, total: int, unit: str, progress: bool | None, min_total: int = 4,
+              bar_unit: str | None = None) -> Any:
     """A count of ``total`` items as a flight shows it: a :class:`Ticker` off a terminal, a tqdm bar on one.
 
     Parameters
@@ -273,6 +274,8 @@ def count_bar(label: str, total: int, unit: str, progress: bool | None, min_tota
         :data:`TICK_S` s off one.
     min_total : int, default 4
         Fewer items than this show nothing (they end before a line would).
+    bar_unit : str, optional
+        The tqdm bar's unit (it shows rates, ``<unit>/s``); default ``unit``.
 
     Returns
     -------
@@ -285,4 +288,4 @@ def count_bar(label: str, total: int, unit: str, progress: bool | None, min_tota
         return Ticker(label, total, unit)
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=label, unit=unit, leave=False, file=sys.stderr)
+    return tqdm(total=total, desc=label, unit=bar_unit or unit, leave=False, file=sys.stderr)

@@ -27,8 +27,9 @@ def prime_process() -> None:
     """
     if "ready_s" in _READY:
         return
-    from heli_sym import heap
+    from heli_sym import heap, identity
 
+    identity.package_hash()  # the hash of the code this worker loads now (a later git pull does not change it)
     heap.keep_freed_memory()  # the cli's heap policy, whatever MALLOC_* the nanny or the user's shell passed on
     from heli_sym.control import registry  # noqa: F401 - the imports are the point
     from heli_sym.control.mpc import solver  # noqa: F401

@@ -36,7 +36,8 @@ from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
-from heli_sym.identity import WorkerCodeError, package_hash, run_checked
+from heli_sym.errors import WorkerCodeError
+from heli_sym.identity import package_hash, run_checked
 from heli_sym.progress import Ticker
 
 __all__ = ["SCHEDULER_TIMEOUT_S", "WATCH_S", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",

@@ -12,7 +12,7 @@ Lie derivatives.  The terms the controller needs are *identified* from the resul
 The same chain is computed in CasADi SX (numerics, code generation) and, for the pieces shown as closed forms, in
 sympy.  The paper's printed equations (:mod:`heli_sym.model.printed`) are then checked as claims.
 
-:func:`derive_terms` keeps its CasADi Functions in the disk cache of :mod:`heli_sym.jit` (serialised; named by the
+:func:`derive_terms` keeps its CasADi Functions in the disk cache (:mod:`heli_sym.disk_cache`; serialised; named by the
 hash of this module's and the plant module's source, the helicopter parameters and the CasADi version), so a process
 that only flies or ships compiled code (a campaign worker) loads them in milliseconds instead of building the SX
 graphs again (seconds).

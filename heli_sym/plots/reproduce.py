@@ -72,8 +72,8 @@ DARK_LOG10 = 1.1
 
 
 def _ratio_text(r: float) -> str:
-    """A cell's ratio in at most 4 characters where it can be: ``160``, ``2.5``, ``0.013``."""
-    return f"{r:.0f}" if r >= 99.5 else f"{r:.2g}"
+    """A cell's ratio in at most 5 characters where it can be: ``160``, ``2.5``, ``0.013``, ``1e+06``."""
+    return f"{r:.0f}" if 99.5 <= r < 9999.5 else f"{r:.2g}"
 
 
 def ratio_heatmap(result: Mapping[str, Any]) -> Any:

@@ -31,8 +31,9 @@ from pathlib import Path, PurePosixPath
 from typing import Any, Callable
 
 from heli_sym import disk_cache, jit, progress
+from heli_sym.identity import package_hash
 
-__all__ = ["CACHE_VERSION", "KEEP", "LIBRARIES", "cache_folder", "package_hash", "inputs_fingerprint", "section_key", "entry_path",
+__all__ = ["CACHE_VERSION", "KEEP", "LIBRARIES", "cache_folder", "inputs_fingerprint", "section_key", "entry_path",
            "cached_section"]
 
 #: Bumped when the stored record changes.
@@ -55,24 +56,6 @@ def cache_folder() -> Path:
     Path
     """
     return jit.cache_dir() / "report"
-
-
-def package_hash(root: Path | None = None) -> str:
-    """SHA-256 over every file of a package folder (relative path and content; no bytecode).
-
-    Parameters
-    ----------
-    root : Path, optional
-        The folder; default the installed ``heli_sym`` package.
-
-    Returns
-    -------
-    str
-    """
-    root = Path(__file__).resolve().parents[1] if root is None else Path(root)
-    files = [p for p in sorted(root.rglob("*"))
-             if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo")]
-    return jit.content_hash(*(part for p in files for part in (p.relative_to(root).as_posix(), p.read_bytes())))
 
 
 def _tool_version(exe: str | None) -> str | None:
@@ -116,7 +99,8 @@ def inputs_fingerprint() -> dict[str, Any]:
     """
     if not _FINGERPRINT:
         _FINGERPRINT.append({
-            "tree": package_hash(), "python": sys.version, "machine": platform.machine(),
+            "tree": package_hash(),  # the code that runs (heli_sym.identity: one rule)
+            "python": sys.version, "machine": platform.machine(),
             "host": platform.node(), "cpu": _cpu(),
             "libraries": {d: _version(d) for d in LIBRARIES},
             "tools": {"cc": _tool_version(jit.find_compiler()), "make": _tool_version(shutil.which("make")),
@@ -249,7 +233,8 @@ def _not_this_entry(rec: Any, name: str, key: str) -> str | None:
     if not isinstance(result, dict) or not {"html", "data", "errors"} <= set(result):
         return "holds no section result"
     if not isinstance(files, dict) or not all(
-            isinstance(rel, str) and isinstance(b, bytes) and rel and not PurePosixPath(rel).is_absolute()
+            isinstance(rel, str) and isinstance(b, bytes) and PurePosixPath(rel).name not in ("", ".")
+            and not PurePosixPath(rel).is_absolute()
             and ".." not in PurePosixPath(rel).parts and "\0" not in rel for rel, b in files.items()):
         return "names files outside the report"
     return None

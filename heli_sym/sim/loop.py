@@ -20,7 +20,6 @@ function runs in CasADi's virtual machine or compiled to C
 
 from __future__ import annotations
 
-import sys
 import time
 from typing import Any
 
@@ -32,7 +31,7 @@ from heli_sym.conventions import H, MPC_CONTROLLERS
 from heli_sym.errors import ConfigError, SimulationError
 from heli_sym.model.plant import NX
 from heli_sym.params import GainSet, load_gains
-from heli_sym.progress import Ticker
+from heli_sym.progress import Ticker, count_bar
 from heli_sym.sim.disturbance import resolve_disturbance
 from heli_sym.sim.metrics import compute_metrics
 from heli_sym.sim.result import SimulationResult
@@ -139,21 +138,21 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     n_steps = sc.n_steps
     chunk = min(CHUNK, n_steps)
     n_chunks = -(-n_steps // chunk)
-    # off a terminal (progress None): the flown seconds every few seconds, so a long flight is not silent
-    ticker = Ticker(f"heli-sym simulate {sc.name}/{ctrl.name}", n_chunks, f"chunks of {chunk * H:g} s flown") \
-        if progress is None and not sys.stderr.isatty() and n_chunks > 3 else None
+    # a bar on a terminal; off one (progress None) the flown seconds every few seconds, so a long flight is not silent
+    bar = count_bar(f"heli-sym simulate {sc.name}/{ctrl.name}", n_chunks, f"chunks of {chunk * H:g} s flown",
+                    progress, bar_unit="s")
     try:
-        if ticker is not None:
-            ticker.stage = "building the closed loop"
-        return _fly(sc, ctrl, gs, dist, backend, n_steps, chunk, n_chunks, progress, ticker, seed, t0)
+        if isinstance(bar, Ticker):
+            bar.stage = "building the closed loop"
+        return _fly(sc, ctrl, gs, dist, backend, n_steps, chunk, n_chunks, bar, seed, t0)
     finally:
-        if ticker is not None:
-            ticker.close()
+        if bar is not None:
+            bar.close()
 
 
 def _fly(sc: Scenario, ctrl: Any, gs: GainSet, dist: Any, backend: str, n_steps: int, chunk: int, n_chunks: int,
-         progress: bool | None, ticker: Ticker | None, seed: int, t0: float) -> SimulationResult:
-    """The flight of :func:`simulate` once its inputs are resolved (``ticker``: plain progress lines, or None)."""
+         bar: Any, seed: int, t0: float) -> SimulationResult:
+    """The flight of :func:`simulate` once its inputs are resolved (``bar``: :func:`~heli_sym.progress.count_bar`'s)."""
     fn = chunk_function(ctrl, sc, dist.terms, chunk, backend)
     x0 = np.asarray(sc.x0, float)
     S = np.concatenate([x0, ctrl.memory0(x0), [0.0]])
@@ -173,40 +172,29 @@ def _fly(sc: Scenario, ctrl: Any, gs: GainSet, dist: Any, backend: str, n_steps:
     buf.set_arg(0, memoryview(S_in))
     buf.set_arg(1, memoryview(p_gain))
     buf.set_arg(2, memoryview(delta))
-    show = sys.stderr.isatty() if progress is None else progress
-    bar: Any = None
-    if ticker is not None:
-        ticker.stage = None
-        bar = ticker
-    elif show and n_chunks > 3:
-        from tqdm import tqdm
-
-        bar = tqdm(total=n_chunks, desc=f"{sc.name}/{ctrl.name}", unit="s", leave=False, file=sys.stderr)
-    try:
-        for c in range(n_chunks):
-            rows = slice(c * chunk, (c + 1) * chunk)
-            buf.set_arg(3, memoryview(wind[rows]))
-            buf.set_res(0, memoryview(S_next[rows]))
-            buf.set_res(1, memoryview(log_blocks[c]))
-            buf.set_res(2, memoryview(n_bad))
-            evaluate()
-            if n_bad[0] != 0:  # scan the chunk for the first failing sample (the last chunk may run past the end)
-                # a NaN reference is the scenario's fault, not the gains': blamed first wherever in the flight it
-                # is (as a check before flying would), and only looked for when a sample failed, since the
-                # step's "ok" covers the reference and every derivative the law reads
-                fault = sc.reference_fault(H)
-                if fault:
-                    raise ConfigError(fault)
-                keep = slice(rows.start, min(rows.stop, n_steps))
-                check_chunk(S_next[keep], log_blocks[c].T[: keep.stop - keep.start], (S_next[keep, -1] - 1) * H)
-            S_in[:] = S_next[rows.stop - 1]
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None and bar is not ticker:
-            bar.close()
-    if ticker is not None:
-        ticker.stage = "metrics"
+    if isinstance(bar, Ticker):
+        bar.stage = None
+    for c in range(n_chunks):
+        rows = slice(c * chunk, (c + 1) * chunk)
+        buf.set_arg(3, memoryview(wind[rows]))
+        buf.set_res(0, memoryview(S_next[rows]))
+        buf.set_res(1, memoryview(log_blocks[c]))
+        buf.set_res(2, memoryview(n_bad))
+        evaluate()
+        if n_bad[0] != 0:  # scan the chunk for the first failing sample (the last chunk may run past the end)
+            # a NaN reference is the scenario's fault, not the gains': blamed first wherever in the flight it
+            # is (as a check before flying would), and only looked for when a sample failed, since the
+            # step's "ok" covers the reference and every derivative the law reads
+            fault = sc.reference_fault(H)
+            if fault:
+                raise ConfigError(fault)
+            keep = slice(rows.start, min(rows.stop, n_steps))
+            check_chunk(S_next[keep], log_blocks[c].T[: keep.stop - keep.start], (S_next[keep, -1] - 1) * H)
+        S_in[:] = S_next[rows.stop - 1]
+        if bar is not None:
+            bar.update(1)
+    if isinstance(bar, Ticker):
+        bar.stage = "metrics"
     states = S_hist[:n_steps]  # state at the start of each step
     # every channel one contiguous row of the whole run (a copy of chunk-long runs): the result's fields are
     # (n, k) views whose transposes the metrics read without copies

@@ -201,7 +201,7 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
     node_dt = o.dt * np.arange(mpc.N + 1)
     # a long flight (85 s of CPU for an hour) is never silent: a count of its samples
     bar = count_bar(f"heli-sym simulate {sc.name}/{'mpc-of' if o.offset_free else 'mpc'}", n_samples,
-                    f"MPC samples of {m * H:g} s", progress)
+                    f"MPC samples of {m * H:g} s", progress, bar_unit="sample")
     try:
         for k in range(n_samples):
             t_k = k * m * H

@@ -9,6 +9,7 @@ failing entries and the size of the difference are part of the result.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -294,8 +295,9 @@ def _derive_uncached(params: HelicopterParams, n_points: int, symbolic: bool,
                       rd, claims, sym)
 
 
-_DERIVED: dict[tuple[Any, ...], Derivation] = {}
+_DERIVED: dict[tuple[Any, ...], Derivation] = {}  # least recently used first
 _DERIVED_MAX = 4
+_DERIVED_LOCK = threading.Lock()  # the report's sections derive from threads
 
 
 def derive(params: HelicopterParams | None = None, *, n_points: int = 1000, symbolic: bool = True,
@@ -326,8 +328,13 @@ def derive(params: HelicopterParams | None = None, *, n_points: int = 1000, symb
     if int(n_points) < 1:
         raise ValueError(f"n_points must be >= 1, got {n_points}")
     key = (params, int(n_points), bool(symbolic))
-    if key not in _DERIVED:
-        if len(_DERIVED) >= _DERIVED_MAX:
+    with _DERIVED_LOCK:
+        if key in _DERIVED:
+            _DERIVED[key] = _DERIVED.pop(key)  # the most recently used last
+            return _DERIVED[key]
+    der = _derive_uncached(params, int(n_points), bool(symbolic), progress)  # one that raises evicts nothing
+    with _DERIVED_LOCK:
+        _DERIVED[key] = der
+        while len(_DERIVED) > _DERIVED_MAX:
             del _DERIVED[next(iter(_DERIVED))]
-        _DERIVED[key] = _derive_uncached(params, int(n_points), bool(symbolic), progress)
-    return _DERIVED[key]
+    return der

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 from heli_sym.checks import Check
+from heli_sym.conventions import MPC_CONTROLLERS
 from heli_sym.params import GainSet
 from heli_sym.verify.ftdo import ftdo_checks, ftdo_static_checks, observer_gains_text
 from heli_sym.verify.gains import csmc_checks, endo_checks, gain_checks, smc_checks
@@ -54,10 +55,14 @@ def preflight_checks(gains: GainSet, controller: str) -> list[Check]:
     -------
     list of Check
         The surface checks, then the controller's gain checks; for the CSMC also its
-        observers' checks that need no simulation (:func:`~heli_sym.verify.ftdo.ftdo_static_checks`).
+        observers' checks that need no simulation (:func:`~heli_sym.verify.ftdo.ftdo_static_checks`);
+        none for the NMPC baselines (no sliding surface; :func:`heli_sym.control.mpc.checks.require_checks`
+        refuses their bad options when the solver is built).
     """
-    out = list(surface_checks(gains.surface))
     key = str(controller).lower()
+    if key in MPC_CONTROLLERS:  # no sliding surface: the NMPC's own checks run when its solver is built
+        return []
+    out = list(surface_checks(gains.surface))
     if key == "csmc":
         out += csmc_checks(gains.csmc, gains.surface)
         out += ftdo_static_checks(gains.ftdo)

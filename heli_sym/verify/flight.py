@@ -51,7 +51,8 @@ def input_warning(metrics: dict[str, Any]) -> str | None:
     worst = max(big, key=lambda k: big[k] if big[k] == big[k] else float("inf"))
     return (f"the inputs reached |{worst}| = {big[worst]:.3g} rad (beyond {INPUT_LIMIT:g} rad in "
             f"{', '.join(sorted(big))}): no swash plate or tail rotor deflects that far, so this flight of the linear "
-            "input model says nothing about a helicopter; check the gains and [helicopter] B with 'heli-sym verify'")
+            "input model says nothing about a helicopter; check the gains and the [helicopter] parameters (B, Z_col, m) "
+            "with 'heli-sym verify'")
 
 
 def reference_checks(reference: PiecewiseReference | None = None, name: str = "maneuver") -> list[Check]:

@@ -237,6 +237,9 @@ def test_ratio_heat_map_cells_are_readable():
     """Black 1.6e+02 on dark red was unreadable: dark cells get white text, big ratios whole numbers."""
     from heli_sym.plots.reproduce import DARK_LOG10, ratio_heatmap
 
+    from heli_sym.plots.reproduce import _ratio_text
+
+    assert [_ratio_text(r) for r in (160.3, 2.5, 0.0131, 1e6)] == ["160", "2.5", "0.013", "1e+06"]
     cells = [{"controller": "csmc", "column": c, "ratio": r} for c, r in (("x", 160.3), ("y", 0.0131), ("z", 1.9))]
     cells.append({"controller": "csmc", "column": "psi", "ratio": None})
     fig = ratio_heatmap({"default": {"cells": cells, "distance": 1.0}, "best": {"cells": cells, "distance": 0.5}})

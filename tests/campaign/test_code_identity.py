@@ -9,7 +9,7 @@ import pytest
 from heli_sym import identity
 from heli_sym.campaign import runner
 from heli_sym.campaign.monte_carlo import montecarlo
-from heli_sym.identity import WorkerCodeError
+from heli_sym.errors import WorkerCodeError
 
 
 def _tree(root: Path) -> Path:

@@ -688,7 +688,11 @@ def test_compare_warns_once_about_gains_that_fail_their_conditions(capsys):
     code, out, err = run(capsys, ["compare", "--gains", "paper-printed", "--controller", "csmc,smc", "--duration",
                                   "0.05", "--quiet", "--backend", "casadi"])
     warn = [ln for ln in err.splitlines() if ln.startswith("heli-sym: warning: the gains fail")]
-    assert len(warn) == 1 and "for csmc: hurwitz.position.x" in warn[0] and warn[0].endswith("'heli-sym verify'")
+    assert len(warn) == 1 and warn[0].endswith("'heli-sym verify'")
+    assert warn[0].count("hurwitz.position.x (") == 1  # the surface's failures once, not once per controller
+    code, out, err = run(capsys, ["compare", "--gains", "paper-printed", "--controller", "csmc,nope", "--duration",
+                                  "0.05", "--quiet", "--backend", "casadi"])
+    assert code == 2 and err.count("\n") == 1 and "unknown controller 'nope'" in err  # the usage error alone
     code, out, err = run(capsys, ["compare", "--controller", "csmc", "--duration", "0.05", "--quiet",
                                   "--backend", "casadi"])
     assert "the gains fail" not in err

@@ -642,3 +642,26 @@ def test_derive_defaults_bounds_and_messages(claims):
         derive(P, n_points=0)
     with pytest.raises(TypeError, match=r"^params must be HelicopterParams, got str$"):
         derive("params")  # type: ignore[arg-type]
+
+
+def test_derive_memo_keeps_the_recently_used_and_a_failure_evicts_nothing(monkeypatch):
+    from heli_sym.verify import claims
+
+    made = []
+
+    def fake(params, n, symbolic, stage=None):
+        if n == 99:
+            raise RuntimeError("no")
+        made.append(n)
+        return ("der", n)
+
+    monkeypatch.setattr(claims, "_derive_uncached", fake)
+    monkeypatch.setattr(claims, "_DERIVED", {})
+    for n in (1, 2, 3, 4):
+        claims.derive(n_points=n)
+    claims.derive(n_points=1)  # used again: now the most recent
+    with pytest.raises(RuntimeError):
+        claims.derive(n_points=99)
+    assert len(claims._DERIVED) == 4  # the failure dropped nothing
+    claims.derive(n_points=5)  # evicts the least recently used: 2, not 1
+    assert sorted(k[1] for k in claims._DERIVED) == [1, 3, 4, 5] and made == [1, 2, 3, 4, 5]

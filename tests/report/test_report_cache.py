@@ -84,11 +84,13 @@ def test_a_changed_input_misses(folder: Path, tmp_path: Path) -> None:
     pkg = tmp_path / "pkg"
     shutil.copytree(Path(report.__file__).resolve().parents[1], pkg,
                     ignore=shutil.ignore_patterns("__pycache__"))
-    before = cache.package_hash(pkg)
-    assert before == cache.package_hash()
+    from heli_sym import identity
+
+    before = identity.tree_hash(pkg)
+    assert before == identity.package_hash() and cache.inputs_fingerprint()["tree"] == before
     toml = pkg / "data" / "paper.toml"
     toml.write_text(toml.read_text() + "\n# edited\n")
-    assert cache.package_hash(pkg) != before
+    assert identity.tree_hash(pkg) != before
 
 
 def test_files_written_by_a_section_come_back_on_a_hit(folder: Path, tmp_path: Path) -> None:
@@ -154,7 +156,8 @@ def _fake(name: str, key: str, files: dict | None = None, **over) -> bytes:
     return pickle.dumps(rec, protocol=4)
 
 
-@pytest.mark.parametrize("case", ["other section", "other key", "no result", "escaping file", "absolute file"])
+@pytest.mark.parametrize("case", ["other section", "other key", "no result", "escaping file", "absolute file",
+                                  "folder name"])
 def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: Path, tmp_path: Path,
                                                                   capsys: pytest.CaptureFixture) -> None:
     """Another section's entry copied over this one's name with its checksum was shown in its place."""
@@ -162,7 +165,8 @@ def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: 
     blob = {"other section": _fake("assumptions", key), "other key": _fake("montecarlo", "0" * 64),
             "no result": _fake("montecarlo", key, result=[1, 2]),
             "escaping file": _fake("montecarlo", key, files={"../../escaped.txt": b"x"}),
-            "absolute file": _fake("montecarlo", key, files={str(tmp_path / "abs.txt"): b"x"})}[case]
+            "absolute file": _fake("montecarlo", key, files={str(tmp_path / "abs.txt"): b"x"}),
+            "folder name": _fake("montecarlo", key, files={".": b"x"})}[case]
     path = cache.entry_path("montecarlo", 0, True)
     path.parent.mkdir(parents=True)
     assert disk_cache.write_cached(path, blob)
