@@ -19,8 +19,8 @@ import sympy as sp
 
 from heli_sym.checks import Check
 from heli_sym.model import printed
-from heli_sym.model.derivation import (RelativeDegree, derive_terms, eval_many, nominal_relative_degree,
-                                       relative_degree, sample_points, symbolic_zero, sympy_forms)
+from heli_sym.model.derivation import derive_terms, eval_many, sample_points, symbolic_zero, sympy_forms
+from heli_sym.model.relative_degree import RelativeDegree, nominal_relative_degree, relative_degree
 from heli_sym.model.plant import SYMPY, attitude_kinematics, rotation_matrix
 from heli_sym.params import HelicopterParams
 
