@@ -36,7 +36,7 @@ import casadi as ca
 
 from heli_sym.c_runtime import rewrite_runtime
 from heli_sym.compiler import compile_timeout, disk_full, run_compiler
-from heli_sym.disk_cache import install_entry, read_entry, recorded_digest
+from heli_sym.disk_cache import checksum_path, install_entry, read_entry, recorded_digest
 from heli_sym.errors import CompileError, HeliSymError, OutputError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.locks import entry_lock, lock_path
@@ -328,9 +328,12 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         proc = run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
                              f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} "
                              "(cached for next time)", compile_timeout(len(src)), tmp)
-        full = disk_full(proc) if proc.returncode != 0 or not tmp_so.is_file() else None
+        failed = proc.returncode != 0 or not tmp_so.is_file()
+        full = (disk_full(proc) or _low_space(so.parent, len(src))) if failed else None
         if full is not None:  # the disk, not the source: build it elsewhere (never recorded in _FAILED)
             raise _CacheUnwritable(full, f"{so.parent}: {os.strerror(full)}")
+        if failed and not so.parent.is_dir():  # the cache folder was removed meanwhile (rm -rf of the cache)
+            raise _CacheUnwritable(errno.ENOENT, f"{so.parent}: the folder disappeared during the build")
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["(no output)"])[0]
             first = first.replace(f"{tmp}{os.sep}", "")  # the file's name, not its temporary folder
@@ -339,7 +342,25 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         if not tmp_so.is_file():  # e.g. CC=/bin/true: "success" without a library
             raise CompileError(f"compiling {name}: {compiler} exited 0 but wrote no library; "
                                "check the compiler (CC) or run with --backend casadi")
+        problem = library_problem(tmp_so.read_bytes())  # e.g. a wrapper that writes text: never installed
+        if problem != "ok":
+            raise CompileError(f"compiling {name}: {compiler} exited 0 but its output {problem}; "
+                               "check the compiler (CC) or run with --backend casadi")
         install_entry(tmp_so, so)
+
+
+#: Free bytes below which a failed compile counts as a full disk (its message may not have been written:
+#: the compiler's output goes to files in the same folder).
+LOW_SPACE_BYTES = 16 << 20
+
+
+def _low_space(folder: Path, source_bytes: int) -> int | None:
+    """``errno.ENOSPC`` when ``folder``'s file system has less room than a build of that size needs, else None."""
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return None
+    return errno.ENOSPC if free < max(LOW_SPACE_BYTES, 4 * source_bytes) else None
 
 
 def compile_function(fn: ca.Function, compiler: str | None = None) -> ca.Function:
@@ -507,7 +528,14 @@ def _compile(name: str, src: str, compiler: str | None, fallback: ca.Function | 
         except RuntimeError:  # checksum fine yet not loadable: rebuild once
             note(f"cached library {so} cannot be loaded: rebuilding it")
             _ensure_built(name, compiler, so, src, force=True)
-            return ca.external(name, str(so)), so
+            try:
+                return ca.external(name, str(so)), so
+            except RuntimeError as exc:  # a library the compiler just built that dlopen refuses: not kept
+                for f in (so, checksum_path(so)):
+                    f.unlink(missing_ok=True)
+                first = (str(exc).strip().splitlines() or [""])[-1][:300]
+                raise CompileError(f"the library {compiler} built for {name} cannot be loaded ({first}); "
+                                   "check the compiler (CC) or run with --backend casadi") from None
     except OSError as exc:  # (a full cache included: its library is no compiler fault)
         why, advice, error = _trouble(exc, so)
     try:  # the same library, built where this process alone uses it (the C backend asked for stays C)

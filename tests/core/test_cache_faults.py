@@ -264,3 +264,51 @@ def test_a_compiling_process_that_is_killed_blocks_no_other(tmp_path, shared):
     assert out.split()[0] == "c" and abs(float(out.split()[1]) - EXPECTED) < 1e-12
     assert len(log.read_text().split()) == 2  # compiled by the second, once the first was gone
     assert "Traceback" not in err and jit.entry_state(next((tmp_path / "cache").glob("*.so"))) == "ok"
+
+
+def _wrapper(tmp_path: Path, body: str) -> Path:
+    """A CC that runs ``body`` (sh, with $OUT the -o argument and $REAL the real compiler)."""
+    w = tmp_path / "cc-wrapper"
+    w.write_text(f"""#!/bin/sh
+OUT=""; prev=""
+for a in "$@"; do [ "$prev" = "-o" ] && OUT="$a"; prev="$a"; done
+REAL={jit.find_compiler()}
+{body}
+""")
+    w.chmod(0o755)
+    return w
+
+
+@needs_cc
+def test_a_compiler_that_writes_no_library_is_one_line_and_nothing_is_cached(cache, tmp_path, monkeypatch):
+    """A CC that exits 0 after writing text as the library gave ~60 lines of chained dlopen tracebacks (sweep 6)."""
+    monkeypatch.setenv("CC", str(_wrapper(tmp_path, 'echo "not an elf" > "$OUT"; exit 0')))
+    with pytest.raises(jit.CompileError) as err:
+        jit.compile_function(_tiny("not_a_library"))
+    msg = str(err.value)
+    assert "\n" not in msg and "exited 0 but its output is not an ELF library" in msg and "CC" in msg
+    assert not list(cache.glob("not_a_library_*"))
+
+
+@needs_cc
+def test_a_compile_that_fails_silently_on_a_nearly_full_disk_is_a_full_cache(cache, tmp_path, monkeypatch, capsys):
+    """With its output files on the full file system, cc's 'No space left' was lost: 'check the compiler' (sweep 6)."""
+    real_usage = jit.shutil.disk_usage
+    monkeypatch.setattr(jit.shutil, "disk_usage", lambda p: real_usage(p)._replace(free=1000)
+                        if _inside(p, cache) else real_usage(p))
+    monkeypatch.setenv("CC", str(_wrapper(tmp_path, f'case "$OUT" in "{cache}"/*) exit 1;; esac; exec $REAL "$@"')))
+    fn = jit.compile_function(_tiny("silent_full"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "compile cache full" in err[0] and "check the compiler" not in err[0], err
+    assert jit.backend_of(fn) == "c" and abs(_value(fn) - EXPECTED) < 1e-12
+
+
+@needs_cc
+def test_a_cache_folder_removed_during_the_build_compiles_elsewhere(cache, tmp_path, monkeypatch, capsys):
+    """rm -rf of the cache while cc ran said 'check the compiler (CC)' and failed every later build (sweep 6)."""
+    monkeypatch.setenv("CC", str(_wrapper(tmp_path, f'case "$OUT" in "{cache}"/*) rm -rf "{cache}"; exit 1;; esac; '
+                                                    'exec $REAL "$@"')))
+    fn = jit.compile_function(_tiny("vanished_cache"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "disappeared during the build" in err[0] and "check the compiler" not in err[0], err
+    assert jit.backend_of(fn) == "c" and abs(_value(fn) - EXPECTED) < 1e-12
