@@ -270,6 +270,9 @@ class _Flights:
         if not _is_record(rec):
             note(f"cached flight {path} is not a flight record: flying it again")
             return None
+        if rec.pop("key", None) != key:  # a checksum says the bytes are whole, not whose flight they are
+            note(f"cached flight {path} holds another flight's record: flying it again")
+            return None
         self.memo[key] = rec
         self.cached += 1
         return rec
@@ -278,8 +281,9 @@ class _Flights:
         self.memo[key] = rec
         self.flown += 1
         if self.use_cache:
-            # the record, then its checksum; a read-only cache only costs speed
-            disk_cache.write_cached(self.dir / f"{key}.json", (json.dumps(rec) + "\n").encode("utf-8"))
+            # the record with its own key, then its checksum; a cache that cannot take it only costs speed
+            if not disk_cache.write_cached(self.dir / f"{key}.json", (json.dumps({**rec, "key": key}) + "\n").encode()):
+                note(f"the flight cache {self.dir} cannot be written: these flights are flown again next time")
 
     def run(self, specs: dict[str, dict[str, Any]], label: str) -> None:
         """Fly every spec not in the memo or the disk cache."""

@@ -152,6 +152,36 @@ def test_damaged_flight_records_are_flown_again_with_one_line(study, monkeypatch
     assert all(jit.entry_state(p) == "ok" for p in entries)
 
 
+def test_swapped_flight_records_are_flown_again_and_an_unwritable_cache_is_said(study, monkeypatch, tmp_path, capsys):
+    """Two records swapped with their checksums were trusted: a wrong study, exit 0 (fault sweep 6)."""
+    import shutil
+
+    cache = tmp_path / "cache"
+    shutil.copytree(study["dir"] / "cache", cache)
+    monkeypatch.setattr(rp, "flight_cache_dir", lambda: cache)
+    monkeypatch.setattr(progress, "_NOTED", set())
+    a, b = sorted(cache.glob("*.json"))[:2]
+    for name in (a.name, a.name + ".sha256"):
+        tmp = tmp_path / name
+        (cache / name).rename(tmp)
+        (b.parent / name.replace(a.stem, b.stem)).rename(cache / name)
+        tmp.rename(b.parent / name.replace(a.stem, b.stem))
+    assert json.loads(a.read_text())["key"] == b.stem  # the swap: whole, checksummed, someone else's
+    capsys.readouterr()
+    again = rp.reproduce(str(study["space"]), workers=1, backend="c", paper=study["paper"], progress=False)
+    err = capsys.readouterr().err
+    assert again["flights"]["flown"] == 2 and f"{a} holds another flight's record" in err
+    assert [h["distance"] for h in again["hypotheses"]] == [h["distance"] for h in study["result"]["hypotheses"]]
+    # a cache folder that cannot be written is said once, and the study still runs
+    blocked = tmp_path / "blocked"
+    blocked.write_text("a file where the cache folder goes")
+    monkeypatch.setattr(rp, "flight_cache_dir", lambda: blocked / "reproduce")
+    monkeypatch.setattr(progress, "_NOTED", set())
+    rp.reproduce(str(study["space"]), workers=1, backend="c", paper=study["paper"], progress=False)
+    err = capsys.readouterr().err
+    assert err.count("cannot be written: these flights are flown again next time") == 1, err
+
+
 @pytest.mark.needs_cc
 def test_fully_cached_study_starts_no_cluster(study, monkeypatch):
     """The default (a LocalCluster) is only started when a flight is missing."""
