@@ -46,8 +46,13 @@ def _emit_json(data: Any, target: str | None) -> None:
     if target is None:
         return
     text = json_text(data)  # strict JSON: NaN and inf are null (json.dumps wrote NaN / Infinity tokens)
-    if target == "-":
-        sys.stdout.write(text)
+    if target == "-":  # JSON is UTF-8 whatever the terminal's encoding (RFC 8259)
+        if hasattr(sys.stdout, "buffer"):
+            sys.stdout.flush()
+            sys.stdout.buffer.write(text.encode("utf-8"))
+            sys.stdout.buffer.flush()
+        else:  # a replaced stream (a test's capture)
+            sys.stdout.write(text)
     else:  # /dev/stdout, a device, a link the user made: written through; a file: replaced whole
         write_user_target(target, text.encode("utf-8"))
 

@@ -586,7 +586,9 @@ def _unusable(fd: int) -> bool:
 def open_standard_streams() -> list[int]:
     """Put /dev/null on each of the descriptors 0, 1, 2 that is closed or cannot be written; return those.
 
-    A closed stderr would otherwise be the descriptor of the next file opened (a report's
+    Text that the streams' encoding cannot hold (a non-ASCII scenario name under
+    ``PYTHONIOENCODING=ascii`` or ``LC_ALL=C``) is written as backslash escapes instead of
+    raising ``UnicodeEncodeError``.  A closed stderr would otherwise be the descriptor of the next file opened (a report's
     output, say), which every warning line would then be written into; Python sets
     ``sys.stdout`` / ``sys.stderr`` to None for a stream closed at start.  A launcher
     run with ``2>&-`` may leave its own script open for reading there (pyenv's shims
@@ -609,6 +611,9 @@ def open_standard_streams() -> list[int]:
         sys.stdout = open(1, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
     if sys.stderr is None or 2 in closed:
         sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
+    for stream in (sys.stdout, sys.stderr):  # a name in 'ü' or a helicopter emoji on an ASCII terminal: \xfc, no traceback
+        if hasattr(stream, "reconfigure") and stream.errors == "strict":
+            stream.reconfigure(errors="backslashreplace")
     return closed
 
 

@@ -16,10 +16,15 @@ dates and software names that would make the same figure differ between runs).
 from __future__ import annotations
 
 import io
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 from heli_sym.control.registry import CONTROLLERS, MPC_CONTROLLERS
+
+# a character of a user's scenario name that the font lacks (an emoji) is drawn as a box; matplotlib's
+# multi-line UserWarning per glyph and figure is not the user's business (the name is theirs)
+warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font", category=UserWarning)
 
 __all__ = ["OKABE_ITO", "LineStyle", "CONTROLLER_STYLES", "REFERENCE_STYLE", "TRUTH_STYLE", "controller_style",
            "has_sliding_surface", "is_switching", "figure_file_bytes", "SVG_HASHSALT"]

@@ -7,6 +7,7 @@ is behaviour the command does not have yet; its reason names the fix.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -696,3 +697,40 @@ def test_compare_warns_once_about_gains_that_fail_their_conditions(capsys):
     code, out, err = run(capsys, ["compare", "--controller", "csmc", "--duration", "0.05", "--quiet",
                                   "--backend", "casadi"])
     assert "the gains fail" not in err
+
+
+def test_a_non_ascii_scenario_name_on_an_ascii_terminal_is_escaped_not_a_traceback(tmp_path):
+    """PYTHONIOENCODING=ascii with a name in 'ü' and an emoji was a UnicodeEncodeError traceback (fault sweep 6)."""
+    import os
+    import subprocess
+    import sys
+
+    sc = tmp_path / "uni.toml"
+    sc.write_text('name = "Schwebeflug \u00fc \U0001f681"\nduration = 0.05\n[reference]\nx = "0"\ny = "0"\n'
+                  'z = "-5"\npsi = "0"\n', encoding="utf-8")
+    env = {**os.environ, "PYTHONIOENCODING": "ascii"}
+    root = Path(__file__).resolve().parents[2]
+    text = subprocess.run([sys.executable, "-m", "heli_sym", "simulate", "--scenario", str(sc), "--backend", "casadi"],
+                          env=env, capture_output=True, cwd=root, timeout=120)
+    assert text.returncode == 0 and b"Traceback" not in text.stderr, text.stderr[-500:]
+    assert b"Schwebeflug \\xfc \\U0001f681" in text.stdout
+    js = subprocess.run([sys.executable, "-m", "heli_sym", "simulate", "--scenario", str(sc), "--backend", "casadi",
+                         "--json", "-"], env=env, capture_output=True, cwd=root, timeout=120)
+    assert js.returncode == 0 and json.loads(js.stdout.decode("utf-8"))["scenario"] == "Schwebeflug \u00fc \U0001f681"
+
+
+def test_a_glyph_the_font_lacks_draws_without_warnings(tmp_path):
+    """An emoji in a scenario name printed matplotlib's multi-line 'Glyph ... missing from font' per figure."""
+    import warnings
+
+    from heli_sym.plots.flights import figure_set, make_figures
+    from heli_sym.sim.loop import simulate
+    from heli_sym.sim.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario("hover").with_duration(0.05), name="hover \U0001f681")
+    res = simulate(sc, "csmc", backend="casadi", progress=False)
+    with warnings.catch_warnings(record=True) as seen:  # the filters as they are (plots.style's included)
+        figure_set(make_figures({res.controller: res}, res.scenario), tmp_path)
+    assert not [w for w in seen if "Glyph" in str(w.message)]
+    assert any(f[0] == "ignore" and f[1] is not None and f[1].search("Glyph 128641 (x) missing from font(s) DejaVu")
+               for f in warnings.filters)
