@@ -256,6 +256,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     failing = shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
     if failing:  # one line, as simulate's (the names were checked by compare): the flights went ahead
         print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
+    from heli_sym.verify.flight import input_warning
+
+    beyond = {n: w for n, r in runs.items() if r is not None and (w := input_warning(r.metrics)) is not None}
+    if beyond:  # one line for all the flights, as simulate's for one
+        print("heli-sym: warning: " + "; ".join(f"{n}: {w}" for n, w in beyond.items()), file=sys.stderr)
     if args.json != "-":
         print(format_tables(result))
         if args.plot:

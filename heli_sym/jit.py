@@ -78,10 +78,11 @@ def cache_dir() -> Path:
     Returns
     -------
     pathlib.Path
-        ``$HELI_SYM_CACHE`` if set, else ``$XDG_CACHE_HOME/heli-sym`` or ``~/.cache/heli-sym`` (not created here).
+        ``$HELI_SYM_CACHE`` if set (a leading ``~`` is the home folder, as a shell would expand it unquoted),
+        else ``$XDG_CACHE_HOME/heli-sym`` or ``~/.cache/heli-sym`` (not created here).
     """
     if os.environ.get("HELI_SYM_CACHE"):
-        return Path(os.environ["HELI_SYM_CACHE"])
+        return Path(os.environ["HELI_SYM_CACHE"]).expanduser()  # "~/x" made a folder named '~' in the cwd
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "heli-sym"
 

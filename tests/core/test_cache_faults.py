@@ -312,3 +312,10 @@ def test_a_cache_folder_removed_during_the_build_compiles_elsewhere(cache, tmp_p
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "disappeared during the build" in err[0] and "check the compiler" not in err[0], err
     assert jit.backend_of(fn) == "c" and abs(_value(fn) - EXPECTED) < 1e-12
+
+
+def test_a_cache_path_with_a_leading_tilde_is_the_home_folder(monkeypatch, tmp_path):
+    """HELI_SYM_CACHE="~/x" (quoted, so no shell expanded it) made a folder named '~' in the working directory."""
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("HELI_SYM_CACHE", "~/heli-cache")
+    assert jit.cache_dir() == tmp_path / "home" / "heli-cache"

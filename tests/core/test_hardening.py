@@ -734,3 +734,14 @@ def test_a_glyph_the_font_lacks_draws_without_warnings(tmp_path):
     assert not [w for w in seen if "Glyph" in str(w.message)]
     assert any(f[0] == "ignore" and f[1] is not None and f[1].search("Glyph 128641 (x) missing from font(s) DejaVu")
                for f in warnings.filters)
+
+
+def test_compare_warns_once_for_the_flights_whose_inputs_went_beyond_1_rad(tmp_path, capsys):
+    """simulate warned for inputs beyond 1 rad, compare on the same scenario said nothing (fault sweep 6)."""
+    g = tmp_path / "tiny_b.toml"
+    g.write_text("[helicopter]\nB = [[0.0, 0.0, 1.6895e-4, 0.0], [0.0, 8.945e-5, 0.0, 0.0], "
+                 "[-3.705e-8, 0.0, 0.0, 1.358e-5]]\n")
+    code, out, err = run(capsys, ["compare", "--gains", str(g), "--controller", "csmc,smc", "--duration", "0.3",
+                                  "--quiet", "--backend", "casadi"])
+    warn = [ln for ln in err.splitlines() if "inputs reached" in ln]
+    assert len(warn) == 1 and "csmc: the inputs reached" in warn[0], err
