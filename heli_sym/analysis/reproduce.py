@@ -621,10 +621,10 @@ def reproduce(space: Any = None, quick: bool = False, workers: int = 2, schedule
                                  "default": a.default} for a in sp.assumptions},
         "hypotheses": [{"assumptions": r["assumptions"], "distance": r["distance"]} for r in study.order],
         "default": default, "best": {**best, "attribution": attribution}, "conclusions": concl,
+        # how this run got its flights (it differs between a cold and a warm cache), and its wall clock apart
         "flights": {"flown": flights.flown, "cached": flights.cached, "executor": flights.used(),
-                    "cluster_startup_s": flights.startup_s,
                     "backend": flights.backend},
-        "timing": {"total_s": time.perf_counter() - t0},
+        "timing": {"total_s": time.perf_counter() - t0, "cluster_startup_s": flights.startup_s},
     }
 
 

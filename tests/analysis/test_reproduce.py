@@ -194,7 +194,7 @@ def test_fully_cached_study_starts_no_cluster(study, monkeypatch):
     monkeypatch.setattr(runner, "local_cluster", no_cluster)
     again = rp.reproduce(str(study["space"]), workers=2, backend="c", paper=study["paper"], progress=False)
     assert again["flights"]["flown"] == 0 and again["flights"]["executor"] == "none: every flight was cached"
-    assert again["flights"]["cluster_startup_s"] is None
+    assert again["timing"]["cluster_startup_s"] is None and "cluster_startup_s" not in again["flights"]
 
 
 @pytest.mark.needs_cc
