@@ -19,14 +19,15 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
+from heli_sym import heap, progress
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
-from heli_sym.timing import result_document
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
-from heli_sym.fileio import (atomic_write_bytes, atomic_write_set, folder_problem, holds_bytes, json_text,
+from heli_sym.fileio import (atomic_write_bytes, atomic_write_set, holds_bytes, json_text,
                              open_standard_streams, write_user_target)
-from heli_sym import heap, progress
+from heli_sym.output_targets import check_writable, json_apart
 from heli_sym.progress import DELAY_S, Progress
+from heli_sym.timing import result_document
 
 __all__ = ["main"]
 
@@ -63,7 +64,9 @@ def cmd_derive(args: argparse.Namespace) -> int:
     from heli_sym.report.verdicts import claim_verdict
     from heli_sym.verify.claims import STAGES, derive
 
-    _check_writable(None if args.check else args.out, args.json)
+    check_writable(None if args.check else args.out, args.json)
+    if not args.check:
+        json_apart(args.json, [Path(args.out) / name for name in derivation_docs.file_names()])
     bar = Progress("heli-sym derive", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     der = derive(progress=bar)
     bar.close()
@@ -120,7 +123,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     from heli_sym.params import load_gains
 
-    _check_writable(json_file=args.json)
+    check_writable(json_file=args.json)
     from heli_sym.sim.scenario import load_scenario
 
     gains = load_gains(args.gains)  # a bad gain file is one line, before any progress line
@@ -151,36 +154,10 @@ def _shown_command() -> str:
     return shlex.join(["heli-sym", *(os.fsencode(a).decode("utf-8", "backslashreplace") for a in sys.argv[1:])])
 
 
-def _check_writable(folder: str | None = None, json_file: str | None = None) -> None:
-    """Fail before the work when an output cannot be written (usage error).
-
-    ``folder`` is an output folder (made when missing), ``json_file`` a file (``-`` is stdout).
-    """
-    for target, is_file in ((folder, False), (json_file, True)):
-        if target in (None, "-"):
-            continue
-        p = Path(str(target))
-        if str(target) == "" or (is_file and p.is_dir()):
-            raise HeliSymError(f"cannot write {str(target)!r}: a file name is needed (use - for stdout)")
-        if is_file and p.is_symlink() and not p.exists():  # a link to a file yet to be made: written through
-            home = Path(os.path.realpath(p)).parent
-            problem = folder_problem(home) if home.is_dir() else f"{home} does not exist"
-            if problem is not None:
-                raise HeliSymError(f"cannot write {target}: it links to {os.readlink(p)!r}, and {problem}")
-            continue
-        if is_file and (p.is_symlink() or (p.exists() and not p.is_file())):
-            if not os.access(p, os.W_OK):  # a link, a pipe or a device (/dev/stdout) is written through
-                raise HeliSymError(f"cannot write {target}: not writable")
-            continue  # (an existing regular file is replaced by a rename: its folder is checked below)
-        problem = folder_problem(p.parent if is_file else p)
-        if problem is not None:
-            raise HeliSymError(f"cannot write {target}: {problem}")
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
     from heli_sym.sim.loop import simulate
 
-    _check_writable(args.out or ("reports" if args.plot else None), args.json)  # --plot alone writes reports/
+    check_writable(args.out or ("reports" if args.plot else None), args.json)  # --plot alone writes reports/
     failing = _failing_conditions(args.gains, args.controller)
     try:
         res = simulate(scenario=args.scenario, controller=args.controller, gains=args.gains,
@@ -211,6 +188,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         figs = make_figures({res.controller: res}, res.scenario)
         figures = figure_set(figs, args.out or "reports")
         files.update(figures)
+    json_apart(args.json, files)
     atomic_write_set(files)  # the run's data and figures as one set: all written, or none changed (main() names it)
     if args.json != "-":
         if args.out:
@@ -231,7 +209,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     controllers = None if args.controller is None or args.controller.strip().lower() == "all" \
         else [c.strip() for c in args.controller.split(",")]
     names = default_controllers() if controllers is None else controllers
-    _check_writable(args.out if args.plot else None, args.json)
+    check_writable(args.out if args.plot else None, args.json)
     from heli_sym.params import load_gains
     from heli_sym.sim.scenario import load_scenario
 
@@ -244,12 +222,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
     figs: dict[str, Any] = {}
     paths: list[Path] = []
     if args.plot:
-        from heli_sym.plots.flights import make_figures, save_figures
+        from heli_sym.plots.flights import figure_set, make_figures
 
         bar("drawing the figures")
         ok = {k: v for k, v in runs.items() if v is not None}
         figs = make_figures(ok, result["scenario"])
-        paths = save_figures(figs, args.out)
+        files = figure_set(figs, args.out)
+        json_apart(args.json, files)
+        atomic_write_set(files)
+        paths = list(files)
     bar.close()
     shared = _failing_conditions(args.gains, "surface")  # the surface checks every sliding-mode law shares
     own = {n: [f for f in _failing_conditions(args.gains, n) if f not in shared] for n in names}
@@ -274,7 +255,7 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     from heli_sym.analysis.discretization import discretization_study
     from heli_sym.plots.discretization import discretization_figure
 
-    _check_writable(args.out, args.json)
+    check_writable(args.out, args.json)
     steps = Progress("heli-sym discretization", 2)
     try:
         result = discretization_study(quick=args.quick, backend=args.backend, stage=steps)
@@ -283,6 +264,7 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     fig_path = Path(args.out) / "discretization.png"
     png = io.BytesIO()
     discretization_figure(result["observer"]).savefig(png, format="png", dpi=120)
+    json_apart(args.json, [fig_path])
     atomic_write_bytes(fig_path, png.getvalue())  # whole or not at all (a full disk leaves no half PNG)
     result["figure"] = str(fig_path)
     if args.json != "-":
@@ -348,7 +330,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from heli_sym.analysis.bench import STAGES, bench_document, format_report, missed_targets, run_benchmarks
 
-    _check_writable(json_file=args.json)
+    check_writable(json_file=args.json)
     bar = Progress("heli-sym bench", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     res = run_benchmarks(quick=args.quick, progress=bar)
     bar.close()
@@ -369,7 +351,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from heli_sym.plots.campaign import figure_files
     from heli_sym.plots.reproduce import reproduce_figures
 
-    _check_writable(args.out, args.json)
+    check_writable(args.out, args.json)
     check_workers(args.workers, "--workers")
     result = reproduce(space=args.space, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
                        backend=args.backend, cache=not args.no_cache)
@@ -380,6 +362,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         figs = reproduce_figures(result)
         files = {out / f"{stem}.{fmt}": data for stem, fig in figs.items() for fmt, data in figure_files(fig).items()}
         files[out / "reproduce.json"] = json_text(result).encode("utf-8")
+        json_apart(args.json, files)
         atomic_write_set(files)  # one set: a kill half-way left new figures beside the old ones and the old JSON
         if args.json != "-":
             print(f"wrote reproduce.json and {len(figs)} figures (PNG and SVG) to {out}/")
@@ -430,7 +413,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     """``heli-sym montecarlo``: exit 1 when a run diverged or failed, else 0."""
     from heli_sym.campaign import montecarlo
 
-    _check_writable(json_file=args.json)
+    check_writable(json_file=args.json)
     res = montecarlo(**_campaign_kwargs(args))
     _emit_campaign(res, args)
     return 1 if res.n_diverged or res.n_errors else 0
@@ -440,7 +423,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``heli-sym sweep``: divergence at grid points is a result (exit 0); exit 1 only for failed runs."""
     from heli_sym.campaign import sweep
 
-    _check_writable(json_file=args.json)
+    check_writable(json_file=args.json)
     res = sweep(param=args.param, values=args.values, param2=args.param2, values2=args.values2,
                 **_campaign_kwargs(args))
     _emit_campaign(res, args)

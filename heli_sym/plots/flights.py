@@ -42,6 +42,7 @@ from matplotlib.figure import Figure
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import atomic_write_set
 from heli_sym.plots.style import (REFERENCE_STYLE, SVG_HASHSALT, TRUTH_STYLE, controller_style, figure_file_bytes,
+                                  quiet_glyphs,
                                   has_sliding_surface, is_switching)
 
 __all__ = ["ESTIMATORS", "MAX_POINTS", "ZOOM_SECONDS", "FIGURE_NUMBERS", "DISTURBANCE_UNITS", "SIGMA_UNITS",
@@ -250,6 +251,7 @@ def _freeze_layout(fig: Figure) -> None:
     would move the axes by round-off and change the SVG clip-path ids; freezing
     makes repeated saves of the same figure byte-identical.
     """
+    quiet_glyphs()
     fig.draw_without_rendering()
     for ax in fig.axes:
         ax.apply_aspect()

@@ -22,11 +22,21 @@ from typing import Any
 
 from heli_sym.control.registry import CONTROLLERS, MPC_CONTROLLERS
 
-# a character of a user's scenario name that the font lacks (an emoji) is drawn as a box; matplotlib's
-# multi-line UserWarning per glyph and figure is not the user's business (the name is theirs)
-warnings.filterwarnings("ignore", message=r"Glyph \d+ .* missing from font", category=UserWarning)
+#: matplotlib's warning for a character the font lacks (an emoji in a user's scenario name, drawn as a box):
+#: one multi-line UserWarning per glyph and figure; heli-sym's drawing ignores it (:func:`quiet_glyphs`).
+MISSING_GLYPH = r"Glyph \d+ .* missing from font"
 
-__all__ = ["OKABE_ITO", "LineStyle", "CONTROLLER_STYLES", "REFERENCE_STYLE", "TRUTH_STYLE", "controller_style",
+
+def quiet_glyphs() -> None:
+    """Ignore :data:`MISSING_GLYPH` warnings from now on (idempotent; called where heli-sym draws).
+
+    Called at every draw rather than once at import: a ``warnings.catch_warnings`` block
+    around the import (a test, a notebook cell) would take a filter set at import away again.
+    """
+    if not any(f[0] == "ignore" and f[1] is not None and f[1].pattern == MISSING_GLYPH for f in warnings.filters):
+        warnings.filterwarnings("ignore", message=MISSING_GLYPH, category=UserWarning)
+
+__all__ = ["MISSING_GLYPH", "quiet_glyphs", "OKABE_ITO", "LineStyle", "CONTROLLER_STYLES", "REFERENCE_STYLE", "TRUTH_STYLE", "controller_style",
            "has_sliding_surface", "is_switching", "figure_file_bytes", "SVG_HASHSALT"]
 
 #: The Okabe-Ito colour-blind-safe palette (Okabe & Ito 2008), black first.
@@ -169,6 +179,7 @@ def figure_file_bytes(fig: Any, fmt: str, dpi: float, rc: dict[str, Any] | None 
     if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
         FigureCanvasAgg(fig)
     buf = io.BytesIO()
+    quiet_glyphs()
     with matplotlib.rc_context(rc or {}):
         fig.savefig(buf, format=fmt, dpi=dpi, metadata=_NO_STAMP[fmt])
     return buf.getvalue()

@@ -729,11 +729,10 @@ def test_a_glyph_the_font_lacks_draws_without_warnings(tmp_path):
 
     sc = dataclasses.replace(load_scenario("hover").with_duration(0.05), name="hover \U0001f681")
     res = simulate(sc, "csmc", backend="casadi", progress=False)
-    with warnings.catch_warnings(record=True) as seen:  # the filters as they are (plots.style's included)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")  # every warning recorded: only heli-sym's own filter may drop the glyph's
         figure_set(make_figures({res.controller: res}, res.scenario), tmp_path)
-    assert not [w for w in seen if "Glyph" in str(w.message)]
-    assert any(f[0] == "ignore" and f[1] is not None and f[1].search("Glyph 128641 (x) missing from font(s) DejaVu")
-               for f in warnings.filters)
+    assert not [w for w in seen if "Glyph" in str(w.message)], [str(w.message)[:80] for w in seen]
 
 
 def test_compare_warns_once_for_the_flights_whose_inputs_went_beyond_1_rad(tmp_path, capsys):

@@ -204,3 +204,32 @@ def test_two_different_scenarios_of_one_name_are_refused_by_verify(tmp_path, cap
     assert cli.main(["verify", "--quiet", "--scenario", str(tmp_path / "a" / "ok.toml"),
                      "--scenario", str(tmp_path / "b" / "ok.toml")]) == 2  # their checks' ids would collide
     assert "two different scenarios are named 'ok'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv,name", [
+    (["simulate", "--duration", "0.05", "--backend", "casadi"], "hover_csmc.npz"),
+    (["simulate", "--duration", "0.05", "--backend", "casadi", "--plot"], "fig4_positions.png"),
+    (["derive"], "01_model.md"),
+])
+def test_a_json_file_that_is_one_of_the_commands_outputs_is_refused_before_writing(argv, name, tmp_path, capsys):
+    """'--json D/hover_csmc.npz' silently replaced the data by the JSON (or the JSON by a derivation page)."""
+    from heli_sym import cli
+
+    out = tmp_path / "D"
+    with pytest.raises(SystemExit) as info:
+        raise SystemExit(cli.main([*argv, "--out", str(out), "--json", str(out / name)]))
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1 and f"is also an output of this command ({name})" in err
+    assert not out.exists() or not any(out.iterdir())  # nothing written, neither the JSON nor the outputs
+
+
+def test_json_apart_compares_resolved_paths(tmp_path):
+    from heli_sym.errors import HeliSymError
+    from heli_sym.output_targets import json_apart
+
+    (tmp_path / "sub").mkdir()
+    json_apart("-", [tmp_path / "a.json"])
+    json_apart(None, [tmp_path / "a.json"])
+    json_apart(str(tmp_path / "b.json"), [tmp_path / "a.json"])
+    with pytest.raises(HeliSymError, match="also an output"):
+        json_apart(str(tmp_path / "sub" / ".." / "a.json"), [tmp_path / "a.json"])

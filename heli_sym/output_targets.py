@@ -1,0 +1,78 @@
+"""Where a command's outputs go: checked before the work, and kept apart from each other.
+
+:func:`check_writable` refuses an output folder or a ``--json`` file that cannot be written
+before any work is done (one line, exit 2); :func:`json_apart` refuses a ``--json`` file
+that is also one of the files the command writes (the figure or the data would be silently
+replaced by the JSON, or the other way round), before anything is written.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterable
+
+from heli_sym.errors import HeliSymError
+from heli_sym.fileio import folder_problem
+
+__all__ = ["check_writable", "json_apart"]
+
+
+def check_writable(folder: str | None = None, json_file: str | None = None) -> None:
+    """Fail before the work when an output cannot be written (a usage error, exit 2).
+
+    Parameters
+    ----------
+    folder : str, optional
+        An output folder (made when missing).
+    json_file : str, optional
+        A file for the JSON document (``-`` is stdout; a link, pipe or device is written through).
+
+    Raises
+    ------
+    HeliSymError
+        Naming the target and what is in the way.
+    """
+    for target, is_file in ((folder, False), (json_file, True)):
+        if target in (None, "-"):
+            continue
+        p = Path(str(target))
+        if str(target) == "" or (is_file and p.is_dir()):
+            raise HeliSymError(f"cannot write {str(target)!r}: a file name is needed (use - for stdout)")
+        if is_file and p.is_symlink() and not p.exists():  # a link to a file yet to be made: written through
+            home = Path(os.path.realpath(p)).parent
+            problem = folder_problem(home) if home.is_dir() else f"{home} does not exist"
+            if problem is not None:
+                raise HeliSymError(f"cannot write {target}: it links to {os.readlink(p)!r}, and {problem}")
+            continue
+        if is_file and (p.is_symlink() or (p.exists() and not p.is_file())):
+            if not os.access(p, os.W_OK):  # a link, a pipe or a device (/dev/stdout) is written through
+                raise HeliSymError(f"cannot write {target}: not writable")
+            continue  # (an existing regular file is replaced by a rename: its folder is checked below)
+        problem = folder_problem(p.parent if is_file else p)
+        if problem is not None:
+            raise HeliSymError(f"cannot write {target}: {problem}")
+
+
+def json_apart(json_file: str | None, paths: Iterable[str | os.PathLike[str]]) -> None:
+    """Refuse a ``--json`` file that is one of ``paths``, the files the command is about to write.
+
+    Parameters
+    ----------
+    json_file : str or None
+        The ``--json`` argument (``None`` or ``-``: nothing to compare).
+    paths : iterable of path-like
+        The command's other outputs.
+
+    Raises
+    ------
+    HeliSymError
+        Naming the file both would write (a usage error: nothing has been written).
+    """
+    if json_file in (None, "-"):
+        return
+    target = os.path.realpath(json_file)
+    for p in paths:
+        if os.path.realpath(p) == target:
+            raise HeliSymError(f"--json {json_file} is also an output of this command ({Path(p).name}); "
+                               "name another file for the JSON")
