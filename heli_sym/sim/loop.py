@@ -28,7 +28,7 @@ import numpy as np
 from heli_sym import jit
 from heli_sym.control.registry import controller_for
 from heli_sym.conventions import H, MPC_CONTROLLERS
-from heli_sym.errors import ConfigError, SimulationError
+from heli_sym.errors import ConfigError, HeliSymError, SimulationError
 from heli_sym.model.plant import NX
 from heli_sym.params import GainSet, load_gains
 from heli_sym.progress import Ticker, count_bar
@@ -103,7 +103,8 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     duration : float, optional
         Override the scenario's duration [s].
     backend : {"auto", "c", "casadi"}
-        ``"auto"`` compiles to C when a compiler is found.
+        ``"auto"`` compiles to C when a compiler is found (and flies in the virtual machine, with one line,
+        when no library can be built anywhere); ``"c"`` is then an error instead.
     progress : bool, optional
         Show a progress bar; default: only on a terminal.
 
@@ -133,7 +134,7 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
         sc = sc.with_duration(duration)
     gs: GainSet = load_gains(gains)
     ctrl = controller_for(controller, gs)
-    backend = jit.resolve_backend(backend)
+    asked, backend = backend, jit.resolve_backend(backend)
     dist = resolve_disturbance(sc, disturbance, seed, gs.helicopter.Z_w)
     n_steps = sc.n_steps
     chunk = min(CHUNK, n_steps)
@@ -144,16 +145,23 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     try:
         if isinstance(bar, Ticker):
             bar.stage = "building the closed loop"
-        return _fly(sc, ctrl, gs, dist, backend, n_steps, chunk, n_chunks, bar, seed, t0)
+        return _fly(sc, ctrl, gs, dist, backend, n_steps, chunk, n_chunks, bar, seed, t0, strict=asked == "c")
     finally:
         if bar is not None:
             bar.close()
 
 
 def _fly(sc: Scenario, ctrl: Any, gs: GainSet, dist: Any, backend: str, n_steps: int, chunk: int, n_chunks: int,
-         bar: Any, seed: int, t0: float) -> SimulationResult:
-    """The flight of :func:`simulate` once its inputs are resolved (``bar``: :func:`~heli_sym.progress.count_bar`'s)."""
+         bar: Any, seed: int, t0: float, strict: bool = False) -> SimulationResult:
+    """The flight of :func:`simulate` once its inputs are resolved (``bar``: :func:`~heli_sym.progress.count_bar`'s).
+
+    ``strict`` (``backend="c"`` asked for by name): no library could be built or loaded anywhere is an error,
+    not a flight in the virtual machine (whose last bits differ from C's).
+    """
     fn = chunk_function(ctrl, sc, dist.terms, chunk, backend)
+    if strict and jit.backend_of(fn) != "c":
+        raise HeliSymError("backend 'c' was asked for, but no compiled library could be built or loaded here (the "
+                           "line above says why); free space or set HELI_SYM_CACHE, or use backend 'auto' or 'casadi'")
     x0 = np.asarray(sc.x0, float)
     S = np.concatenate([x0, ctrl.memory0(x0), [0.0]])
     p_gain = ctrl.gain_vector(gs)

@@ -22,7 +22,7 @@ import casadi as ca
 import pytest
 
 from heli_sym import disk_cache, jit, progress
-from heli_sym.errors import OutputError
+from heli_sym.errors import HeliSymError, OutputError
 
 needs_cc = pytest.mark.needs_cc
 ROOT = Path(__file__).resolve().parents[2]
@@ -319,3 +319,26 @@ def test_a_cache_path_with_a_leading_tilde_is_the_home_folder(monkeypatch, tmp_p
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     monkeypatch.setenv("HELI_SYM_CACHE", "~/heli-cache")
     assert jit.cache_dir() == tmp_path / "home" / "heli-cache"
+
+
+@needs_cc
+def test_backend_c_asked_for_by_name_is_an_error_when_no_library_can_be_built(tmp_path, monkeypatch, capsys):
+    """With the cache and the temporary folder both unusable, --backend c flew in the VM (fault sweep 6)."""
+    from heli_sym.sim import step
+    from heli_sym.sim.loop import simulate
+
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file")
+    monkeypatch.setenv("HELI_SYM_CACHE", str(blocker / "cache"))
+    monkeypatch.setattr(progress, "_NOTED", set())
+    monkeypatch.setattr(step, "CHUNK_MEMO", {})
+
+    def no_folder():
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(jit, "_uncached_folder", no_folder)
+    res = simulate("hover", "csmc", duration=0.05, backend="auto", progress=False)
+    assert res.metrics["backend"] == "casadi" and "using the CasADi virtual machine" in capsys.readouterr().err
+    monkeypatch.setattr(step, "CHUNK_MEMO", {})
+    with pytest.raises(HeliSymError, match="backend 'c' was asked for"):
+        simulate("hover", "csmc", duration=0.05, backend="c", progress=False)
