@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from heli_sym import cli
-from heli_sym.errors import ConfigError, SimulationError
+from heli_sym.errors import ConfigError, HeliSymError, SimulationError
 from heli_sym.sim.metrics import chattering_index, convergence_time, rms
 from heli_sym.sim.loop import check_chunk, simulate
 from heli_sym.sim.step import LOG_SLICES, N_LOG
@@ -96,7 +96,11 @@ def test_backend_in_the_metrics_is_the_one_that_ran(monkeypatch):
     monkeypatch.setattr(step, "CHUNK_MEMO", {})
     monkeypatch.setattr(loop.jit, "compile_source", lambda name, src, compiler=None, fallback=None: (fallback, None))
     monkeypatch.setattr(loop.jit, "find_compiler", lambda: "cc")
-    assert simulate("hover", "csmc", duration=0.1, backend="c", progress=False).metrics["backend"] == "casadi"
+    assert simulate("hover", "csmc", duration=0.1, backend="auto", progress=False).metrics["backend"] == "casadi"
+    # asked for by name, "c" that comes back as the VM is an error, not a flight of other code
+    monkeypatch.setattr(step, "CHUNK_MEMO", {})
+    with pytest.raises(HeliSymError, match="backend 'c' was asked for"):
+        simulate("hover", "csmc", duration=0.1, backend="c", progress=False)
 
 
 @pytest.mark.needs_cc
