@@ -252,7 +252,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 # -- discretization -------------------------------------------------------
 def cmd_discretization(args: argparse.Namespace) -> int:
-    from heli_sym.analysis.discretization import discretization_study
+    from heli_sym.analysis.discretization import discretization_study, format_study
     from heli_sym.plots.discretization import discretization_figure
 
     check_writable(args.out, args.json)
@@ -268,19 +268,7 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     atomic_write_bytes(fig_path, png.getvalue())  # whole or not at all (a full disk leaves no half PNG)
     result["figure"] = str(fig_path)
     if args.json != "-":
-        for name, entry in result["observer"]["observers"].items():
-            for method, d in entry["methods"].items():
-                slopes = ", ".join(f"z_{i}: {s:.2f} (Levant {o})" for i, (s, o) in
-                                   enumerate(zip(d["slope"], d["expected_order"])))
-                print(f"{name:26} {method:15} log-log slopes {slopes}")
-        for method, r in result["closed_loop"]["ratios_by_method"].items():
-            print(f"{method}: d_2 step RMS explicit/{method}: {r['d2_step_rms_explicit_over_method']:.1f}x; "
-                  f"hover position RMS {method}/explicit: {r['hover_position_rms_method_over_explicit']:.3f}; "
-                  f"maneuver chattering explicit/{method}: "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in r["maneuver_chattering_explicit_over_method"].items())
-                  + "; smooth segments: "
-                  + ", ".join(f"{k} {v:.2f}" for k, v in
-                              r["maneuver_chattering_smooth_segments_explicit_over_method"].items()))
+        print(format_study(result))
         print(f"wrote {fig_path}")
     _emit_json(result, args.json)
     return 0

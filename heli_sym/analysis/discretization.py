@@ -40,7 +40,7 @@ from heli_sym.conventions import H, QUICK_DURATIONS
 from heli_sym.params import FTDO_DISCRETIZATIONS, default_gains
 
 __all__ = ["SAMPLE_TIMES", "DURATION", "BREAKPOINT_GUARD", "smooth_segments", "smooth_chattering",
-           "observer_study", "closed_loop_targets", "discretization_study"]
+           "observer_study", "closed_loop_targets", "discretization_study", "format_study"]
 
 #: Sample times of the study [s].
 SAMPLE_TIMES: tuple[float, ...] = (0.25e-3, 0.5e-3, 1e-3, 2e-3, 5e-3, 10e-3)
@@ -277,3 +277,47 @@ def discretization_study(quick: bool = False, backend: str = "auto",
     observer = observer_study(duration=4.0 if quick else DURATION)
     say("closed loop: hover and maneuver flights per method")
     return {"observer": observer, "closed_loop": closed_loop_targets(quick, backend)}
+
+
+def _slope_text(slope: Any, errors: Any) -> str:
+    if slope is not None and np.isfinite(slope):
+        return f"{slope:.2f}"
+    return "exact (error 0 at every h)" if errors is not None and not np.any(np.asarray(errors, float)) else "n/a"
+
+
+def _ratio_text(v: Any) -> str:
+    return f"{v:.2f}" if v is not None and np.isfinite(v) else "n/a"
+
+
+def format_study(result: dict[str, Any]) -> str:
+    """Text summary of :func:`discretization_study`: the log-log slopes and the closed-loop ratios.
+
+    A slope is ``exact`` where the state's error is 0 at every sample time (no slope to fit);
+    a ratio is ``n/a`` where it is undefined (a run too short for a smooth segment, an input that does not chatter).
+
+    Parameters
+    ----------
+    result : dict
+        :func:`discretization_study`'s result.
+
+    Returns
+    -------
+    str
+    """
+    lines = []
+    for name, entry in result["observer"]["observers"].items():
+        for method, d in entry["methods"].items():
+            errs = d.get("error") or [None] * len(d["slope"])
+            slopes = ", ".join(f"z_{i}: {_slope_text(s, e)} (Levant {o})" for i, (s, o, e) in
+                               enumerate(zip(d["slope"], d["expected_order"], errs)))
+            lines.append(f"{name:26} {method:15} log-log slopes {slopes}")
+    for method, r in result["closed_loop"]["ratios_by_method"].items():
+        lines.append(f"{method}: d_2 step RMS explicit/{method}: {r['d2_step_rms_explicit_over_method']:.1f}x; "
+                     f"hover position RMS {method}/explicit: {r['hover_position_rms_method_over_explicit']:.3f}; "
+                     f"maneuver chattering explicit/{method}: "
+                     + ", ".join(f"{k} {_ratio_text(v)}" for k, v in r["maneuver_chattering_explicit_over_method"].items())
+                     + "; smooth segments: "
+                     + ", ".join(f"{k} {_ratio_text(v)}" for k, v in
+                                 r["maneuver_chattering_smooth_segments_explicit_over_method"].items()))
+    return "\n".join(lines)
+
