@@ -23,9 +23,9 @@ from heli_sym import heap, progress
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
-from heli_sym.fileio import (atomic_write_bytes, atomic_write_set, holds_bytes, json_text,
+from heli_sym.fileio import (atomic_write_set, holds_bytes, json_text,
                              open_standard_streams, write_user_target)
-from heli_sym.output_targets import check_writable, json_apart
+from heli_sym.output_targets import check_writable, json_apart, json_with_outputs
 from heli_sym.progress import DELAY_S, Progress
 from heli_sym.timing import result_document
 
@@ -188,15 +188,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         figs = make_figures({res.controller: res}, res.scenario)
         figures = figure_set(figs, args.out or "reports")
         files.update(figures)
-    json_apart(args.json, files)
-    atomic_write_set(files)  # the run's data and figures as one set: all written, or none changed (main() names it)
+    written = list(files)
+    json_done = json_with_outputs(result_document(m), args.json, files)  # the seconds it took under "timing"
+    atomic_write_set(files)  # the run's data, figures and JSON as one set: all written, or none changed
     if args.json != "-":
         if args.out:
-            npz, js = list(files)[:2]
+            npz, js = written[:2]
             print(f"wrote {npz} and {js}")
         if args.plot:
             print(f"wrote {len(figs)} figures as PNG and SVG ({len(figures)} files) to {args.out or 'reports'}/")
-    _emit_json(result_document(m), args.json)  # the seconds it took apart, under "timing"
+    if not json_done:
+        _emit_json(result_document(m), args.json)
     return 0
 
 
@@ -264,13 +266,15 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     fig_path = Path(args.out) / "discretization.png"
     png = io.BytesIO()
     discretization_figure(result["observer"]).savefig(png, format="png", dpi=120)
-    json_apart(args.json, [fig_path])
-    atomic_write_bytes(fig_path, png.getvalue())  # whole or not at all (a full disk leaves no half PNG)
     result["figure"] = str(fig_path)
+    files = {fig_path: png.getvalue()}
+    json_done = json_with_outputs(result, args.json, files)
+    atomic_write_set(files)  # the figure and the JSON whole or not at all (a full disk leaves no half PNG)
     if args.json != "-":
         print(format_study(result))
         print(f"wrote {fig_path}")
-    _emit_json(result, args.json)
+    if not json_done:
+        _emit_json(result, args.json)
     return 0
 
 

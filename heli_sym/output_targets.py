@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable
 
 from heli_sym.errors import HeliSymError
-from heli_sym.fileio import folder_problem
+from heli_sym.fileio import folder_problem, json_text, write_user_target
 
-__all__ = ["check_writable", "json_apart"]
+__all__ = ["check_writable", "json_apart", "json_with_outputs"]
 
 
 def check_writable(folder: str | None = None, json_file: str | None = None) -> None:
@@ -76,3 +76,42 @@ def json_apart(json_file: str | None, paths: Iterable[str | os.PathLike[str]]) -
         if os.path.realpath(p) == target:
             raise HeliSymError(f"--json {json_file} is also an output of this command ({Path(p).name}); "
                                "name another file for the JSON")
+
+
+def json_with_outputs(data: Any, target: str | None, files: dict[Path, bytes]) -> bool:
+    """Put the ``--json`` document with a command's output set; True when it is written that way.
+
+    A plain file joins ``files`` (one set: all written, or none); a device, pipe or link is written
+    at once, before the set, so its failure (``/dev/full``) leaves the outputs unwritten; stdout
+    (``-``) is left to the caller, which prints it at the end (False).
+
+    Parameters
+    ----------
+    data : object
+        The JSON document (strict JSON: :func:`heli_sym.fileio.json_text`).
+    target : str or None
+        The ``--json`` argument.
+    files : dict of Path to bytes
+        The command's output set, about to be written (:func:`heli_sym.fileio.atomic_write_set`);
+        the JSON file is added to it.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    HeliSymError
+        ``target`` is one of ``files`` (:func:`json_apart`).
+    OSError
+        The device, pipe or link could not be written.
+    """
+    if target in (None, "-"):
+        return False
+    json_apart(target, files)
+    p = Path(target)
+    if p.is_symlink() or (p.exists() and not p.is_file()):
+        write_user_target(target, json_text(data).encode("utf-8"))
+    else:
+        files[p] = json_text(data).encode("utf-8")
+    return True

@@ -233,3 +233,22 @@ def test_json_apart_compares_resolved_paths(tmp_path):
     json_apart(str(tmp_path / "b.json"), [tmp_path / "a.json"])
     with pytest.raises(HeliSymError, match="also an output"):
         json_apart(str(tmp_path / "sub" / ".." / "a.json"), [tmp_path / "a.json"])
+
+
+@pytest.mark.parametrize("argv", [
+    ["simulate", "--duration", "0.05", "--backend", "casadi", "--plot"],
+    ["simulate", "--duration", "0.05", "--backend", "casadi"],
+])
+def test_a_json_target_that_fails_leaves_the_outputs_unwritten(argv, tmp_path, capsys):
+    """'--json /dev/full' failed after the data and 8 figures were written and 'wrote ...' printed (sweep 6)."""
+    from heli_sym import cli
+
+    out = tmp_path / "D"
+    code = cli.main([*argv, "--out", str(out), "--json", "/dev/full"])
+    captured = capsys.readouterr()
+    assert code == 1 and captured.err.count("\n") == 1 and "No space left" in captured.err
+    assert not out.exists() or not any(out.iterdir())
+    assert "wrote" not in captured.out
+    # a plain JSON file goes with the set
+    assert cli.main([*argv, "--out", str(out), "--json", str(tmp_path / "m.json")]) == 0
+    assert (tmp_path / "m.json").read_text().startswith("{") and (out / "hover_csmc.npz").is_file()
