@@ -23,7 +23,7 @@ from heli_sym import heap, progress
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
-from heli_sym.fileio import (atomic_write_set, holds_bytes, json_text,
+from heli_sym.fileio import (atomic_write_set, holds_bytes, is_own_stdout, json_text,
                              open_standard_streams, write_user_target)
 from heli_sym.output_targets import check_writable, json_apart, json_with_outputs
 from heli_sym.progress import DELAY_S, Progress
@@ -107,13 +107,16 @@ def cmd_docs(args: argparse.Namespace) -> int:
     text = conventions_markdown()
     if args.check:
         if not holds_bytes(path, text.encode("utf-8")):
+            again = "heli-sym docs" + ("" if args.out == "docs/CONVENTIONS.md" else f" --out {args.out}")
             print(f"heli-sym: {path} is stale or missing: it differs from heli_sym/data/conventions.toml; "
-                  "run 'heli-sym docs'", file=sys.stderr)
+                  f"run '{again}'", file=sys.stderr)
             return 1
         print(f"{path} is up to date")
         return 0
+    check_writable(json_file=str(path))  # a file where a folder of the path goes: named ('... is a file')
     write_user_target(path, text.encode("utf-8"))  # a link stays a link (its target is rewritten)
-    print(f"wrote {path}")
+    if not is_own_stdout(path):  # the document itself went to stdout: no 'wrote' line after it
+        print(f"wrote {path}")
     return 0
 
 
@@ -287,8 +290,10 @@ def cmd_codegen(args: argparse.Namespace) -> int:
         print(f"heli-sym: note: {name} skipped: {why}", file=sys.stderr)
     if args.check:
         if not Path(args.out).is_dir():
-            print(f"heli-sym: {args.out}/ is not a folder: nothing to check; run 'heli-sym codegen --out {args.out}' "
-                  "to write it", file=sys.stderr)
+            again = " ".join(["heli-sym codegen"] + [f"--{k} {v}" for k, v in (("controller", args.controller),
+                             ("real", args.real)) if v != {"controller": "csmc", "real": "double"}[k]]
+                             + [f"--out {args.out}"])
+            print(f"heli-sym: {args.out}/ is not a folder: nothing to check; run '{again}' to write it", file=sys.stderr)
             return 1
         problems = codegen.check_problems(names, args.out, real=args.real)
         if problems:
@@ -298,6 +303,8 @@ def cmd_codegen(args: argparse.Namespace) -> int:
         print(f"{args.out}/ is up to date ({', '.join(names)})")
         return 0
     folders = {n: Path(args.out) / codegen.export_folder(n, args.real) for n in names}
+    for folder in folders.values():  # a file or a dangling link where a controller's folder goes: named, not '.gitignore'
+        check_writable(folder)
     files = {folders[n] / f: data for n in names for f, data in codegen.render(n, real=args.real).items()}
     codegen.write_files(files)  # every controller's folder as one set: all written or none changed
     for n in names:

@@ -33,7 +33,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
+__all__ = ["is_own_stdout", "atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
            "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
            "write_user_target", "holds_bytes", "open_standard_streams", "jsonable", "json_text", "load_user_toml", "safe_filename"]
 
@@ -323,6 +323,23 @@ def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
         if exc.errno == errno.ENXIO and target.exists() and stat.S_ISFIFO(os.stat(target).st_mode):
             raise write_error(path, OSError(exc.errno, "no process is reading this FIFO")) from None
         raise write_error(path, exc) from None
+
+
+def is_own_stdout(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` (links followed, e.g. ``/dev/stdout``) is this process's standard output.
+
+    Parameters
+    ----------
+    path : path-like
+
+    Returns
+    -------
+    bool
+    """
+    try:
+        return _own_stream(os.stat(path)) is sys.stdout
+    except OSError:
+        return False
 
 
 def _own_stream(st: os.stat_result) -> Any:

@@ -252,3 +252,24 @@ def test_a_json_target_that_fails_leaves_the_outputs_unwritten(argv, tmp_path, c
     # a plain JSON file goes with the set
     assert cli.main([*argv, "--out", str(out), "--json", str(tmp_path / "m.json")]) == 0
     assert (tmp_path / "m.json").read_text().startswith("{") and (out / "hover_csmc.npz").is_file()
+
+
+def test_output_messages_name_what_is_in_the_way_and_repeat_the_users_options(tmp_path, capsys):
+    """codegen blamed '.../csmc/.gitignore: File exists'; docs 'File exists'; advice dropped --controller (sweep 6)."""
+    from heli_sym import cli
+
+    (tmp_path / "cg").mkdir()
+    (tmp_path / "cg" / "csmc").write_text("a file")
+    with pytest.raises(SystemExit) as info:
+        raise SystemExit(cli.main(["codegen", "--out", str(tmp_path / "cg")]))
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and f"{tmp_path / 'cg' / 'csmc'} is a file, not a folder" in err and ".gitignore" not in err
+    (tmp_path / "regfile").write_text("x")
+    with pytest.raises(SystemExit) as info:
+        raise SystemExit(cli.main(["docs", "--out", str(tmp_path / "regfile" / "x.md")]))
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and f"{tmp_path / 'regfile'} is a file, not a folder" in err
+    assert cli.main(["codegen", "--check", "--controller", "smc", "--real", "float", "--out", str(tmp_path / "no")]) == 1
+    assert f"run 'heli-sym codegen --controller smc --real float --out {tmp_path / 'no'}'" in capsys.readouterr().err
+    assert cli.main(["docs", "--check", "--out", str(tmp_path / "no.md")]) == 1
+    assert f"run 'heli-sym docs --out {tmp_path / 'no.md'}'" in capsys.readouterr().err
