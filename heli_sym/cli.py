@@ -226,6 +226,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                            backend=args.backend, return_results=True, progress=False if args.quiet else None)
     figs: dict[str, Any] = {}
     paths: list[Path] = []
+    json_done = False
     if args.plot:
         from heli_sym.plots.flights import figure_set, make_figures
 
@@ -233,9 +234,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         ok = {k: v for k, v in runs.items() if v is not None}
         figs = make_figures(ok, result["scenario"])
         files = figure_set(figs, args.out)
-        json_apart(args.json, files)
-        atomic_write_set(files)
         paths = list(files)
+        json_done = json_with_outputs(result_document(result), args.json, files)  # with the figures: one set
+        atomic_write_set(files)
     bar.close()
     shared = _failing_conditions(args.gains, "surface")  # the surface checks every sliding-mode law shares
     own = {n: [f for f in _failing_conditions(args.gains, n) if f not in shared] for n in names}
@@ -251,7 +252,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(format_tables(result))
         if args.plot:
             print(f"wrote {len(figs)} figures as PNG and SVG ({len(paths)} files) to {args.out}/")
-    _emit_json(result_document(result), args.json)
+    if not json_done:
+        _emit_json(result_document(result), args.json)
     return 1 if any("diverged" in m for m in result["controllers"].values()) else 0
 
 
@@ -356,16 +358,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                        backend=args.backend, cache=not args.no_cache)
     if args.json != "-":
         print(format_study(result), end="")
+    json_done = False
     if args.out:
         out = Path(args.out)
         figs = reproduce_figures(result)
         files = {out / f"{stem}.{fmt}": data for stem, fig in figs.items() for fmt, data in figure_files(fig).items()}
         files[out / "reproduce.json"] = json_text(result).encode("utf-8")
-        json_apart(args.json, files)
+        json_done = json_with_outputs(result, args.json, files)
         atomic_write_set(files)  # one set: a kill half-way left new figures beside the old ones and the old JSON
         if args.json != "-":
             print(f"wrote reproduce.json and {len(figs)} figures (PNG and SVG) to {out}/")
-    _emit_json(result, args.json)
+    if not json_done:
+        _emit_json(result, args.json)
     return 0
 
 

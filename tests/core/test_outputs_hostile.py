@@ -238,6 +238,7 @@ def test_json_apart_compares_resolved_paths(tmp_path):
 @pytest.mark.parametrize("argv", [
     ["simulate", "--duration", "0.05", "--backend", "casadi", "--plot"],
     ["simulate", "--duration", "0.05", "--backend", "casadi"],
+    ["compare", "--duration", "0.05", "--backend", "casadi", "--controller", "csmc", "--plot", "--quiet"],
 ])
 def test_a_json_target_that_fails_leaves_the_outputs_unwritten(argv, tmp_path, capsys):
     """'--json /dev/full' failed after the data and 8 figures were written and 'wrote ...' printed (sweep 6)."""
@@ -251,7 +252,7 @@ def test_a_json_target_that_fails_leaves_the_outputs_unwritten(argv, tmp_path, c
     assert "wrote" not in captured.out
     # a plain JSON file goes with the set
     assert cli.main([*argv, "--out", str(out), "--json", str(tmp_path / "m.json")]) == 0
-    assert (tmp_path / "m.json").read_text().startswith("{") and (out / "hover_csmc.npz").is_file()
+    assert (tmp_path / "m.json").read_text().startswith("{") and any(out.iterdir())
 
 
 def test_output_messages_name_what_is_in_the_way_and_repeat_the_users_options(tmp_path, capsys):
