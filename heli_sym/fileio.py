@@ -443,8 +443,9 @@ def folder_problem(folder: str | os.PathLike[str]) -> str | None:
             return f"a folder name on that path is longer than {name_max} bytes"
         with tempfile.NamedTemporaryFile(dir=where, prefix=".heli-sym-probe-"):
             return None
-    except OSError as exc:
-        return f"{where} is not writable ({exc.strerror or exc})"
+    except OSError as exc:  # ENOENT on a folder that exists: a virtual file system (/proc) makes no files
+        why = "no file can be made there" if exc.errno == errno.ENOENT and where.is_dir() else exc.strerror or exc
+        return f"{where} is not writable ({why})"
 
 
 def read_user_file(path: str | os.PathLike[str], what: str, limit: int = MAX_INPUT_BYTES) -> bytes:
