@@ -274,3 +274,10 @@ def test_output_messages_name_what_is_in_the_way_and_repeat_the_users_options(tm
     assert f"run 'heli-sym codegen --controller smc --real float --out {tmp_path / 'no'}'" in capsys.readouterr().err
     assert cli.main(["docs", "--check", "--out", str(tmp_path / "no.md")]) == 1
     assert f"run 'heli-sym docs --out {tmp_path / 'no.md'}'" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_a_folder_that_makes_no_files_is_named_as_such():
+    from heli_sym.fileio import folder_problem
+
+    assert folder_problem("/proc/heli-sym-out") == "/proc is not writable (no file can be made there)"
