@@ -61,6 +61,8 @@ MAX_SEEDS = 64
 MAX_FACTORIAL = 1024
 MAX_ASSUMPTIONS = 16
 MAX_OPTIONS = 32
+#: Longest justification of an assumption (one line of the paper's text).
+MAX_JUSTIFICATION = 2000
 _SETTINGS = ("scenario", "duration", "seeds", "max_factorial", "max_passes")
 _QUICK = ("seeds", "duration")
 _ASSUMPTION = ("name", "justification", "default", "quick", "options")
@@ -262,6 +264,10 @@ def _assumption(a: Any, where: str, scenario: Scenario) -> Assumption:
     just = a["justification"]
     if not isinstance(just, str) or not just.strip() or "\n" in just.strip():
         raise ConfigError(f"{where}.justification: expected one line of text from the paper")
+    bad = next((c for c in just.strip() if not c.isprintable()), None)  # shown in the report and its tables
+    if bad is not None or len(just) > MAX_JUSTIFICATION:
+        raise ConfigError(f"{where}.justification: " + (f"control character {bad!r} not allowed; use printable "
+                          "characters" if bad is not None else f"at most {MAX_JUSTIFICATION} characters, got {len(just)}"))
     opts = a["options"]
     if not isinstance(opts, Mapping) or not opts:
         raise ConfigError(f"{where}.options: expected a table of at least one option")

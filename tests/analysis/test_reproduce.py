@@ -328,6 +328,10 @@ BAD = {
                         "could fly 17088 flights of 3600 s, more than 1e+07 s of flight"),
     "option name with a control character": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
                                              '[assumption.options]\n"x\\u0007" = {}\nx = {}\n', "control character"),
+    "justification with a control character": ('[[assumption]]\nname="a"\njustification="j\\u001b[31m"\ndefault="x"\n'
+                                               '[assumption.options]\nx = {}\n', "justification: control character"),
+    "justification too long": ('[[assumption]]\nname="a"\njustification="' + "j" * 2001 + '"\ndefault="x"\n'
+                               '[assumption.options]\nx = {}\n', "at most 2000 characters"),
     "settings not a table": ('settings = "x"\n', "settings"),
     "settings a number": ("settings = 5\n", "settings"),
     "default a list": ('[[assumption]]\nname="a"\njustification="j"\ndefault=[1]\n[assumption.options]\nx = {}\n',
