@@ -32,6 +32,7 @@ import sys
 from dataclasses import dataclass
 from importlib import resources
 from os import PathLike
+from pathlib import Path
 from typing import Any, Mapping
 
 from heli_sym._validate import check_keys, integer, label, number, vector
@@ -162,7 +163,8 @@ def load_space(path: str | PathLike[str] | None = None, quick: bool = False) -> 
     Parameters
     ----------
     path : str or path-like, optional
-        A space TOML file; default the shipped ``heli_sym/data/reproduce.toml``.
+        A space TOML file; default the shipped ``heli_sym/data/reproduce.toml``.  A relative
+        ``settings.scenario`` file (``*.toml``) is read from the space file's folder.
     quick : bool, default False
         Apply the ``[quick]`` settings and reduce each assumption to its ``quick`` options.
 
@@ -181,6 +183,11 @@ def load_space(path: str | PathLike[str] | None = None, quick: bool = False) -> 
     else:
         source = str(path)
         data = load_user_toml(path, "hypothesis space")
+        settings = data.get("settings")
+        sc = settings.get("scenario") if isinstance(settings, dict) else None
+        if isinstance(sc, str) and sc.endswith(".toml") and not Path(sc).is_absolute():
+            # a scenario file named in a space file is found beside it, as any path in a config file
+            settings["scenario"] = str(Path(path).parent / sc)
     return space_from_dict(data, source=source, quick=quick)
 
 

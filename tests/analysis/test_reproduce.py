@@ -436,3 +436,18 @@ def test_max_hypotheses_bounds_what_a_study_evaluates(n, k, passes, factorial):
     study = Study()
     rp._steps(study)
     assert len(study.seen) <= space.max_hypotheses()
+
+
+def test_a_scenario_file_named_in_a_space_is_found_beside_the_space(tmp_path, monkeypatch):
+    """settings.scenario = "s.toml" was read from the working directory, not from the space file's folder."""
+    d = tmp_path / "study"
+    d.mkdir()
+    (d / "s.toml").write_text('name = "beside"\nduration = 2.0\n[reference]\nx = "0"\ny = "0"\nz = "-5"\npsi = "0"\n')
+    (d / "space.toml").write_text('[settings]\nscenario = "s.toml"\nseeds = [0]\n[[assumption]]\nname="a"\n'
+                                  'justification="j"\ndefault="x"\n[assumption.options]\nx = {}\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert load_space(d / "space.toml").scenario.name == "beside"
+    (d / "space.toml").write_text((d / "space.toml").read_text().replace('"s.toml"', f'"{d / "s.toml"}"'))
+    assert load_space(d / "space.toml").scenario.name == "beside"  # an absolute path is itself
