@@ -24,7 +24,7 @@ from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
 from heli_sym.fileio import (atomic_write_set, holds_bytes, is_own_stdout, json_text,
-                             open_standard_streams, write_user_target)
+                             open_standard_streams, write_stream, write_user_target)
 from heli_sym.output_targets import check_writable, json_apart, json_with_outputs
 from heli_sym.progress import DELAY_S, Progress
 from heli_sym.timing import result_document
@@ -48,12 +48,7 @@ def _emit_json(data: Any, target: str | None) -> None:
         return
     text = json_text(data)  # strict JSON: NaN and inf are null (json.dumps wrote NaN / Infinity tokens)
     if target == "-":  # JSON is UTF-8 whatever the terminal's encoding (RFC 8259)
-        if hasattr(sys.stdout, "buffer"):
-            sys.stdout.flush()
-            sys.stdout.buffer.write(text.encode("utf-8"))
-            sys.stdout.buffer.flush()
-        else:  # a replaced stream (a test's capture)
-            sys.stdout.write(text)
+        write_stream(sys.stdout, text.encode("utf-8"))
     else:  # /dev/stdout, a device, a link the user made: written through; a file: replaced whole
         write_user_target(target, text.encode("utf-8"))
 
@@ -142,7 +137,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 # -- simulate -------------------------------------------------------------
-def _failing_conditions(gains_arg: str, controller: str) -> list[str]:
+def _failing_conditions(gains_arg: str, controller: str | None) -> list[str]:
     """The fast design conditions the flown gains fail, each with what fails."""
     from heli_sym.verify.conditions import preflight_failures
     from heli_sym.params import load_gains
@@ -238,7 +233,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         json_done = json_with_outputs(result_document(result), args.json, files)  # with the figures: one set
         atomic_write_set(files)
     bar.close()
-    shared = _failing_conditions(args.gains, "surface")  # the surface checks every sliding-mode law shares
+    shared = _failing_conditions(args.gains, None)  # the surface checks every sliding-mode law shares
     own = {n: [f for f in _failing_conditions(args.gains, n) if f not in shared] for n in names}
     failing = shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
     if failing:  # one line, as simulate's (the names were checked by compare): the flights went ahead

@@ -33,7 +33,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["is_own_stdout", "atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
+__all__ = ["write_stream", "is_own_stdout", "atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
            "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
            "write_user_target", "holds_bytes", "open_standard_streams", "jsonable", "json_text", "load_user_toml", "safe_filename"]
 
@@ -310,9 +310,7 @@ def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
             raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(target))
         stream = _own_stream(st) if st is not None else None
         if stream is not None:
-            stream.flush()
-            stream.buffer.write(data) if hasattr(stream, "buffer") else stream.write(data.decode("utf-8"))
-            stream.flush()
+            write_stream(stream, data)
             return
         fd = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NONBLOCK", 0)
                      | getattr(os, "O_NOCTTY", 0), 0o644)
@@ -323,6 +321,26 @@ def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
         if exc.errno == errno.ENXIO and target.exists() and stat.S_ISFIFO(os.stat(target).st_mode):
             raise write_error(path, OSError(exc.errno, "no process is reading this FIFO")) from None
         raise write_error(path, exc) from None
+
+
+def write_stream(stream: Any, data: bytes) -> None:
+    """``data`` (UTF-8 bytes) on ``stream`` after what it already holds, whatever the stream's encoding.
+
+    Written to the stream's byte buffer (JSON is UTF-8 on an ASCII terminal too); a stream
+    without one (a test's capture) gets the decoded text.
+
+    Parameters
+    ----------
+    stream : text stream
+        ``sys.stdout`` or ``sys.stderr``.
+    data : bytes
+    """
+    stream.flush()
+    if hasattr(stream, "buffer"):
+        stream.buffer.write(data)
+    else:
+        stream.write(data.decode("utf-8"))
+    stream.flush()
 
 
 def is_own_stdout(path: str | os.PathLike[str]) -> bool:

@@ -39,7 +39,7 @@ def condition_checks(gains: GainSet) -> list[Check]:
     return [*surface_checks(gains.surface), *gain_checks(gains), *ftdo_checks(gains.ftdo.to_dict())]
 
 
-def preflight_checks(gains: GainSet, controller: str) -> list[Check]:
+def preflight_checks(gains: GainSet, controller: str | None) -> list[Check]:
     """The fast conditions that concern one controller (no observer simulation).
 
     Used before a flight to warn about gains that fail a condition; the
@@ -48,8 +48,8 @@ def preflight_checks(gains: GainSet, controller: str) -> list[Check]:
     Parameters
     ----------
     gains : GainSet
-    controller : str
-        A controller name (case-insensitive).
+    controller : str or None
+        A controller name (case-insensitive); None: only the surface checks every sliding-mode law shares.
 
     Returns
     -------
@@ -59,7 +59,7 @@ def preflight_checks(gains: GainSet, controller: str) -> list[Check]:
         none for the NMPC baselines (no sliding surface; :func:`heli_sym.control.mpc.checks.require_checks`
         refuses their bad options when the solver is built).
     """
-    key = str(controller).lower()
+    key = "" if controller is None else str(controller).lower()
     if key in MPC_CONTROLLERS:  # no sliding surface: the NMPC's own checks run when its solver is built
         return []
     out = list(surface_checks(gains.surface))
@@ -73,7 +73,7 @@ def preflight_checks(gains: GainSet, controller: str) -> list[Check]:
     return out
 
 
-def preflight_failures(gains: GainSet, controller: str) -> list[str]:
+def preflight_failures(gains: GainSet, controller: str | None) -> list[str]:
     """What a flight's gains fail: one phrase per failing :func:`preflight_checks` check or observer.
 
     Parameters

@@ -36,7 +36,7 @@ def test_tree_hash_follows_the_code_files_and_ignores_caches_and_scratch(tmp_pat
 
 def test_package_hash_is_this_package_and_stable():
     h = identity.package_hash()
-    assert len(h) == 64 and int(h, 16) >= 0
+    assert len(h) == 64 and set(h) <= set("0123456789abcdef")  # a SHA-256 in hex
     assert h == identity.tree_hash(Path(identity.__file__).resolve().parent)
 
 

@@ -665,3 +665,11 @@ def test_derive_memo_keeps_the_recently_used_and_a_failure_evicts_nothing(monkey
     assert len(claims._DERIVED) == 4  # the failure dropped nothing
     claims.derive(n_points=5)  # evicts the least recently used: 2, not 1
     assert sorted(k[1] for k in claims._DERIVED) == [1, 3, 4, 5] and made == [1, 2, 3, 4, 5]
+
+
+def test_the_derivation_file_names_known_before_deriving_are_the_files_written():
+    """cmd_derive refuses a --json among these names before it derives (derivations.file_names)."""
+    from heli_sym.report import derivations as docs
+    from heli_sym.verify.claims import derive
+
+    assert sorted(docs.file_names()) == sorted(docs.render(derive()))

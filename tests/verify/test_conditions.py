@@ -452,7 +452,7 @@ def test_preflight_checks_are_the_surface_and_that_controllers_conditions():
     assert ids(conditions.preflight_checks(gs, "smc")) == surface + ids(smc_checks(gs.smc))
     assert ids(conditions.preflight_checks(gs, "endo-smc")) == surface + ids(endo_checks(gs.endo))
     assert ids(conditions.preflight_checks(gs, "mpc")) == [] == ids(conditions.preflight_checks(gs, "MPC-OF"))  # no surface
-    assert ids(conditions.preflight_checks(gs, "surface")) == surface  # a name of no law: the shared surface checks
+    assert ids(conditions.preflight_checks(gs, None)) == surface  # no law named: the surface checks they share
     assert len(set(ids(conditions.preflight_checks(gs, "csmc")))) > len(surface)
 
 
