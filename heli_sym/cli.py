@@ -184,7 +184,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from heli_sym.plots.flights import figure_set, make_figures
 
         figs = make_figures({res.controller: res}, res.scenario)
-        figures = figure_set(figs, args.out or "reports")
+        figures = figure_set(figs, args.out or "reports", prefix=f"{res.scenario}_{res.controller}_")  # as the npz
         files.update(figures)
     written = list(files)
     json_done = json_with_outputs(result_document(m), args.json, files)  # the seconds it took under "timing"
@@ -228,7 +228,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         bar("drawing the figures")
         ok = {k: v for k, v in runs.items() if v is not None}
         figs = make_figures(ok, result["scenario"])
-        files = figure_set(figs, args.out)
+        files = figure_set(figs, args.out, prefix=f"{result['scenario']}_")
         paths = list(files)
         json_done = json_with_outputs(result_document(result), args.json, files)  # with the figures: one set
         atomic_write_set(files)
@@ -455,7 +455,8 @@ def _common_sim(p: argparse.ArgumentParser, scenario_default: str) -> None:
     p.add_argument("--backend", default="auto", choices=["auto", "c", "casadi"],
                    help="auto compiles to C when a compiler is found (default)")
     p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="write the metrics JSON (- for stdout)")
-    p.add_argument("--plot", action="store_true", help="write the figures")
+    p.add_argument("--plot", action="store_true",
+                   help="write the figures as <scenario>[_<controller>]_fig<N>_<kind>.png and .svg")
 
 
 def _quiet(p: argparse.ArgumentParser) -> None:

@@ -40,7 +40,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from heli_sym.errors import ConfigError
-from heli_sym.fileio import atomic_write_set
+from heli_sym.fileio import atomic_write_set, safe_filename
 from heli_sym.plots.style import (REFERENCE_STYLE, SVG_HASHSALT, TRUTH_STYLE, controller_style, figure_file_bytes,
                                   quiet_glyphs,
                                   has_sliding_surface, is_switching)
@@ -398,7 +398,7 @@ def figure_bytes(fig: Figure, fmt: str) -> bytes:
 
 
 def figure_set(figs: dict[str, Figure], out_dir: str | Path,
-               formats: Iterable[str] = ("png", "svg")) -> dict[Path, bytes]:
+               formats: Iterable[str] = ("png", "svg"), prefix: str = "") -> dict[Path, bytes]:
     """The files of every figure in every format, rendered, not yet written: ``{path: bytes}``.
 
     Parameters
@@ -409,6 +409,10 @@ def figure_set(figs: dict[str, Figure], out_dir: str | Path,
         The folder the paths are in.
     formats : iterable of str, default ("png", "svg")
         File formats, each of "png", "svg" and "pdf".
+    prefix : str, default ""
+        Put before every figure's key in its file name (``<prefix><key>.<format>``, made a plain
+        name by :func:`heli_sym.fileio.safe_filename`): ``simulate`` and ``compare`` pass the run's
+        scenario (and controller), so two runs into one folder do not overwrite each other's figures.
 
     Returns
     -------
@@ -425,7 +429,8 @@ def figure_set(figs: dict[str, Figure], out_dir: str | Path,
     if bad:
         raise ConfigError(f"unsupported figure format {bad[0]!r}; choose one of {', '.join(FORMATS)}")
     out = Path(out_dir)
-    return {out / f"{key}.{fmt}": figure_bytes(fig, fmt) for key, fig in figs.items() for fmt in formats}
+    return {out / f"{safe_filename(prefix + key)}.{fmt}": figure_bytes(fig, fmt)
+            for key, fig in figs.items() for fmt in formats}
 
 
 def save_figures(figs: dict[str, Figure], out_dir: str | Path, formats: Iterable[str] = ("png", "svg")) -> list[Path]:

@@ -141,12 +141,30 @@ def test_simulate_writes_its_data_and_figures_as_one_set(tmp_path, capsys):
     out = tmp_path / "pl"
     assert cli.main(["simulate", "--duration", "0.2", "--out", str(out), "--plot"]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
-    blocked = out / "fig3_disturbance.svg"
+    blocked = out / "hover_csmc_fig3_disturbance.svg"
     blocked.unlink()
     blocked.mkdir()  # one figure cannot be replaced
     assert cli.main(["simulate", "--duration", "0.3", "--seed", "3", "--out", str(out), "--plot"]) == 2
     after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     assert after == {k: v for k, v in before.items() if k != blocked.name}  # the old run whole: no new npz or figure
+
+
+def test_two_runs_plotted_into_one_folder_keep_their_own_figures(tmp_path, capsys):
+    """Figures were named fig3_disturbance.png whoever flew: a second simulate --plot overwrote the first's (sweep 6)."""
+    from heli_sym import cli
+
+    out = tmp_path / "pl"
+    for controller in ("csmc", "smc"):
+        assert cli.main(["simulate", "--controller", controller, "--duration", "0.1", "--backend", "casadi",
+                         "--out", str(out), "--plot"]) == 0
+    assert cli.main(["compare", "--scenario", "hover", "--controller", "csmc,smc", "--duration", "0.1",
+                     "--backend", "casadi", "--out", str(out), "--plot", "--quiet"]) == 0
+    names = {p.name for p in out.iterdir()}
+    for stem in ("hover_csmc_", "hover_smc_", "hover_"):
+        assert {f"{stem}fig4_positions.png", f"{stem}fig5_inputs.svg"} <= names, (stem, sorted(names))
+    assert not any(n.startswith("fig") for n in names)
+    assert (out / "hover_csmc_fig5_inputs.png").read_bytes() != (out / "hover_smc_fig5_inputs.png").read_bytes()
+    assert "to " + str(out) in capsys.readouterr().out
 
 
 def test_json_to_dev_stdout_goes_into_the_pipe_or_the_appended_file(tmp_path):
@@ -208,7 +226,7 @@ def test_two_different_scenarios_of_one_name_are_refused_by_verify(tmp_path, cap
 
 @pytest.mark.parametrize("argv,name", [
     (["simulate", "--duration", "0.05", "--backend", "casadi"], "hover_csmc.npz"),
-    (["simulate", "--duration", "0.05", "--backend", "casadi", "--plot"], "fig4_positions.png"),
+    (["simulate", "--duration", "0.05", "--backend", "casadi", "--plot"], "hover_csmc_fig4_positions.png"),
     (["derive"], "01_model.md"),
 ])
 def test_a_json_file_that_is_one_of_the_commands_outputs_is_refused_before_writing(argv, name, tmp_path, capsys):
