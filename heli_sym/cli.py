@@ -23,8 +23,9 @@ from heli_sym import heap, progress
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
-from heli_sym.fileio import (atomic_write_set, holds_bytes, is_own_stdout, json_text,
-                             open_standard_streams, write_stream, write_user_target)
+from heli_sym.fileio import atomic_write_set, holds_bytes, write_user_target
+from heli_sym.jsontext import json_text
+from heli_sym.streams import is_own_stdout, open_standard_streams, write_stream
 from heli_sym.output_targets import check_writable, json_apart, json_with_outputs
 from heli_sym.progress import DELAY_S, Progress
 from heli_sym.timing import result_document

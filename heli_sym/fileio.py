@@ -9,8 +9,6 @@ from __future__ import annotations
 import contextlib
 import errno
 import hashlib
-import json
-import math
 import os
 import re
 import secrets
@@ -23,19 +21,18 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from heli_sym._validate import hash_tag
 from heli_sym.errors import ConfigError, write_error
+from heli_sym.streams import own_stream, write_stream
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-__all__ = ["write_stream", "is_own_stdout", "atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
+__all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
            "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
-           "write_user_target", "holds_bytes", "open_standard_streams", "jsonable", "json_text", "load_user_toml", "safe_filename"]
+           "write_user_target", "holds_bytes", "load_user_toml", "safe_filename"]
 
 
 #: A temporary entry of heli-sym: a folder ``.<kind>-<pid>-<host digest>-<random>`` (:func:`temp_prefix`), or an
@@ -308,7 +305,7 @@ def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
             st = None  # a dangling link: its file is made where it points, if that folder exists
         if st is not None and stat.S_ISDIR(st.st_mode):
             raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(target))
-        stream = _own_stream(st) if st is not None else None
+        stream = own_stream(st) if st is not None else None
         if stream is not None:
             write_stream(stream, data)
             return
@@ -321,55 +318,6 @@ def write_user_target(path: str | os.PathLike[str], data: bytes) -> None:
         if exc.errno == errno.ENXIO and target.exists() and stat.S_ISFIFO(os.stat(target).st_mode):
             raise write_error(path, OSError(exc.errno, "no process is reading this FIFO")) from None
         raise write_error(path, exc) from None
-
-
-def write_stream(stream: Any, data: bytes) -> None:
-    """``data`` (UTF-8 bytes) on ``stream`` after what it already holds, whatever the stream's encoding.
-
-    Written to the stream's byte buffer (JSON is UTF-8 on an ASCII terminal too); a stream
-    without one (a test's capture) gets the decoded text.
-
-    Parameters
-    ----------
-    stream : text stream
-        ``sys.stdout`` or ``sys.stderr``.
-    data : bytes
-    """
-    stream.flush()
-    if hasattr(stream, "buffer"):
-        stream.buffer.write(data)
-    else:
-        stream.write(data.decode("utf-8"))
-    stream.flush()
-
-
-def is_own_stdout(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` (links followed, e.g. ``/dev/stdout``) is this process's standard output.
-
-    Parameters
-    ----------
-    path : path-like
-
-    Returns
-    -------
-    bool
-    """
-    try:
-        return _own_stream(os.stat(path)) is sys.stdout
-    except OSError:
-        return False
-
-
-def _own_stream(st: os.stat_result) -> Any:
-    """``sys.stdout`` or ``sys.stderr`` when ``st`` is the file behind its descriptor (1 or 2), else None."""
-    for fd, stream in ((1, sys.stdout), (2, sys.stderr)):
-        try:
-            own = os.fstat(fd)
-        except OSError:
-            continue
-        if stream is not None and (own.st_dev, own.st_ino) == (st.st_dev, st.st_ino):
-            return stream
-    return None
 
 
 def holds_bytes(path: str | os.PathLike[str], data: bytes) -> bool:
@@ -604,90 +552,3 @@ def safe_filename(name: str, max_length: int = 120) -> str:
     # characters were replaced or dropped, or the name is long: two names must not share a file
     tag = hash_tag(text)
     return core[:max(max_length - len(tag), 1)] + tag
-
-
-def _unusable(fd: int) -> bool:
-    """Whether descriptor ``fd`` is closed, or (1 and 2) open for reading only."""
-    try:
-        os.fstat(fd)
-    except OSError:
-        return True
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX
-        return False
-    return fd != 0 and fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE == os.O_RDONLY
-
-
-def open_standard_streams() -> list[int]:
-    """Put /dev/null on each of the descriptors 0, 1, 2 that is closed or cannot be written; return those.
-
-    Text that the streams' encoding cannot hold (a non-ASCII scenario name under
-    ``PYTHONIOENCODING=ascii`` or ``LC_ALL=C``) is written as backslash escapes instead of
-    raising ``UnicodeEncodeError``.  A closed stderr would otherwise be the descriptor of the next file opened (a report's
-    output, say), which every warning line would then be written into; Python sets
-    ``sys.stdout`` / ``sys.stderr`` to None for a stream closed at start.  A launcher
-    run with ``2>&-`` may leave its own script open for reading there (pyenv's shims
-    do), where every write fails.
-
-    Returns
-    -------
-    list of int
-        The descriptors that were closed or not writable (now /dev/null).
-    """
-    closed = []
-    for fd in (0, 1, 2):
-        if _unusable(fd):
-            null = os.open(os.devnull, os.O_RDWR)
-            if null != fd:
-                os.dup2(null, fd)
-                os.close(null)
-            closed.append(fd)
-    if sys.stdout is None or 1 in closed:
-        sys.stdout = open(1, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
-    if sys.stderr is None or 2 in closed:
-        sys.stderr = open(2, "w", encoding="utf-8", errors="backslashreplace", closefd=False)
-    for stream in (sys.stdout, sys.stderr):  # a name in 'ü' or a helicopter emoji on an ASCII terminal: \xfc, no traceback
-        if hasattr(stream, "reconfigure") and stream.errors == "strict":
-            stream.reconfigure(errors="backslashreplace")
-    return closed
-
-
-def jsonable(v: Any) -> Any:
-    """``v`` with NaN and inf as None, tuples as lists, numpy scalars as Python numbers, paths as text.
-
-    Parameters
-    ----------
-    v : Any
-
-    Returns
-    -------
-    Any
-        What :func:`json.dumps` writes as strict JSON.
-    """
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    if isinstance(v, dict):
-        return {str(k): jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [jsonable(x) for x in v]
-    if isinstance(v, (np.floating, np.integer)):
-        return jsonable(v.item())
-    if isinstance(v, Path):
-        return str(v)
-    return v
-
-
-def json_text(data: Any) -> str:
-    """Strict JSON of ``data`` (:func:`jsonable`: NaN and inf as ``null``), indented, keys sorted, one final newline.
-
-    Parameters
-    ----------
-    data : Any
-        A result (dicts, lists, numbers, numpy scalars, paths; anything else as its ``str``).
-
-    Returns
-    -------
-    str
-    """
-    return json.dumps(jsonable(data), indent=2, sort_keys=True, default=str, allow_nan=False) + "\n"

@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from heli_sym.errors import HeliSymError
-from heli_sym.fileio import folder_problem, json_text, write_user_target
+from heli_sym.fileio import folder_problem, write_user_target
+from heli_sym.jsontext import json_text
 
 __all__ = ["check_writable", "json_apart", "json_with_outputs"]
 
@@ -88,7 +89,7 @@ def json_with_outputs(data: Any, target: str | None, files: dict[Path, bytes]) -
     Parameters
     ----------
     data : object
-        The JSON document (strict JSON: :func:`heli_sym.fileio.json_text`).
+        The JSON document (strict JSON: :func:`heli_sym.jsontext.json_text`).
     target : str or None
         The ``--json`` argument.
     files : dict of Path to bytes

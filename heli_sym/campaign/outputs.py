@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from heli_sym.campaign.result import ROW_METRICS, CampaignResult
-from heli_sym.fileio import json_text, jsonable
+from heli_sym.jsontext import json_text, jsonable
 from heli_sym.errors import write_error
 from heli_sym.fileio import atomic_write_set
 from heli_sym.plots.campaign import figure_files, montecarlo_figures, sweep_figures

@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from heli_sym.fileio import atomic_write_set, json_text, safe_filename
+from heli_sym.fileio import atomic_write_set, safe_filename
+from heli_sym.jsontext import json_text
 from heli_sym.timing import result_document
 
 __all__ = ["SimulationResult"]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from heli_sym import fileio
+from heli_sym import fileio, jsontext
 from heli_sym.errors import HeliSymError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -196,7 +196,7 @@ def test_json_outputs_are_strict_json(capsys):
 
     from heli_sym import cli
 
-    text = fileio.json_text({"a": float("nan"), "b": [np.float64("inf"), 1.5], "c": np.int64(3)})
+    text = jsontext.json_text({"a": float("nan"), "b": [np.float64("inf"), 1.5], "c": np.int64(3)})
     assert json.loads(text) == {"a": None, "b": [None, 1.5], "c": 3} and "NaN" not in text and "Infinity" not in text
     cli._emit_json({"x": -math.inf}, "-")  # was the token -Infinity, which strict JSON readers refuse
     assert json.loads(capsys.readouterr().out) == {"x": None}
