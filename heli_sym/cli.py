@@ -16,6 +16,7 @@ import re
 import signal
 import sys
 import threading
+import unicodedata
 from pathlib import Path
 from typing import Any, Callable
 
@@ -625,9 +626,16 @@ def _sigterm_unwinds():
         signal.signal(signal.SIGTERM, previous)
 
 
+_ESCAPES = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+
+
 def _one_line(message: str) -> str:
-    """An error message on one line whatever it quotes (a path with a newline): line breaks as ``\\n``."""
-    return message.replace("\r", "\\r").replace("\n", "\\n")
+    """An error message on one line whatever it quotes: control characters (a path's newline, tab or ESC) escaped.
+
+    Line breaks and tabs as ``\\n``, ``\\r``, ``\\t``, every other C0/C1 control character as ``\\xNN``,
+    so a quoted name can neither split the line nor send a terminal escape sequence.
+    """
+    return "".join(_ESCAPES.get(c, f"\\x{ord(c):02x}") if unicodedata.category(c) == "Cc" else c for c in message)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -662,6 +662,14 @@ def test_an_error_quoting_a_path_with_a_newline_stays_one_line(tmp_path, capsys)
     assert_one_line(err, r"cannot read gain file .*a\\nb\.toml")
 
 
+def test_an_error_quoting_control_characters_escapes_them(tmp_path, capsys):
+    """A tab stayed a tab and an ESC reached the terminal raw (session 9's note): a name could recolour it."""
+    code, _, err = run(capsys, ["simulate", "--gains", str(tmp_path / "a\tb\x1b[31mc\x85.toml")])
+    assert code == 2
+    assert_one_line(err, r"cannot read gain file .*a\\tb\\x1b\[31mc\\x85\.toml")
+    assert not any(ord(ch) < 32 or 127 <= ord(ch) < 160 for ch in err.rstrip("\n"))
+
+
 def test_a_flight_whose_inputs_leave_any_actuator_range_warns_in_one_line(tmp_path, capsys):
     """A tiny but well-conditioned B flew with inputs of 1e5 rad and exit 0, silently (fault sweep 4)."""
     g = tmp_path / "tiny_b.toml"
