@@ -57,6 +57,7 @@ TARGETS = (
     ("warm_load_s", "warm (cached) load [s]", "<", 0.5),
     ("cold_load_s", "cold compile + load [s]", "<", 15.0),
     ("step_us", "controller step, C [us]", "<", 2.0),
+    ("run_overhead_ms", "per-run checks + metrics of a 60 s run, CPU [ms]", "<=", 5.0),
 )
 #: Target of the NMPC baseline (same form; :func:`run_benchmarks` reports
 #: ``TARGETS + MPC_TARGETS``): the C solver's median time per warm-started
@@ -387,6 +388,8 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         "warm_load_s": ld.get("warm_loop_s"),
         "cold_load_s": ld.get("cold_loop_s"),
         "step_us": st.get("c_mapped_us"),
+        # the checks are in the compiled step (its "ok", one number per chunk): what is left outside is the metrics
+        "run_overhead_ms": cl.get("c_metrics_cpu_ms"),
         # the configured RTI solver's interleaved C and VM steps (same samples, same load) when measured
         "mpc_step_ms": (side.get("c") or {}).get("median_ms") if side.get("c") else
         (mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),

@@ -61,6 +61,16 @@ def rms(a: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.sqrt(np.mean(a * a, axis=axis))
 
 
+def _row_rms(a: np.ndarray) -> np.ndarray:
+    """:func:`rms` of every row of the 2-D ``a``, without the squared copy (NaN and inf propagate)."""
+    return np.sqrt(np.einsum("ij,ij->i", a, a) / max(a.shape[1], 1)) if a.shape[1] else np.full(a.shape[0], np.nan)
+
+
+def _row_max_abs(a: np.ndarray) -> np.ndarray:
+    """Largest magnitude of every row of the 2-D ``a``, without the ``|a|`` copy: ``max(max a, -min a)``."""
+    return np.maximum(a.max(axis=1), -a.min(axis=1))
+
+
 @functools.lru_cache(maxsize=8)  # every run of a campaign has the same length; thread-safe
 def _ramp_spectrum(n: int, k0: int) -> np.ndarray:
     """rfft bins ``k0 .. n // 2`` (``k0 >= 1``) of the ramp ``0, 1, ..., n - 1``: ``n / (exp(-2 pi i m / n) - 1)``.
@@ -278,22 +288,24 @@ def compute_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, P_r: np.ndarray
         ``max_input`` (largest magnitude), ``chattering`` [rad] and ``total_variation_rate`` [rad/s] (per input),
         and possibly ``ftdo_convergence``.
     """
-    # every statistic on contiguous (channel, sample) rows: one strided read of each input column
+    # every statistic on contiguous (channel, sample) rows: one strided read of each input column, and no
+    # temporary arrays but the error rows and one difference (a 60 s run's metrics are part of simulate()'s time)
     n = x.shape[0]
     eT = np.empty((4, n))  # [P - P_r, psi - psi_r]
     np.subtract(x[:, 0:3].T, np.asarray(P_r).T, out=eT[0:3])
     np.subtract(x[:, 8], np.asarray(psi_r).ravel(), out=eT[3])
     uT = np.ascontiguousarray(np.asarray(u, float).T)  # (4, n): no copy for a simulation's channel-major log
     names = (*AXES, "psi")
-    tv = np.sum(np.abs(np.diff(uT, axis=1)), axis=1) / (h * max(n - 1, 1))
+    steps = np.diff(uT, axis=1)
+    tv = np.abs(steps, out=steps).sum(axis=1) / (h * max(n - 1, 1))
     out: dict[str, Any] = {
-        "rms_error": dict(zip(names, rms(eT, axis=1).tolist())),
-        "rms_input": dict(zip(INPUTS, rms(uT, axis=1).tolist())),
+        "rms_error": dict(zip(names, _row_rms(eT).tolist())),
+        "rms_input": dict(zip(INPUTS, _row_rms(uT).tolist())),
         "chattering": dict(zip(INPUTS, chattering_indices(uT.T, h).tolist())),
         "total_variation_rate": dict(zip(INPUTS, tv.tolist())),
         "final_error": dict(zip(names, eT[:, -1].tolist())),
-        "max_error": dict(zip(names, np.max(np.abs(eT), axis=1).tolist())),
-        "max_input": dict(zip(INPUTS, np.max(np.abs(uT), axis=1).tolist())),
+        "max_error": dict(zip(names, _row_max_abs(eT).tolist())),
+        "max_input": dict(zip(INPUTS, _row_max_abs(uT).tolist())),
     }
     if d_true is not None and d_hat is not None and np.any(d_hat):
         out["ftdo_convergence"] = ftdo_convergence(t, d_true, d_hat, floor=d_floor)

@@ -387,9 +387,10 @@ def test_format_report_states_pass_and_miss():
                     "warm_loop_in_process_s": 0.01},
         "targets": [],
     }
-    values = {"loop_vs_numpy": 40.0, "loop_vs_vm": 2.0, "warm_load_s": 0.01, "cold_load_s": 1.0, "step_us": 0.5}
+    values = {"loop_vs_numpy": 40.0, "loop_vs_vm": 2.0, "warm_load_s": 0.01, "cold_load_s": 1.0, "step_us": 0.5,
+              "run_overhead_ms": 6.0}
     res["targets"] = [{"key": k, "what": w, "op": op, "target": t, "value": values[k],
                        "verdict": _verdict(values[k], op, t)} for k, w, op, t in TARGETS]
     text = format_report(res)
     assert "MISS" in text and "PASS" in text and "numpy loop" in text
-    assert [t["verdict"] for t in res["targets"]] == ["MISS", "MISS", "PASS", "PASS", "PASS"]
+    assert [t["verdict"] for t in res["targets"]] == ["MISS", "MISS", "PASS", "PASS", "PASS", "MISS"]
