@@ -97,8 +97,9 @@ def compare(scenario: str | Scenario = "maneuver", controllers: list[str] | tupl
     ----------
     scenario : str or Scenario, default "maneuver"
         Built-in name, path to a scenario TOML, or a Scenario.
-    controllers : sequence of str, optional
-        Controller names; default :func:`default_controllers` (csmc, endo-smc, smc, then others).
+    controllers : sequence of str or str, optional
+        Controller names, or one string of comma-separated names (``"csmc,smc"``); default
+        :func:`default_controllers` (csmc, endo-smc, smc, then others).
     gains : GainSet, str or path, optional
         One gain set for every controller (each uses its own section); default ``"default"``.
     disturbance : {"paper", "none"}, dict or None
@@ -129,7 +130,9 @@ def compare(scenario: str | Scenario = "maneuver", controllers: list[str] | tupl
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if duration is not None:
         sc = sc.with_duration(duration)
-    names = default_controllers() if controllers is None else [str(c).lower() for c in controllers]
+    if isinstance(controllers, str):  # "csmc" is one name, not the letters c, s, m, c
+        controllers = controllers.split(",")
+    names = default_controllers() if controllers is None else [str(c).strip().lower() for c in controllers]
     if not names:
         raise ConfigError("compare: no controllers selected")
     if any(not n.strip() for n in names):

@@ -111,6 +111,16 @@ def test_bad_controller_selection():
         cmp.compare("hover", controllers=["csmc", "nope"], duration=1.0, backend=BACKEND)
     with pytest.raises(ConfigError, match="repeats"):
         cmp.compare("hover", controllers=["csmc", "csmc"], duration=1.0, backend=BACKEND)
+    with pytest.raises(ConfigError, match="repeats: csmc, csmc$"):
+        cmp.compare("hover", controllers="csmc,CSMC", duration=1.0, backend=BACKEND)
+
+
+def test_a_string_of_controllers_is_names_not_letters():
+    """compare(controllers="csmc") failed as 'controller list has repeats: c, s, m, c'."""
+    res = cmp.compare("hover", controllers="csmc", duration=0.05, backend=BACKEND)
+    assert list(res["controllers"]) == ["csmc"]
+    res = cmp.compare("hover", controllers=" smc, csmc", duration=0.05, backend=BACKEND)
+    assert list(res["controllers"]) == ["smc", "csmc"]
 
 
 def test_the_comparison_records_the_duration_flown_and_the_one_asked():
