@@ -13,6 +13,7 @@ import contextlib
 import io
 import os
 import re
+import shlex
 import signal
 import sys
 import threading
@@ -82,9 +83,10 @@ def cmd_derive(args: argparse.Namespace) -> int:
             print(f"heli-sym: {out}/ is not a folder: nothing to check; run 'heli-sym derive --out {args.out}' "
                   "to write it", file=sys.stderr)
             return 1
-        stale = derivation_docs.stale(der, out)
+        stale = derivation_docs.stale_reasons(der, out)
         if stale:
-            print(f"heli-sym: {out}/ is stale: {', '.join(stale)} differ from the derivation; run 'heli-sym derive'",
+            again = "heli-sym derive" + ("" if args.out == "derivations" else f" --out {shlex.quote(str(args.out))}")
+            print(f"heli-sym: {out}/ is stale against the derivation: {', '.join(stale)}; run '{again}'",
                   file=sys.stderr)
             return 1
         if args.json != "-":
@@ -149,8 +151,6 @@ def _failing_conditions(gains_arg: str, controller: str | None) -> list[str]:
 
 def _shown_command() -> str:
     """This command line as text a document can hold: shell-quoted, bytes that are not UTF-8 as ``\\xNN``."""
-    import shlex
-
     return shlex.join(["heli-sym", *(os.fsencode(a).decode("utf-8", "backslashreplace") for a in sys.argv[1:])])
 
 

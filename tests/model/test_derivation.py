@@ -415,6 +415,10 @@ def test_write_and_stale(d, docs, tmp_path):
     (out / "04_position_chain.md").write_text(docs["04_position_chain.md"] + " ", encoding="utf-8")
     (out / "07_claims.md").unlink()
     assert derivation_docs.stale(d, out) == ["04_position_chain.md", "07_claims.md"]
+    assert derivation_docs.stale_reasons(d, out) == ["04_position_chain.md differs", "07_claims.md missing"]
+    old.write_text("old\n")
+    assert derivation_docs.stale_reasons(d, out)[-1] == "99_old.md not generated (remove it)"
+    old.unlink()
     derivation_docs.write(d, out)
     assert derivation_docs.stale(d, out) == []
     assert not list(out.glob(".*.tmp"))
