@@ -23,6 +23,7 @@ from typing import Any
 
 from heli_sym._validate import hash_tag
 from heli_sym.errors import ConfigError, write_error
+from heli_sym.locks import entry_lock
 from heli_sym.streams import own_stream, write_stream
 
 if sys.version_info >= (3, 11):
@@ -31,7 +32,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 __all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
-           "temp_prefix", "sweep_stale", "STALE_AFTER_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
+           "temp_prefix", "sweep_stale", "STALE_AFTER_S", "WRITE_LOCK", "WRITE_LOCK_TIMEOUT_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
            "write_user_target", "holds_bytes", "load_user_toml", "safe_filename"]
 
 
@@ -41,6 +42,11 @@ _TMP_NAME = re.compile(r"^\.(?:build|write|report)-(\d{1,10})-([0-9a-f]{8})-|^\.
 #: Seconds after its last change before a dead process's temporary entry is swept (a process of another PID
 #: namespace on a host of the same name, e.g. a container sharing the cache, may look dead while it builds).
 STALE_AFTER_S = 3600.0
+#: The lock file, in each folder of a set, that :func:`atomic_write_set` holds while it renames (two processes
+#: writing one set into one folder take turns, so the last writer's set is there whole, never a mix).
+WRITE_LOCK = ".heli-sym-write.lock"
+#: Seconds :func:`atomic_write_set` waits for another writer's renames at most (then it renames unlocked).
+WRITE_LOCK_TIMEOUT_S = 60.0
 
 
 def host_digest() -> str:
@@ -162,7 +168,10 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
     files are removed and the error names the user's file.  A target that is a folder
     fails before any rename, and a rename that fails after others (the set half
     replaced) puts the old files back from second names taken before the first
-    rename (hard links; copies where links are refused: :func:`_set_aside`).
+    rename (hard links; copies where links are refused: :func:`_set_aside`).  A set of
+    several files is renamed holding the lock :data:`WRITE_LOCK` of each of its folders
+    (:func:`heli_sym.locks.entry_lock`), so two processes writing one folder at once
+    leave one whole set, the last one's.
 
     Parameters
     ----------
@@ -201,7 +210,11 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
                 raise OSError(errno.EISDIR if path.is_dir() else errno.EEXIST, "not a regular file", str(path))
         # the old files set aside first (none renamed yet), so a rename that fails half-way puts the old set back
         backups: list[tuple[str, Path, Path | None]] = []
+        held = contextlib.ExitStack()
         try:
+            for folder in sorted({path.parent for _, path in staged}) if len(staged) > 1 else ():
+                held.enter_context(entry_lock(folder / WRITE_LOCK, f"waiting for another heli-sym process "
+                                              f"writing into {folder}", WRITE_LOCK_TIMEOUT_S))
             for tmp, path in staged:
                 backups.append((tmp, path, _set_aside(path)))
             for tmp, path in staged:
@@ -221,6 +234,8 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
                     elif renamed:
                         path.unlink()
             raise
+        finally:
+            held.close()  # the folders' locks: the set is renamed (or put back)
         for _, _, old in backups:
             if old is not None:
                 with contextlib.suppress(OSError):

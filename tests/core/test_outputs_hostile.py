@@ -299,3 +299,44 @@ def test_a_folder_that_makes_no_files_is_named_as_such():
     from heli_sym.fileio import folder_problem
 
     assert folder_problem("/proc/heli-sym-out") == "/proc is not writable (no file can be made there)"
+
+
+def test_two_writers_of_one_set_leave_one_whole_set(tmp_path, monkeypatch):
+    """Two campaigns writing one --out at once left some files from each (2 of 200 rounds, fault sweep 7b).
+
+    Writer A pauses after its first rename; B writes its whole set meanwhile unless it has to wait
+    for A's lock (A waits 1 s for B, then goes on): without the lock the folder ends as B's first
+    file and A's others.
+    """
+    import os
+    import threading
+
+    names = [tmp_path / f"f{i}.txt" for i in range(5)]
+    b_done = threading.Event()
+    real_replace = os.replace
+    paused: list[bool] = []
+
+    def replace(src, dst, *args, **kwargs):
+        real_replace(src, dst, *args, **kwargs)
+        if threading.current_thread().name == "A" and not paused and Path(dst) in names:
+            paused.append(True)
+            b_done.wait(1.0)
+
+    monkeypatch.setattr(fileio.os, "replace", replace)
+
+    def write(tag):
+        fileio.atomic_write_set({p: tag.encode() for p in names})
+        if tag == "B":
+            b_done.set()
+
+    a = threading.Thread(target=write, args=("A",), name="A")
+    a.start()
+    while not paused:
+        threading.Event().wait(0.01)
+    b = threading.Thread(target=write, args=("B",), name="B")
+    b.start()
+    a.join(10)
+    b.join(10)
+    contents = {p.read_text() for p in names}
+    assert contents == {"B"}, sorted((p.name, p.read_text()) for p in names)  # the last writer's set, whole
+    assert not (tmp_path / fileio.WRITE_LOCK).exists()  # the lock file goes with its holder
