@@ -1,6 +1,6 @@
 """``python -m heli_sym``: the same as the ``heli-sym`` command."""
 
-from heli_sym.cli import main
+from heli_sym.entry import main
 
 __all__: list[str] = []
 

@@ -9,19 +9,16 @@ errors print one line, no traceback.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import io
 import os
 import re
 import shlex
-import signal
 import sys
-import threading
 import unicodedata
 from pathlib import Path
 from typing import Any, Callable
 
-from heli_sym import heap, progress
+from heli_sym import heap, interrupts, progress
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
@@ -603,29 +600,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _Terminated(BaseException):
-    """SIGTERM arrived: unwound like a Ctrl-C (not an Exception, so no catch-all takes it for a failed run), so
-    every ``finally`` and ``with`` of the command runs."""
-
-
-def _raise_terminated(signum: int, frame: Any) -> None:
-    raise _Terminated()
-
-
-@contextlib.contextmanager
-def _sigterm_unwinds():
-    """While a command runs, SIGTERM raises :class:`_Terminated` in it (Python's default stops at once, leaving
-    temporary files); the previous handler is put back after.  Only in the main thread (signals go there)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, _raise_terminated)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 _ESCAPES = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
 
 
@@ -658,9 +632,8 @@ def main(argv: list[str] | None = None) -> int:
     heap.keep_freed_memory()  # flights one after another reuse freed arrays instead of faulting in fresh pages
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        with _sigterm_unwinds():
-            return func(args)
-    except _Terminated:
+        return interrupts.run(func, args)  # a signal CasADi swallowed or garbled is still the signal
+    except interrupts.Terminated:
         print("heli-sym: terminated", file=sys.stderr)
         return 143
     except HeliSymError as exc:

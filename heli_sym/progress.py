@@ -15,6 +15,8 @@ import threading
 import time
 from typing import Any, TextIO
 
+from heli_sym import interrupts
+
 __all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar", "note"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
@@ -169,7 +171,8 @@ class Progress:
             self._line(f"{stage} {status}")
 
     def __call__(self, stage: str) -> None:
-        """The next stage starts (the previous one, if any, is done)."""
+        """The next stage starts (the previous one, if any, is done); a signal a CasADi call swallowed is raised."""
+        interrupts.check()
         if self._called:
             self.finish(self.stage)
         self._called = True
@@ -242,8 +245,9 @@ class Ticker:
                 return
 
     def update(self, n: int = 1) -> None:
-        """``n`` more items are done."""
+        """``n`` more items are done (in the working thread: a signal a CasADi call swallowed is raised here)."""
         self.done += int(n)
+        interrupts.check()
 
     def close(self) -> None:
         """Stop the lines (none is written after this returns)."""

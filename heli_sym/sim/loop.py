@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from heli_sym import jit
+from heli_sym import interrupts, jit
 from heli_sym.control.registry import controller_for
 from heli_sym.conventions import H, MPC_CONTROLLERS
 from heli_sym.errors import ConfigError, HeliSymError, SimulationError
@@ -199,6 +199,7 @@ def _fly(sc: Scenario, ctrl: Any, gs: GainSet, dist: Any, backend: str, n_steps:
             keep = slice(rows.start, min(rows.stop, n_steps))
             check_chunk(S_next[keep], log_blocks[c].T[: keep.stop - keep.start], (S_next[keep, -1] - 1) * H)
         S_in[:] = S_next[rows.stop - 1]
+        interrupts.check()  # a Ctrl-C or SIGTERM that a CasADi call swallowed stops the flight here
         if bar is not None:
             bar.update(1)
     if isinstance(bar, Ticker):

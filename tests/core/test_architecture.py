@@ -28,8 +28,8 @@ MODULES = _modules()
 
 def _layer(mod: str) -> int:
     parts = mod.split(".")
-    if len(parts) == 1 or parts[1] in ("__main__",):
-        return LAYERS.index("cli") if mod == "heli_sym.__main__" else 0
+    if len(parts) == 1 or parts[1] in ("__main__", "entry"):
+        return LAYERS.index("cli") if mod in ("heli_sym.__main__", "heli_sym.entry") else 0
     head = parts[1]
     return LAYERS.index(head) if head in LAYERS else 0
 
@@ -149,8 +149,8 @@ def test_architecture_doc_names_every_module_in_its_room():
             continue
         room = "core" if len(rel.parts) == 1 else rel.parts[0]
         name = "cli.py" if rel.as_posix() == "cli.py" else path.stem
-        if room == "core" and name == "cli.py":
+        if room == "core" and path.stem in ("cli", "entry"):  # the executable's layer, above every stage
             room = "cli.py"
-        if f"`{name}`" not in rooms.get(room, "") and not (room == "cli.py" and room in rooms):
+        if f"`{name}`" not in rooms.get(room, "") and not (name == "cli.py" and room in rooms):
             missing.append(f"{rel} (room {room})")
     assert not missing, "docs/ARCHITECTURE.md does not name: " + ", ".join(missing)
