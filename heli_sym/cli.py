@@ -24,7 +24,7 @@ from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
 from heli_sym.fileio import atomic_write_set, holds_bytes, write_user_target
 from heli_sym.jsontext import json_text
-from heli_sym.streams import is_own_stdout, open_standard_streams, write_stream
+from heli_sym.streams import is_own_stdout, open_standard_streams, readers_may_leave, write_stream
 from heli_sym.output_targets import check_writable, json_apart, json_with_outputs
 from heli_sym.progress import DELAY_S, Progress
 from heli_sym.timing import result_document
@@ -632,7 +632,8 @@ def main(argv: list[str] | None = None) -> int:
     heap.keep_freed_memory()  # flights one after another reuse freed arrays instead of faulting in fresh pages
     func: Callable[[argparse.Namespace], int] = args.func
     try:
-        return interrupts.run(func, args)  # a signal CasADi swallowed or garbled is still the signal
+        with readers_may_leave():  # '| head -1': the command still writes its files and returns its own code
+            return interrupts.run(func, args)  # a signal CasADi swallowed or garbled is still the signal
     except interrupts.Terminated:
         print("heli-sym: terminated", file=sys.stderr)
         return 143

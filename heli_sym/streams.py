@@ -10,11 +10,13 @@ as the stream instead of reopening or truncating it.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
-from typing import Any
+from typing import Any, Iterator
 
-__all__ = ["open_standard_streams", "write_stream", "is_own_stdout", "own_stream"]
+__all__ = ["open_standard_streams", "write_stream", "is_own_stdout", "own_stream", "ReaderMayLeave",
+           "readers_may_leave"]
 
 
 def write_stream(stream: Any, data: bytes) -> None:
@@ -29,12 +31,15 @@ def write_stream(stream: Any, data: bytes) -> None:
         ``sys.stdout`` or ``sys.stderr``.
     data : bytes
     """
-    stream.flush()
-    if hasattr(stream, "buffer"):
-        stream.buffer.write(data)
-    else:
-        stream.write(data.decode("utf-8"))
-    stream.flush()
+    try:
+        stream.flush()
+        if hasattr(stream, "buffer"):
+            stream.buffer.write(data)
+        else:
+            stream.write(data.decode("utf-8"))
+        stream.flush()
+    except BrokenPipeError:  # the reader left (| head): the rest of the command goes on (ReaderMayLeave)
+        _null_behind(stream)
 
 
 def is_own_stdout(path: str | os.PathLike[str]) -> bool:
@@ -121,3 +126,91 @@ def open_standard_streams() -> list[int]:
         if hasattr(stream, "reconfigure") and stream.errors == "strict":
             stream.reconfigure(errors="backslashreplace")
     return closed
+
+
+def _null_behind(stream: Any) -> None:
+    """Put /dev/null behind ``stream``'s descriptor (its reader left), so what follows is written and dropped."""
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, fd)
+    finally:
+        os.close(null)
+
+
+class ReaderMayLeave:
+    """A standard stream whose reader may go away (``| head -1``, ``| true``): then its text is dropped.
+
+    A broken pipe on ``sys.stdout`` made the first ``print`` of a command raise, and the
+    command stopped before writing its files (``derive --out d | true`` wrote nothing and
+    exited 0; ``verify``'s exit 1 was lost).  This wrapper puts /dev/null behind the
+    descriptor at the first broken pipe, so the command runs to its end, writes its
+    outputs and returns its own exit code.
+
+    Parameters
+    ----------
+    stream : text stream
+        ``sys.stdout`` or ``sys.stderr`` (with a ``fileno``).
+    """
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+    def write(self, text: str) -> int:
+        """Write ``text``; a reader that left makes it go to /dev/null.
+
+        Parameters
+        ----------
+        text : str
+
+        Returns
+        -------
+        int
+            Characters taken.
+        """
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            _null_behind(self._stream)
+            return len(text)
+
+    def flush(self) -> None:
+        """Flush; a reader that left makes what was held go to /dev/null."""
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            _null_behind(self._stream)
+            with contextlib.suppress(BrokenPipeError):
+                self._stream.flush()
+
+
+@contextlib.contextmanager
+def readers_may_leave() -> Iterator[None]:
+    """``sys.stdout`` and ``sys.stderr`` as :class:`ReaderMayLeave` in the block (streams with a descriptor only).
+
+    Yields
+    ------
+    None
+    """
+    saved = sys.stdout, sys.stderr
+    for name in ("stdout", "stderr"):
+        stream = getattr(sys, name)
+        try:
+            stream.fileno()
+        except (AttributeError, OSError, ValueError):  # a test's capture: nothing to wrap
+            continue
+        setattr(sys, name, ReaderMayLeave(stream))
+    try:
+        yield
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+        sys.stdout, sys.stderr = saved
+

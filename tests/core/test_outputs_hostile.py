@@ -340,3 +340,25 @@ def test_two_writers_of_one_set_leave_one_whole_set(tmp_path, monkeypatch):
     contents = {p.read_text() for p in names}
     assert contents == {"B"}, sorted((p.name, p.read_text()) for p in names)  # the last writer's set, whole
     assert not (tmp_path / fileio.WRITE_LOCK).exists()  # the lock file goes with its holder
+
+
+@pytest.mark.parametrize("command,made,code", [
+    ("derive --quiet --out d", "d/01_model.md", 0),
+    ("verify --quiet --gains paper-printed --json v.json", "v.json", 1),
+    ("simulate --duration 0.05 --backend casadi --out s", "s/hover_csmc.npz", 0),
+])
+def test_a_reader_that_left_does_not_stop_the_command(command, made, code, tmp_path):
+    """'derive --out d | true' wrote nothing and exited 0; verify's exit 1 was lost (fault sweep 7a).
+
+    The command's stdout is a pipe whose reader is gone before it starts, so its first line breaks it.
+    """
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "heli_sym", *shlex.split(command)], stdout=write,
+                              stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env, timeout=300)
+    finally:
+        os.close(write)
+    assert proc.returncode == code and "Traceback" not in proc.stderr and "Broken pipe" not in proc.stderr, proc.stderr
+    assert (tmp_path / made).is_file()
