@@ -25,7 +25,7 @@ from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
 from heli_sym.fileio import atomic_write_set, holds_bytes, write_user_target
 from heli_sym.jsontext import json_text
 from heli_sym.streams import is_own_stdout, open_standard_streams, readers_may_leave, write_stream
-from heli_sym.output_targets import check_writable, json_apart, json_with_outputs
+from heli_sym.output_targets import check_writable, json_apart, json_with_outputs, refuse_foreign
 from heli_sym.progress import DELAY_S, Progress
 from heli_sym.timing import result_document
 
@@ -61,7 +61,9 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
     check_writable(None if args.check else args.out, args.json)
     if not args.check:
-        json_apart(args.json, [Path(args.out) / name for name in derivation_docs.file_names()])
+        targets = [Path(args.out) / name for name in derivation_docs.file_names()]
+        json_apart(args.json, targets)
+        refuse_foreign(targets, derivation_docs.HEADER, "heli-sym derive")  # 'derive --out .' and the README
     bar = Progress("heli-sym derive", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     der = derive(progress=bar)
     bar.close()
@@ -97,7 +99,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
 
 # -- docs -----------------------------------------------------------------
 def cmd_docs(args: argparse.Namespace) -> int:
-    from heli_sym.conventions import conventions_markdown
+    from heli_sym.conventions import DOCS_MARKER, conventions_markdown
 
     path = Path(args.out)
     text = conventions_markdown()
@@ -110,6 +112,7 @@ def cmd_docs(args: argparse.Namespace) -> int:
         print(f"{path} is up to date")
         return 0
     check_writable(json_file=str(path))  # a file where a folder of the path goes: named ('... is a file')
+    refuse_foreign([path], DOCS_MARKER, "heli-sym docs")  # 'docs --out README.md' keeps the README
     write_user_target(path, text.encode("utf-8"))  # a link stays a link (its target is rewritten)
     if not is_own_stdout(path):  # the document itself went to stdout: no 'wrote' line after it
         print(f"wrote {path}")

@@ -26,6 +26,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 __all__ = [
+    "DOCS_MARKER",
     "PAPER_TITLE", "H", "DURATIONS", "QUICK_DURATIONS", "PAPER_CONTROLLERS", "PAPER_TITLES", "SWITCHING_CONTROLLERS",
     "MPC_CONTROLLERS", "REFERENCE_ORDER_NEEDED", "PAPER_TABLE_SCENARIO", "CHATTER_FLOOR", "STATE_NAMES",
     "INPUT_NAMES", "AXES", "UNITS", "PAPER_TABLE1", "PAPER_TABLE2", "CONVENTIONS", "conventions_markdown",
@@ -92,6 +93,10 @@ CONVENTIONS: tuple[tuple[str, str, str], ...] = tuple(
 DOC_PATH = Path("docs") / "CONVENTIONS.md"
 
 
+#: The line that marks ``docs/CONVENTIONS.md`` as written by ``heli-sym docs`` (which replaces no file without it).
+DOCS_MARKER = "<!-- generated from heli_sym/data/conventions.toml by `heli-sym docs`; do not edit -->"
+
+
 def conventions_markdown() -> str:
     """``docs/CONVENTIONS.md``: the conventions as Markdown, generated from ``data/conventions.toml``.
 
@@ -100,8 +105,7 @@ def conventions_markdown() -> str:
     str
         The document, ending with a newline; byte-stable for the same data.
     """
-    lines = [f"# {_CONV['title']}", "",
-             "<!-- generated from heli_sym/data/conventions.toml by `heli-sym docs`; do not edit -->", "",
+    lines = [f"# {_CONV['title']}", "", DOCS_MARKER, "",
              _CONV["intro"]]
     section = None
     for sec, topic, text in CONVENTIONS:

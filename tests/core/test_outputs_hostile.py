@@ -362,3 +362,20 @@ def test_a_reader_that_left_does_not_stop_the_command(command, made, code, tmp_p
         os.close(write)
     assert proc.returncode == code and "Traceback" not in proc.stderr and "Broken pipe" not in proc.stderr, proc.stderr
     assert (tmp_path / made).is_file()
+
+
+@pytest.mark.parametrize("argv,name", [(["derive", "--quiet", "--out", "{d}"], "README.md"),
+                                       (["docs", "--out", "{d}/README.md"], "README.md")])
+def test_a_file_the_command_did_not_write_is_not_replaced(argv, name, tmp_path, capsys):
+    """'derive --out .' replaced the project's README.md with the derivations' one, exit 0 (fault sweep 7a)."""
+    from heli_sym import cli
+
+    mine = tmp_path / name
+    mine.write_text("# my project\n")
+    assert cli.main([a.format(d=tmp_path) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "exists and was not written by heli-sym" in err and str(mine) in err
+    assert mine.read_text() == "# my project\n" and sorted(p.name for p in tmp_path.iterdir()) == [name]
+    mine.unlink()  # the command's own files it replaces, as before
+    assert cli.main([a.format(d=tmp_path) for a in argv]) == 0
+    assert cli.main([a.format(d=tmp_path) for a in argv]) == 0 and "do not edit" in mine.read_text()
