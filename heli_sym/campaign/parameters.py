@@ -20,11 +20,14 @@ import numpy as np
 from heli_sym.errors import ConfigError
 from heli_sym.params import GainSet
 
-__all__ = ["SWEEP_SECTIONS", "GainParameter", "valid_parameters", "parse_parameter", "sweep_values",
+__all__ = ["MAX_SWEEP_MAGNITUDE", "SWEEP_SECTIONS", "GainParameter", "valid_parameters", "parse_parameter", "sweep_values",
            "MAX_SWEEP_VALUES"]
 
 #: Most values of one swept gain (a campaign has at most ``MAX_TASKS`` runs anyway).
 MAX_SWEEP_VALUES = 100_000
+#: Largest magnitude of a swept value: a gain beyond it is no design, and an axis near the float limit
+#: cannot be drawn (matplotlib's ticks overflow: a traceback after the flights, fault sweep 7a).
+MAX_SWEEP_MAGNITUDE = 1e100
 
 #: Sections a sweep may vary (``helicopter`` changes the compiled model: one build per value).
 SWEEP_SECTIONS = ("surface", "ftdo", "csmc", "smc", "endo", "helicopter")
@@ -158,8 +161,8 @@ def sweep_values(values: Any, what: str) -> list[float]:
     Raises
     ------
     ConfigError
-        Not a list, a value that is not a finite number, no value, a repeat, or more
-        than :data:`MAX_SWEEP_VALUES` values.
+        Not a list, a value that is not a finite number or beyond :data:`MAX_SWEEP_MAGNITUDE`,
+        no value, a repeat, or more than :data:`MAX_SWEEP_VALUES` values.
     """
     if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
         raise ConfigError(f"{what}: expected a list of numbers, got {values!r}")
@@ -172,9 +175,10 @@ def sweep_values(values: Any, what: str) -> list[float]:
         out.append(float(v))
     if not out:
         raise ConfigError(f"{what}: give at least one value")
-    if not math.isfinite(max(out) - min(out)):  # finite values whose span is not (1e308, -1e308): no axis holds them
-        raise ConfigError(f"{what}: the values span more than the largest float ({min(out):g} to {max(out):g}); "
-                          "give a narrower range")
+    big = max(out, key=abs)
+    if abs(big) > MAX_SWEEP_MAGNITUDE:  # also keeps the span finite: (1e308, -1e308) has none
+        raise ConfigError(f"{what}: {big:g} is beyond the {MAX_SWEEP_MAGNITUDE:g} a swept value may be; "
+                          "give values of a design's size")
     if len(set(out)) != len(out):
         seen: set[float] = set()
         repeat = next(v for v in out if v in seen or seen.add(v))

@@ -202,7 +202,8 @@ def sweep_figures(summary: Mapping[str, Any], table: list[dict[str, Any]], entri
         fig = Figure(figsize=(10, 6.5), layout="constrained")
         axes = fig.subplots(2, 2).ravel()
         vals = np.array(s["values"], float)
-        logx = bool(np.all(vals > 0) and vals.max() / vals.min() > 50)
+        with np.errstate(over="ignore"):  # 1e-320 to 1: the ratio overflows to inf, which is > 50
+            logx = bool(np.all(vals > 0) and vals.max() / vals.min() > 50)
         for ax, e in zip(axes, entries):
             for n in names:
                 rs = [r for r in table if r["controller"] == n]

@@ -38,10 +38,23 @@ def test_an_empty_value_in_a_list_is_named(capsys, values):
     assert "an empty value in" in err and err.count("\n") == 1
 
 
-def test_values_whose_span_overflows_are_refused_before_the_runs(tmp_path):
-    with pytest.raises(ConfigError, match="span more than the largest float"):
-        sweep("csmc", param="csmc.K_psi", values=[1e308, -1e308], duration=0.1, out_dir=tmp_path / "o")
+@pytest.mark.parametrize("values", [[1e308, -1e308], [1e308], [-1e308], [1e307, 1.7e308], [1.0, 2e100]])
+def test_values_beyond_a_designs_size_are_refused_before_the_runs(tmp_path, values):
+    """A span that overflows, and 1e308 alone (a matplotlib traceback after the flights, fault sweep 7a)."""
+    with pytest.raises(ConfigError, match=r"is beyond the 1e\+100 a swept value may be"):
+        sweep("csmc", param="csmc.K_psi", values=values, duration=0.1, out_dir=tmp_path / "o")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_value_near_zero_and_one_draw_without_warnings(tmp_path):
+    """1e-320 and 1: the log-axis test's ratio overflowed with a RuntimeWarning through to the user."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = sweep("csmc", param="csmc.K_psi", values=[1e-320, 1.0], duration=0.02, workers=1,
+                    out_dir=tmp_path / "o", progress=False)
+    assert any(str(f).endswith(".png") for f in res.summary["files"])
 
 
 def test_a_gain_no_flown_controller_reads_is_refused(tmp_path):
