@@ -103,6 +103,8 @@ def cmd_docs(args: argparse.Namespace) -> int:
 
     path = Path(args.out)
     text = conventions_markdown()
+    if path.is_dir():  # '--out docs': the file is docs/CONVENTIONS.md, not the folder
+        raise HeliSymError(f"{path} is a folder; --out names the file, e.g. --out {path / 'CONVENTIONS.md'}")
     if args.check:
         if not holds_bytes(path, text.encode("utf-8")):
             again = "heli-sym docs" + ("" if args.out == "docs/CONVENTIONS.md" else f" --out {args.out}")
@@ -604,15 +606,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 _ESCAPES = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+#: Longest error line: what a message quotes of the user's text beyond it is left out in the middle.
+_LONGEST_LINE = 600
 
 
 def _one_line(message: str) -> str:
     """An error message on one line whatever it quotes: control characters (a path's newline, tab or ESC) escaped.
 
     Line breaks and tabs as ``\\n``, ``\\r``, ``\\t``, every other C0/C1 control character as ``\\xNN``,
-    so a quoted name can neither split the line nor send a terminal escape sequence.
+    so a quoted name can neither split the line nor send a terminal escape sequence; a line longer than
+    :data:`_LONGEST_LINE` characters keeps its start and its end (the advice).
     """
-    return "".join(_ESCAPES.get(c, f"\\x{ord(c):02x}") if unicodedata.category(c) == "Cc" else c for c in message)
+    line = "".join(_ESCAPES.get(c, f"\\x{ord(c):02x}") if unicodedata.category(c) == "Cc" else c for c in message)
+    if len(line) > _LONGEST_LINE:  # a 500 000-character key quoted twice made a 1 MB line (fault sweep 7a)
+        head, tail = _LONGEST_LINE * 2 // 3, _LONGEST_LINE // 4
+        line = f"{line[:head]} ...[{len(line) - head - tail} characters left out]... {line[-tail:]}"
+    return line
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -468,8 +468,8 @@ def read_user_file(path: str | os.PathLike[str], what: str, limit: int = MAX_INP
                     else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
             raise ConfigError(f"{what} {name} is {kind}; give a regular .toml file")
         if st.st_size > limit:
-            raise ConfigError(f"{what} {name} is {st.st_size} bytes, more than the {limit} read; "
-                              "give the real file")
+            raise ConfigError(f"{what} {name} is {st.st_size} bytes, over the {_size(limit)} limit of an input "
+                              "file; is it the right file?")
         chunks, total = [], 0
         while True:
             try:
@@ -480,11 +480,17 @@ def read_user_file(path: str | os.PathLike[str], what: str, limit: int = MAX_INP
                 break
             total += len(block)
             if total > limit:  # it grew while being read
-                raise ConfigError(f"{what} {name} is more than the {limit} bytes read; give the real file")
+                raise ConfigError(f"{what} {name} grew over the {_size(limit)} limit of an input file while it "
+                                  "was read; is it the right file?")
             chunks.append(block)
         return b"".join(chunks)
     finally:
         os.close(fd)
+
+
+def _size(n: int) -> str:
+    """``n`` bytes in words: ``"1 MiB"`` for a whole number of MiB, else ``"<n> bytes"``."""
+    return f"{n >> 20} MiB" if n >= 1 << 20 and n % (1 << 20) == 0 else f"{n} bytes"
 
 
 def _nesting(value: Any) -> int:

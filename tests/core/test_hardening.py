@@ -752,3 +752,20 @@ def test_compare_warns_once_for_the_flights_whose_inputs_went_beyond_1_rad(tmp_p
                                   "--quiet", "--backend", "casadi"])
     warn = [ln for ln in err.splitlines() if "inputs reached" in ln]
     assert len(warn) == 1 and "csmc: the inputs reached" in warn[0], err
+
+
+def test_an_error_quoting_a_huge_key_stays_a_readable_line(tmp_path, capsys):
+    """A 500 000-character key in [csmc] gave a 1 000 128-character error line (fault sweep 7a)."""
+    g = tmp_path / "k.toml"
+    g.write_text("[csmc]\n" + "k" * 500_000 + " = 1\n")
+    code, _, err = run(capsys, ["verify", "--quiet", "--gains", str(g)])
+    assert code == 2 and err.count("\n") == 1 and len(err) < 700
+    assert "characters left out" in err and err.startswith("heli-sym: error:")
+
+
+@pytest.mark.parametrize("check", [[], ["--check"]])
+def test_docs_out_a_folder_names_the_file_it_wants(tmp_path, capsys, check):
+    """'docs --check --out FOLDER' advised 'heli-sym docs --out FOLDER', which then failed (fault sweep 7a)."""
+    code, _, err = run(capsys, ["docs", *check, "--out", str(tmp_path)])
+    assert code == 2 and err.count("\n") == 1 and f"--out {tmp_path / 'CONVENTIONS.md'}" in err
+    assert not any(tmp_path.iterdir())

@@ -221,7 +221,7 @@ def test_non_regular_and_oversized_files_are_refused(tmp_path, loader, error):
         loader(str(tmp_path) + "/")  # a folder named like a file
     big = tmp_path / "big.toml"
     big.write_text("# " + "x" * fileio.MAX_INPUT_BYTES + "\n")
-    with pytest.raises(error, match=f"more than the {fileio.MAX_INPUT_BYTES}"):
+    with pytest.raises(error, match=r"bytes, over the 1 MiB limit of an input file; is it the right file\?"):
         loader(str(big))
 
 
@@ -229,7 +229,7 @@ def test_the_reader_stops_at_the_limit_even_when_size_is_not_known(tmp_path):
     small = tmp_path / "small.toml"
     small.write_text("a = 1\n")
     assert fileio.read_user_file(small, "gain file") == b"a = 1\n"
-    with pytest.raises(ConfigError, match="more than the 3"):
+    with pytest.raises(ConfigError, match="over the 3 bytes limit"):
         fileio.read_user_file(small, "gain file", limit=3)
 
 
