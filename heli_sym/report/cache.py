@@ -232,6 +232,9 @@ def _not_this_entry(rec: Any, name: str, key: str) -> str | None:
     result, files = rec.get("result"), rec.get("files")
     if not isinstance(result, dict) or not {"html", "data", "errors"} <= set(result):
         return "holds no section result"
+    if not (isinstance(result["html"], str) and result["html"].strip() and isinstance(result["data"], dict)
+            and result["data"] and isinstance(result["errors"], list)):  # an empty section passed as computed
+        return "holds an empty or malformed section result"
     if not isinstance(files, dict) or not all(
             isinstance(rel, str) and isinstance(b, bytes) and PurePosixPath(rel).name not in ("", ".")
             and not PurePosixPath(rel).is_absolute()

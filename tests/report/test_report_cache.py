@@ -139,7 +139,7 @@ def test_benchmarks_are_cached_with_their_timings(folder: Path, tmp_path: Path, 
 
 
 def test_old_entries_beyond_keep_are_removed(folder: Path, tmp_path: Path) -> None:
-    ok = lambda: {"html": "", "data": {}, "errors": []}  # noqa: E731
+    ok = lambda: {"html": "<p>ok</p>", "data": {"n": 1}, "errors": []}  # noqa: E731
     for seed in range(cache.KEEP + 2):
         cache.cached_section("fake", seed, True, tmp_path, ok)
     assert len(list(folder.glob("fake_*.pkl"))) == cache.KEEP
@@ -150,14 +150,14 @@ def test_old_entries_beyond_keep_are_removed(folder: Path, tmp_path: Path) -> No
 def _fake(name: str, key: str, files: dict | None = None, **over) -> bytes:
     import pickle
 
-    rec = {"section": name, "key": key, "result": {"html": "<p>x</p>", "data": {}, "errors": []},
+    rec = {"section": name, "key": key, "result": {"html": "<p>x</p>", "data": {"n": 1}, "errors": []},
            "files": files if files is not None else {}}
     rec.update(over)
     return pickle.dumps(rec, protocol=4)
 
 
 @pytest.mark.parametrize("case", ["other section", "other key", "no result", "escaping file", "absolute file",
-                                  "folder name"])
+                                  "folder name", "empty html", "no data", "empty data"])
 def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: Path, tmp_path: Path,
                                                                   capsys: pytest.CaptureFixture) -> None:
     """Another section's entry copied over this one's name with its checksum was shown in its place."""
@@ -166,7 +166,11 @@ def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: 
             "no result": _fake("montecarlo", key, result=[1, 2]),
             "escaping file": _fake("montecarlo", key, files={"../../escaped.txt": b"x"}),
             "absolute file": _fake("montecarlo", key, files={str(tmp_path / "abs.txt"): b"x"}),
-            "folder name": _fake("montecarlo", key, files={".": b"x"})}[case]
+            "folder name": _fake("montecarlo", key, files={".": b"x"}),
+            # a checksum rewritten over an emptied result: 42 of 92 verdicts shown, exit 0 (fault sweep 7b)
+            "empty html": _fake("montecarlo", key, result={"html": " ", "data": {"n": 1}, "errors": []}),
+            "no data": _fake("montecarlo", key, result={"html": "<p>x</p>", "data": None, "errors": []}),
+            "empty data": _fake("montecarlo", key, result={"html": "<p>x</p>", "data": {}, "errors": []})}[case]
     path = cache.entry_path("montecarlo", 0, True)
     path.parent.mkdir(parents=True)
     assert disk_cache.write_cached(path, blob)
@@ -174,7 +178,7 @@ def test_a_checksummed_entry_that_is_not_this_sections_is_rebuilt(case, folder: 
     build = tmp_path / "build"
     build.mkdir()
     result, hit = cache.cached_section("montecarlo", 0, True, build, lambda: calls.append(1) or
-                                       {"html": "<p>fresh</p>", "data": {}, "errors": []})
+                                       {"html": "<p>fresh</p>", "data": {"n": 2}, "errors": []})
     assert not hit and calls == [1] and result["html"] == "<p>fresh</p>"
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "rebuilding it" in err
