@@ -26,7 +26,7 @@ from heli_sym.fileio import atomic_write_set, holds_bytes, write_user_target
 from heli_sym.jsontext import json_text
 from heli_sym.streams import is_own_stdout, open_standard_streams, readers_may_leave, write_stream
 from heli_sym.output_targets import check_writable, json_apart, json_with_outputs, refuse_foreign
-from heli_sym.progress import DELAY_S, Progress
+from heli_sym.progress import DELAY_S, Progress, Ticker
 from heli_sym.timing import result_document
 
 __all__ = ["main"]
@@ -182,17 +182,21 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print("RMS error  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_error"].items()))
         print("RMS input  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_input"].items()))
         print("chattering " + "  ".join(f"{k}={v:.3g}" for k, v in m["chattering"].items()))
-    files = res.files(args.out) if args.out else {}
     figs: dict[str, Any] = {}
-    if args.plot:
-        from heli_sym.plots.flights import figure_set, make_figures
+    with Ticker("heli-sym simulate", 1, "output sets") as ticker:  # an hour's flight: 1.3 GB of npz, a minute
+        ticker.stage = "compressing the time series"
+        files = res.files(args.out) if args.out else {}
+        if args.plot:
+            from heli_sym.plots.flights import figure_set, make_figures
 
-        figs = make_figures({res.controller: res}, res.scenario)
-        figures = figure_set(figs, args.out or "reports", prefix=f"{res.scenario}_{res.controller}_")  # as the npz
-        files.update(figures)
-    written = list(files)
-    json_done = json_with_outputs(result_document(m), args.json, files)  # the seconds it took under "timing"
-    atomic_write_set(files)  # the run's data, figures and JSON as one set: all written, or none changed
+            ticker.stage = "drawing the figures"
+            figs = make_figures({res.controller: res}, res.scenario)
+            figures = figure_set(figs, args.out or "reports", prefix=f"{res.scenario}_{res.controller}_")  # as the npz
+            files.update(figures)
+        written = list(files)
+        ticker.stage = f"writing {len(files)} files"
+        json_done = json_with_outputs(result_document(m), args.json, files)  # the seconds it took under "timing"
+        atomic_write_set(files)  # the run's data, figures and JSON as one set: all written, or none changed
     if args.json != "-":
         if args.out:
             npz, js = written[:2]

@@ -769,3 +769,17 @@ def test_docs_out_a_folder_names_the_file_it_wants(tmp_path, capsys, check):
     code, _, err = run(capsys, ["docs", *check, "--out", str(tmp_path)])
     assert code == 2 and err.count("\n") == 1 and f"--out {tmp_path / 'CONVENTIONS.md'}" in err
     assert not any(tmp_path.iterdir())
+
+
+def test_writing_a_long_flights_outputs_is_not_silent(tmp_path, capsys, monkeypatch):
+    """An hour's flight spent 51 s compressing its 1.3 GB npz with nothing on stderr (fault sweep 7b)."""
+    import time
+
+    from heli_sym import progress
+    from heli_sym.sim.result import SimulationResult
+
+    real = SimulationResult.files
+    monkeypatch.setattr(progress, "TICK_S", 0.02)
+    monkeypatch.setattr(SimulationResult, "files", lambda self, *a, **k: time.sleep(0.3) or real(self, *a, **k))
+    code, _, err = run(capsys, ["simulate", "--duration", "0.05", "--backend", "casadi", "--out", str(tmp_path)])
+    assert code == 0 and "heli-sym simulate: [0/1," in err and "compressing the time series" in err
