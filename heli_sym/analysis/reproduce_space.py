@@ -298,7 +298,10 @@ def _effects(v: Any, where: str, scenario: Scenario) -> dict[str, Any]:
     if "gains" in v:
         if not isinstance(v["gains"], Mapping) or "base" in v["gains"]:
             raise ConfigError(f"{where}.gains: expected tables of gain sections (no 'base')")
-        gains_from_dict(dict(v["gains"]), name="check")
+        try:
+            gains_from_dict(dict(v["gains"]), name="check")
+        except HeliSymError as exc:  # named where it is, as the other effects' errors are
+            raise ConfigError(f"{where}.gains: {exc}") from None
     if "initial" in v:
         check_keys(v["initial"], INITIAL_KEYS, f"{where}.initial")
         for k, vec in v["initial"].items():

@@ -308,7 +308,11 @@ BAD = {
     "default not an option": ('[[assumption]]\nname="a"\njustification="j"\ndefault="y"\n'
                               '[assumption.options]\nx = {}\n', "is not one of its options"),
     "bad gain key": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
-                     '[assumption.options]\nx = { gains = { surface = { Lambda9 = 1 } } }\n', "Lambda9"),
+                     '[assumption.options]\nx = { gains = { surface = { Lambda9 = 1 } } }\n',
+                     "assumption 'a'.options.x.gains: surface.Lambda9: unknown key 'Lambda9'"),
+    "unknown gain table": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+                           '[assumption.options]\nx = { gains = { nosuch = { K_P = 1 } } }\n',
+                           "assumption 'a'.options.x.gains: unknown table [nosuch]"),
     "settle too long": ('[settings]\nduration = 2.0\n[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
                         '[assumption.options]\nx = { settle_s = 5.0 }\n', "settle_s"),
     "bad delta": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
