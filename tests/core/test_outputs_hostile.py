@@ -41,6 +41,9 @@ def test_docs_check_on_what_is_not_a_file_is_stale_at_once(tmp_path, target):
     elif target == "folder":
         (tmp_path / "folder").mkdir()
     proc = _shell(f"docs --check --out {target}", tmp_path, timeout=30)  # a FIFO used to block, /dev/zero to eat RAM
+    if target == "folder":  # the file it wants named, not a 'docs --out folder' that fails again
+        assert proc.returncode == 2 and "is a folder; --out names the file" in _one_line(proc)
+        return
     assert proc.returncode == 1
     assert "is stale or missing" in _one_line(proc)
 
