@@ -11,7 +11,7 @@ from __future__ import annotations
 import errno as _errno
 
 __all__ = ["HeliSymError", "ParameterError", "ConfigError", "SimulationError", "OutputError", "CompileError",
-           "WorkerCodeError", "RUN_FAILURE_ERRNOS", "write_error"]
+           "WorkerCodeError", "ClusterLostError", "RUN_FAILURE_ERRNOS", "write_error"]
 
 
 class HeliSymError(Exception):
@@ -48,6 +48,12 @@ class CompileError(HeliSymError):
 
 class WorkerCodeError(HeliSymError):
     """A process runs different heli-sym code from the one that sent it work (:mod:`heli_sym.identity`)."""
+
+
+class ClusterLostError(HeliSymError):
+    """The Dask scheduler of a campaign was lost, froze or kept no worker: the campaign cannot finish (exit 1)."""
+
+    exit_code = 1
 
 
 #: errno values of a write that fails the run (exit 1) rather than the command line (exit 2).

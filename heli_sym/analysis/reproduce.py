@@ -27,7 +27,7 @@ Flights
     disturbance, seed, duration) runs once, a few to a task on dask.distributed
     (:func:`fly_batch`) through the campaign machinery
     (:func:`heli_sym.campaign.runner.cluster_client`, ``batches``,
-    ``batch_results``; a flight lost even when flown alone ends the study with
+    :func:`heli_sym.campaign.dispatch.batch_results`; a flight lost even when flown alone ends the study with
     one line, the finished flights cached): a
     LocalCluster by default, started on the first batch that has flights to fly
     and kept for the whole study, of ``workers`` processes capped to that batch's
@@ -87,7 +87,7 @@ from heli_sym import __version__, disk_cache, jit
 from heli_sym._validate import workers as check_workers
 from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_space
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
-from heli_sym.errors import ConfigError, SimulationError
+from heli_sym.errors import ClusterLostError, ConfigError, SimulationError
 from heli_sym.progress import Ticker, note
 
 __all__ = ["DIVERGED_PENALTY", "WITHIN", "CACHE_VERSION", "COLUMNS", "reproduce", "fly", "fly_batch", "cells_distance",
@@ -307,20 +307,26 @@ class _Flights:
                     self._store(k, fly(s))
                     bar.update(1)
             else:
-                from heli_sym.campaign.runner import batch_results, batches
+                from heli_sym.campaign.dispatch import batch_results
+                from heli_sym.campaign.runner import batches
 
                 keys, todo = list(missing), list(missing.values())
-                groups = batches(todo, max(1, len(client.scheduler_info()["workers"])))
-                for group, outcome in batch_results(client, fly_batch, todo, groups, f"reproduce-{uuid.uuid4().hex[:8]}"):
-                    if isinstance(outcome, Exception):  # a worker that keeps dying, a lost scheduler
-                        s = todo[group[0]]
-                        raise SimulationError(
-                            f"the {s['controller']} flight of seed {s['seed']} was lost ({type(outcome).__name__}: "
-                            f"{str(outcome).splitlines()[0] if str(outcome) else 'no message'}); the flights that "
-                            "finished are cached: run the command again to go on") from None
-                    for i, rec in zip(group, outcome, strict=True):
-                        self._store(keys[i], rec)
-                    bar.update(len(group))
+                n = max(1, len(client.scheduler_info()["workers"]))
+                try:
+                    for group, outcome in batch_results(client, fly_batch, todo, groups=batches(todo, n),
+                                                        key=f"reproduce-{uuid.uuid4().hex[:8]}", workers=n):
+                        if isinstance(outcome, Exception):  # a worker that keeps dying
+                            s = todo[group[0]]
+                            raise SimulationError(
+                                f"the {s['controller']} flight of seed {s['seed']} was lost ({type(outcome).__name__}: "
+                                f"{str(outcome).splitlines()[0] if str(outcome) else 'no message'}); the flights that "
+                                "finished are cached: run the command again to go on") from None
+                        for i, rec in zip(group, outcome, strict=True):
+                            self._store(keys[i], rec)
+                        bar.update(len(group))
+                except ClusterLostError as exc:
+                    raise ClusterLostError(f"{exc}; the flights that finished are cached: run the command again "
+                                           "to go on") from None
         finally:
             bar.close()
 

@@ -50,6 +50,7 @@ Modules
 ``arguments``       checks of the arguments, in the client, before any task
 ``tasks``           what runs in a worker: warm-up builds, one run, its row
 ``runner``          dask.distributed: LocalCluster or scheduler, warm-up, tasks
+``dispatch``        tasks in flight, collected as they end; lost workers and schedulers
 ``result``          :class:`CampaignResult` and the row and table columns
 ``summary``         statistics, the summary, :func:`format_summary`
 ``outputs``         the CSV/Parquet/JSON/PNG files (figures: :mod:`heli_sym.plots.campaign`)

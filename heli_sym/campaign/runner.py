@@ -5,7 +5,8 @@ connects to a given scheduler; both through :func:`cluster_client`), runs the wa
 distinct compiled function built once in the campaign, then loaded on every
 other worker from the disk cache of :mod:`heli_sym.jit`), then the runs, a few
 to a task (:func:`batches`), and returns the rows in spec order with the runtime
-records (workers and their pids, warm-up records, timing).  No task is pinned to
+records (workers and their pids, warm-up records, timing); the tasks are handed out and
+collected by :mod:`heli_sym.campaign.dispatch`.  No task is pinned to
 a worker address, so the scheduler recomputes the runs of a lost worker
 elsewhere (each row is still counted once: one future per task, each run in one
 task).  The warm-up's builds are ordinary
@@ -19,8 +20,6 @@ checkout or version on a given scheduler) is refused before any task
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import logging
 import os
 import signal
@@ -33,26 +32,25 @@ from typing import Any, Callable, Iterator
 
 from heli_sym import heap
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
+from heli_sym.campaign.dispatch import SCHEDULER_TIMEOUT_S, batch_results, worker_events
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
-from heli_sym.errors import WorkerCodeError
+from heli_sym.errors import ClusterLostError, WorkerCodeError
 from heli_sym.identity import package_hash, run_checked
 from heli_sym.progress import Ticker
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "WATCH_S", "MAX_BATCH", "TASKS_PER_WORKER", "execute", "batches",
-           "batch_results", "scheduler_workers",
+__all__ = ["MAX_BATCH", "TASKS_PER_WORKER", "WORKER_TTL_S", "execute", "batches",
            "cluster_client", "same_code_everywhere", "local_cluster", "warm_workers", "warm_here"]
 
-#: Seconds to wait for a given scheduler and its first worker.
-SCHEDULER_TIMEOUT_S = 20.0
-#: Seconds without a finished task after which the scheduler is asked whether it is still there
-#: (:func:`batch_results`: a frozen scheduler, or one without workers, would be waited on forever).
-WATCH_S = 10.0
 #: Runs in one task at most (:func:`batches`).
 MAX_BATCH = 8
 #: Tasks per worker at least, runs permitting (:func:`batches`).
 TASKS_PER_WORKER = 4
+#: Seconds without a heartbeat after which the LocalCluster's scheduler restarts a worker and hands
+#: its tasks to the others (``distributed.scheduler.worker-ttl``, :func:`local_cluster`; dask's 5 min
+#: default left a frozen worker's tasks waiting for good, dask itself never going below 10 heartbeats).
+WORKER_TTL_S = 20.0
 
 
 def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
@@ -70,7 +68,7 @@ def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
     :data:`~heli_sym.control.registry.MPC_CONTROLLERS`) takes seconds, so it is a
     task of its own.  A task that fails whole (its worker died more often than Dask's
     ``distributed.scheduler.allowed-failures`` lets it retry) has its runs flown again
-    one to a task (:func:`batch_results`), so a run that keeps killing its worker fails
+    one to a task (:func:`~heli_sym.campaign.dispatch.batch_results`), so a run that keeps killing its worker fails
     alone, as it did before batching.
 
     Parameters
@@ -96,142 +94,6 @@ def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
         else:
             out.append([i])
     return out
-
-
-def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: list[Any], groups: list[list[int]],
-                  key: str, counts: dict[str, int] | None = None) -> Iterator[tuple[list[int], Any]]:
-    """Submit each group of ``specs`` as one task ``func(its specs)``; yield each group's outcome as it ends.
-
-    A task that fails whole (its worker died more often than Dask's
-    ``distributed.scheduler.allowed-failures`` lets it retry, or the scheduler was lost)
-    has its specs submitted again one to a task, so a run that keeps killing its worker
-    fails alone, not with its batch-mates.  When no task ends for :data:`WATCH_S` s the
-    scheduler is asked how many workers it has (:func:`scheduler_workers`); one that
-    does not answer in :data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` s (frozen),
-    or has had no worker for :data:`SCHEDULER_TIMEOUT_S` s, ends the wait: every task
-    still pending is yielded with a ``TimeoutError`` saying which.
-
-    Parameters
-    ----------
-    client : distributed.Client
-    func : callable
-        Takes a list of specs, returns their results in order (runs on a worker).
-    specs : list
-        Every spec.
-    groups : list of list of int
-        Indices of ``specs`` per task (:func:`batches`).
-    key : str
-        Prefix of the task keys (unique to the caller's campaign: a shared scheduler keeps
-        results by key); a task's key ends with ``-<first>-<last>`` index.
-    counts : dict, optional
-        ``counts["tasks_alone"]`` is increased by the specs flown again one to a task.
-
-    Yields
-    ------
-    group : list of int
-        The indices of the task's specs.
-    outcome : list or Exception
-        Their results in order, or what the task raised (a group of one spec, or any group
-        once the scheduler is lost).
-    """
-    from distributed import wait
-
-    code = package_hash()  # every task checks it runs this code (a worker that joins later too)
-    futures = [client.submit(run_checked, code, func, [specs[i] for i in g], pure=False, key=f"{key}-{g[0]}-{g[-1]}") for g in groups]
-    index = {f.key: g for f, g in zip(futures, groups)}
-    pending = set(futures)
-    no_worker_since: float | None = None
-    fetches: dict[str, int] = {}  # tries at fetching a finished task's result, by key
-
-    def gone() -> str | None:
-        """Why the wait ends (the scheduler frozen, or without workers too long), or None: wait on."""
-        nonlocal no_worker_since
-        workers = scheduler_workers(client, CONTACT_TIMEOUT_S)
-        now = time.monotonic()
-        no_worker_since = (no_worker_since or now) if workers == 0 else None
-        if workers is None:
-            return f"the scheduler stopped answering (nothing in {CONTACT_TIMEOUT_S:g} s)"
-        if no_worker_since is not None and now - no_worker_since > SCHEDULER_TIMEOUT_S:
-            return f"the scheduler has had no worker for {SCHEDULER_TIMEOUT_S:g} s"
-        return None
-
-    def each_failing(futs: set[Any], exc: BaseException) -> Iterator[tuple[list[int], Any]]:
-        """Every task of ``futs`` ends with ``exc`` (the wait is given up), in spec order."""
-        for f in sorted(futs, key=lambda f: index[f.key][0]):
-            yield index[f.key], exc
-
-    while pending:
-        try:
-            with client.as_current():  # (wait() otherwise runs on whatever client is the current one)
-                finished, pending = wait(pending, timeout=WATCH_S, return_when="FIRST_COMPLETED")
-        except (TimeoutError, asyncio.TimeoutError):  # nothing ended for a while (asyncio's: Python 3.10)
-            why = gone()
-            if why is not None:
-                yield from each_failing(pending, TimeoutError(why))
-                return
-            continue
-        except Exception as exc:  # noqa: BLE001 - a cancelled future (the scheduler lost): handled one by one below
-            finished = {f for f in pending if f.done()}
-            pending -= finished
-            if not finished:  # nothing to read the failure from: every task still pending fails with it
-                yield from each_failing(pending, exc)
-                return
-        if finished:
-            no_worker_since = None
-        for fut in sorted(finished, key=lambda f: index[f.key][0]):
-            group = index[fut.key]
-            try:
-                outcome: Any = fut.result(timeout=CONTACT_TIMEOUT_S)  # fetched from a worker via the scheduler
-            except (TimeoutError, asyncio.TimeoutError):
-                why = gone()
-                fetches[fut.key] = fetches.get(fut.key, 0) + 1
-                if why is None and fetches[fut.key] < 3:  # slow, not gone: asked again on the next round
-                    pending.add(fut)
-                    continue
-                if why is None:  # the scheduler answers, the result never comes: this task alone fails
-                    yield group, TimeoutError(f"its result did not arrive in 3 tries of {CONTACT_TIMEOUT_S:g} s")
-                    continue
-                yield from each_failing({fut} | pending, TimeoutError(why))
-                return
-            except Exception as exc:  # noqa: BLE001 - e.g. a worker died, the scheduler was lost
-                if len(group) > 1 and client.status == "running":  # (not to a lost scheduler)
-                    # one run may keep killing its workers: fly them one to a task, so only it fails
-                    try:
-                        alone = [client.submit(run_checked, code, func, [specs[i]], pure=False, key=f"{key}-alone-{i}-{i}")
-                                 for i in group]
-                    except Exception:  # noqa: BLE001 - the client closed meanwhile: the batch fails as one
-                        alone = []
-                    if len(alone) == len(group):
-                        for i, f in zip(group, alone):
-                            index[f.key] = [i]
-                            pending.add(f)
-                        if counts is not None:
-                            counts["tasks_alone"] = counts.get("tasks_alone", 0) + len(group)
-                        continue
-                    for f in alone:  # a part was submitted before the client closed: cancelled, not waited on
-                        with contextlib.suppress(Exception):
-                            f.cancel()
-                outcome = exc
-            yield group, outcome
-
-
-def scheduler_workers(client: Any, timeout: float) -> int | None:
-    """How many workers the client's scheduler has, or None when it does not answer in ``timeout`` s.
-
-    Parameters
-    ----------
-    client : distributed.Client
-    timeout : float
-
-    Returns
-    -------
-    int or None
-    """
-    try:
-        info = client.sync(client.scheduler.identity, callback_timeout=timeout)
-    except Exception:  # noqa: BLE001 - a timeout, a closed connection: it does not answer
-        return None
-    return len(info.get("workers", {})) if isinstance(info, dict) else None
 
 
 def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | None, warmup: bool,
@@ -261,13 +123,18 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         process's creation to the end of its preload, :func:`heli_sym.campaign.ready.startup_seconds`), ``warmup`` (records of
         :func:`heli_sym.campaign.tasks.warm_task`) and ``timing`` (``startup_s``,
         ``warmup_s``, ``runs_s``, ``total_s``; ``tasks``: the Dask tasks of the runs, :func:`batches`;
-        ``tasks_alone``: runs flown again one to a task after their batch's task failed).
+        ``tasks_alone``: runs flown again one to a task after their batch's task failed;
+        ``workers_lost``, ``workers_unresponsive``: :func:`~heli_sym.campaign.dispatch.worker_events`),
+        ``n_workers`` (the workers in use when the runs began).
 
     Raises
     ------
     ConfigError
         The given scheduler cannot be reached, does not answer within
-        :data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` or has no worker in :data:`SCHEDULER_TIMEOUT_S`.
+        :data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` or has no worker in
+        :data:`~heli_sym.campaign.dispatch.SCHEDULER_TIMEOUT_S`.
+    ClusterLostError
+        The scheduler was lost mid-campaign (:func:`~heli_sym.campaign.dispatch.batch_results`).
     """
 
     info: dict[str, Any] = {"timing": {}, "warmup": []}
@@ -282,7 +149,9 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         for a in addrs:
             if isinstance(ready.get(a), float):  # None: not started with the preload (an external scheduler's)
                 info["workers"][a]["ready_s"] = ready[a]
+        info["n_workers"] = len(addrs)  # in use; a worker restarted later is in "workers" and the timing
         info["timing"]["startup_s"] = time.perf_counter() - t_start
+        stack.enter_context(worker_events(client, info["timing"], restarted=prep["scheduler"] is None))
 
         show = sys.stderr.isatty() if progress is None else bool(progress)
         # off a terminal: a plain line every few seconds from the warm-up on (never silent for long)
@@ -308,8 +177,8 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
 
             bar = tqdm(total=len(specs), desc=label, unit="run", leave=False, file=sys.stderr)
         try:
-            for group, outcome in batch_results(client, run_batch, specs, groups, f"{label}-runs-{token}",
-                                                info["timing"]):
+            for group, outcome in _lost_told(batch_results(client, run_batch, specs, groups, f"{label}-runs-{token}",
+                                                           info["timing"], len(addrs)), rows, prep["scheduler"]):
                 if isinstance(outcome, Exception):  # its runs are error rows
                     for i in group:
                         rows[i] = failed_row(specs[i], outcome)
@@ -328,6 +197,19 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
     return [r for r in rows if r is not None], info
 
 
+def _lost_told(results: Iterator[tuple[list[int], Any]], rows: list[Any],
+               scheduler: str | None) -> Iterator[tuple[list[int], Any]]:
+    """``results``, a lost scheduler's :class:`~heli_sym.errors.ClusterLostError` told with what to do."""
+    try:
+        yield from results
+    except ClusterLostError as exc:
+        done = sum(1 for r in rows if r is not None)
+        where = (f"check the scheduler at {scheduler} and its workers" if scheduler is not None
+                 else "check the machine's memory and processes")
+        raise ClusterLostError(f"{exc}, {done} of {len(rows)} runs done; nothing was written: {where}, then run "
+                               "the command again") from None
+
+
 @contextmanager
 def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
     """A :class:`distributed.Client` of a new :func:`local_cluster` or of an existing scheduler, closed at the end.
@@ -335,9 +217,10 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
     Without ``scheduler`` a LocalCluster of ``workers`` processes is started (a Ctrl-C
     meanwhile is raised once it is whole) and every worker awaited; with one, the
     contact is bounded by :func:`~heli_sym.campaign.contact.open_client`
-    (:data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` per contact, :data:`SCHEDULER_TIMEOUT_S`
+    (:data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` per contact, :data:`~heli_sym.campaign.dispatch.SCHEDULER_TIMEOUT_S`
     for the first worker), and dask's loggers are muted while the client is open (a
-    scheduler lost mid-campaign logged 35 lines of tracebacks; its runs are error rows).
+    scheduler lost mid-campaign logged 35 lines of tracebacks; the campaign reports it in one line,
+    :class:`~heli_sym.errors.ClusterLostError`).
     The client, then the cluster, are closed in at most 10 s each.
 
     Parameters
@@ -372,7 +255,7 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
             mute = _muted_teardown(stack)
             client = stack.enter_context(open_client(scheduler, CONTACT_TIMEOUT_S, SCHEDULER_TIMEOUT_S))
             # a scheduler lost mid-campaign: the client logs its reconnection attempts with tracebacks, while
-            # each run it took becomes an error row of the summary (one place, one line each)
+            # the campaign ends with one line saying so (ClusterLostError)
             mute()
         same_code_everywhere(client)
         yield client
@@ -384,7 +267,7 @@ def same_code_everywhere(client: Any) -> None:
     A worker started from another checkout or version would fly the campaign's runs
     with other numbers and nothing would show it; each worker's
     :func:`~heli_sym.identity.package_hash` is compared with this process's (every
-    task checks it too, for a worker that joins later: :func:`batch_results`).
+    task checks it too, for a worker that joins later: :func:`~heli_sym.campaign.dispatch.batch_results`).
 
     Parameters
     ----------
@@ -444,7 +327,8 @@ def local_cluster(workers: int) -> Any:
     saved = dict(os.environ)
     try:
         environ = {f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in heap.worker_environ().items()}
-        with dask.config.set({**environ, "distributed.worker.profile.enabled": False}):
+        with dask.config.set({**environ, "distributed.worker.profile.enabled": False,
+                              "distributed.scheduler.worker-ttl": f"{WORKER_TTL_S:g}s"}):
             cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=":0", silence_logs=logging.CRITICAL,
                                    preload=["heli_sym.campaign.quiet", "heli_sym.campaign.ready"])

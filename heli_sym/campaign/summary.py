@@ -138,7 +138,7 @@ def collect(kind: str, prep: dict[str, Any], specs: list[dict[str, Any]], rows: 
         "table": table,
         "not_ok": [{c: r[c] for c in (*group_cols, "run", "seed", "status", "message")}
                    for r in rows if r["status"] != "ok"],
-        "scheduler": info.get("scheduler"), "n_workers": len(info.get("workers", {})),
+        "scheduler": info.get("scheduler"), "n_workers": info.get("n_workers", len(info.get("workers", {}))),
         "workers": info.get("workers", {}), "warmup": info.get("warmup", []),
         "compiled_once_per_worker": once,
         "timing": {**info["timing"], "runs_per_s": len(rows) / t_runs if t_runs and t_runs > 0 else None},

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from heli_sym import identity
-from heli_sym.campaign import runner
+from heli_sym.campaign import dispatch, runner
 from heli_sym.campaign.monte_carlo import montecarlo
 from heli_sym.errors import WorkerCodeError
 
@@ -80,6 +80,6 @@ def test_a_campaign_on_a_worker_of_other_code_is_one_clear_error(foreign_worker,
 def test_every_task_checks_its_worker_code(foreign_worker):
     """A worker that joins after the campaign's check still refuses its tasks (batch_results)."""
     _, client = foreign_worker
-    out = list(runner.batch_results(client, list, ["a", "b"], [[0], [1]], "identity-test"))
+    out = list(dispatch.batch_results(client, list, ["a", "b"], [[0], [1]], "identity-test"))
     assert sorted(g for g, _ in out) == [[0], [1]]
     assert all(isinstance(o, WorkerCodeError) for _, o in out), out

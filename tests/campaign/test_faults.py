@@ -426,35 +426,34 @@ def _when_some_batches_are_done(addr: str, proc: subprocess.Popen | threading.Th
             time.sleep(0.05)
 
 
-@pytest.mark.slow
-def test_a_scheduler_lost_mid_campaign_leaves_every_unflown_run_an_error_row(tmp_path):
-    """A scheduler killed while batches are queued: each run is one row, the unflown ones errors naming the loss."""
-    import csv
-
+def test_a_scheduler_lost_mid_campaign_is_one_error_line_and_writes_nothing(tmp_path):
+    """Fault sweep 7b: a scheduler killed while batches are queued is one line (exit 1), not a result of error rows."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    runs, out = 160, tmp_path / "mc"
+    out = tmp_path / "mc"
     with _external_cluster() as (addr, sched):
-        cmd = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", str(runs),
+        cmd = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "160",
                                 "--duration", "20", "--backend", "casadi", "--scheduler", addr, "--out", str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
         _when_some_batches_are_done(addr, cmd)
         sched.kill()
         stdout, stderr = cmd.communicate(timeout=120)
     assert cmd.returncode == 1, stderr
+    lines = [ln for ln in stderr.splitlines() if not ln.startswith("heli-sym montecarlo:")]  # the ticker's counts
     assert "Traceback" not in stderr and "distributed." not in stderr, stderr
-    rows = list(csv.DictReader((out / "montecarlo_runs.csv").open()))
-    assert sorted(int(r["run"]) for r in rows) == list(range(runs))  # every run once, none dropped
-    bad = [r for r in rows if r["status"] != "ok"]
-    assert 0 < len(bad) < runs and all("scheduler" in r["message"] for r in bad), {r["message"] for r in bad}
+    assert len(lines) == 1 and lines[0].startswith("heli-sym: error: the Dask scheduler was lost"), stderr
+    assert "run the command again" in lines[0]
+    assert stdout == ""  # no summary of error rows
+    assert not out.exists()  # nothing written
 
 
 @pytest.mark.slow
 def test_a_scheduler_that_freezes_mid_campaign_is_given_up_not_waited_on(monkeypatch):
-    """SIGSTOP on the scheduler: the campaign asks it after a quiet while, gets no answer, ends with error rows."""
-    from heli_sym.campaign import montecarlo, runner
+    """SIGSTOP on the scheduler: the campaign asks it after a quiet while, gets no answer, ends with one error."""
+    from heli_sym.campaign import dispatch, montecarlo
+    from heli_sym.errors import ClusterLostError
 
-    monkeypatch.setattr(runner, "WATCH_S", 1.0)
-    monkeypatch.setattr(runner, "CONTACT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(dispatch, "WATCH_S", 1.0)
+    monkeypatch.setattr(dispatch, "CONTACT_TIMEOUT_S", 2.0)
     runs = 160
     with _external_cluster() as (addr, sched):
         box: dict = {}
@@ -472,11 +471,10 @@ def test_a_scheduler_that_freezes_mid_campaign_is_given_up_not_waited_on(monkeyp
         os.kill(sched.pid, signal.SIGSTOP)
         th.join(90)
         assert not th.is_alive(), "the campaign waited on a frozen scheduler"
-    assert "exc" not in box, box.get("exc")
-    rows = box["res"].rows
-    assert sorted(r["run"] for r in rows) == list(range(runs))
-    bad = [r for r in rows if r["status"] != "ok"]
-    assert 0 < len(bad) < runs and all("stopped answering" in r["message"] for r in bad), {r["message"] for r in bad}
+    assert "res" not in box  # no result of mostly error rows
+    assert isinstance(box.get("exc"), ClusterLostError), box.get("exc")
+    msg = str(box["exc"])
+    assert "\n" not in msg and "stopped answering" in msg and "run the command again" in msg, msg
 
 
 class _Proxy(Listener):

@@ -1,0 +1,58 @@
+"""The task dispatch of a campaign (fault sweep 7b): bounded tasks in flight, lost workers told on stderr."""
+
+from __future__ import annotations
+
+import pytest
+
+from heli_sym.campaign import dispatch
+
+
+@pytest.fixture(scope="module")
+def client():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster, \
+            Client(cluster) as c:
+        yield c
+
+
+def test_a_large_campaign_keeps_a_few_tasks_in_flight_not_all_of_them(client, monkeypatch):
+    """All tasks submitted up front grew the client by 25 MB/s on 100,000 runs: now a few per worker at a time."""
+    submitted = []
+    real = client.submit
+
+    def counting(*args, **kwargs):
+        submitted.append(kwargs["key"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(client, "submit", counting)
+    n = 200
+    groups = [[i] for i in range(n)]
+    in_flight, seen = [], []
+    for group, outcome in dispatch.batch_results(client, list, list(range(n)), groups, "bounded-test", workers=2):
+        in_flight.append(len(submitted) - len(seen))
+        seen.append(group)
+        assert outcome == group
+    limit = 2 * dispatch.IN_FLIGHT_PER_WORKER
+    assert max(in_flight) <= limit, max(in_flight)
+    assert in_flight[0] < n  # the first result came before every task was submitted
+    assert sorted(g[0] for g in seen) == list(range(n))  # each once
+    assert len(submitted) == n
+
+
+def test_a_failed_batch_is_flown_again_alone_before_the_queue(client):
+    """The retry one run to a task is kept: a batch that fails whole has its runs flown alone."""
+    def picky(specs):
+        if len(specs) > 1 and 3 in specs:
+            raise RuntimeError("batch of 3")
+        if specs == [3]:
+            raise RuntimeError("run 3")
+        return specs
+
+    groups = [[0, 1], [2, 3], [4, 5]]
+    counts: dict = {}
+    out = dict((tuple(g), o) for g, o in dispatch.batch_results(client, picky, list(range(6)), groups,
+                                                                 "alone-test", counts, workers=1))
+    assert sorted(out) == [(0, 1), (2,), (3,), (4, 5)]
+    assert out[(2,)] == [2] and isinstance(out[(3,)], RuntimeError)
+    assert counts["tasks_alone"] == 2
