@@ -527,3 +527,54 @@ def test_a_scheduler_without_workers_says_it_waits_then_fails_in_one_line(capsys
         assert 3 <= time.monotonic() - t0 < 10
     err = capsys.readouterr().err
     assert "has no worker yet: waiting up to 3 s for one" in err and FIRST_WORKER_QUIET_S < 3
+
+
+def test_a_frozen_worker_has_its_runs_flown_elsewhere_and_is_told(monkeypatch, capfd):
+    """Fault sweep 7b: SIGSTOP on a worker mid-run stalled the campaign for good (dask's worker-ttl is 5 min)."""
+    from heli_sym.campaign import montecarlo, runner
+
+    monkeypatch.setattr(runner, "WORKER_TTL_S", 2.0)  # dask takes at least 10 heartbeats (5 s)
+    runs, victim = 12, None
+    with local_cluster_of(runner, 2) as (cluster, client, pids):
+        box: dict = {}
+
+        def campaign() -> None:
+            try:
+                box["res"] = montecarlo("csmc", "hover", runs=runs, seed=3, scheduler=cluster.scheduler_address,
+                                        duration=10.0, backend="casadi", progress=False, warmup=False)
+            except BaseException as exc:  # noqa: BLE001 - reported by the assertion below
+                box["exc"] = exc
+
+        th = threading.Thread(target=campaign, daemon=True)
+        th.start()
+        try:
+            deadline = time.monotonic() + 60
+            while victim is None and time.monotonic() < deadline and th.is_alive():
+                busy = client.run_on_scheduler(_processing)
+                victim = next((a for k, a in busy.items() if k.startswith("montecarlo-run")), None)
+                time.sleep(0.02)
+            assert victim is not None, "no run task was seen running"
+            os.kill(pids[victim], signal.SIGSTOP)
+            th.join(60)
+            assert not th.is_alive(), "the campaign waited on a frozen worker"
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pids[victim], signal.SIGCONT)
+    assert "exc" not in box, box.get("exc")
+    res = box["res"]
+    assert sorted(r["run"] for r in res.rows) == list(range(runs))  # each run once
+    assert all(r["status"] == "ok" for r in res.rows), [r["message"] for r in res.rows]
+    err = capfd.readouterr().err
+    told = [ln for ln in err.splitlines() if "stopped answering" in ln]
+    assert len(told) == 1 and victim in told[0] and "flown again elsewhere" in told[0], err
+    assert res.summary["timing"]["workers_unresponsive"] == 1
+
+
+@contextlib.contextmanager
+def local_cluster_of(runner, n: int):
+    """A LocalCluster of ``n`` heli-sym workers with a client; yields (cluster, client, pids by address)."""
+    from distributed import Client
+
+    with runner.local_cluster(n) as cluster, Client(cluster) as client:
+        client.wait_for_workers(n)
+        yield cluster, client, client.run(os.getpid)
