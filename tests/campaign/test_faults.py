@@ -165,7 +165,7 @@ def _processing(dask_scheduler=None):
 
 
 @pytest.mark.parametrize("phase, runs", [("warm", 6), ("montecarlo-run", 6), ("montecarlo-run", 16)])
-def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase, runs):
+def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase, runs, capfd):
     from distributed import Client
 
     from heli_sym.campaign import montecarlo
@@ -207,6 +207,10 @@ def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase, runs):
     if phase == "montecarlo-run":  # the runs of the task in flight on the killed worker were flown again elsewhere
         first, last = (int(i) for i in key.rsplit("-", 2)[1:])
         assert all(res.rows[i]["pid"] != pids[victim] for i in range(first, last + 1))
+    # fault sweep 7b: the workers in use, not every process seen (a restart made it 3); the loss told once
+    assert res.summary["n_workers"] == 2 and res.summary["timing"]["workers_lost"] == 1
+    told = [ln for ln in capfd.readouterr().err.splitlines() if "was lost" in ln]
+    assert len(told) == 1 and victim in told[0] and "flown again elsewhere" in told[0], told
 
 
 # --------------------------------------------------------------------------
