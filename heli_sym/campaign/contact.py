@@ -66,12 +66,15 @@ def probe_scheduler(address: str, timeout: float = CONTACT_TIMEOUT_S) -> dict[st
     Raises
     ------
     ConfigError
-        Refused, unreachable, silent past ``timeout``, or not a Dask scheduler (one line).
+        An unknown address scheme (before any connection), refused, unreachable, silent past
+        ``timeout``, or not a Dask scheduler (one line).
     """
     from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import get_backend
 
     try:
         scheme, loc = parse_address(address)
+        get_backend(scheme)  # "unknown address scheme 'foo' (known schemes: ...)": no peer was asked
     except ValueError as exc:
         raise _fail(address, str(exc)) from None
     if scheme in ("tcp", "tls"):

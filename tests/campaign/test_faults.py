@@ -582,3 +582,11 @@ def local_cluster_of(runner, n: int):
     with runner.local_cluster(n) as cluster, Client(cluster) as client:
         client.wait_for_workers(n)
         yield cluster, client, client.run(os.getpid)
+
+
+def test_an_unknown_address_scheme_is_named_not_blamed_on_a_peer():
+    """Fault sweep 7b: foo://x said the peer's answer was not the Dask protocol, though there is no peer."""
+    proc = run_cli("montecarlo", "--runs", "2", "--duration", "0.2", "--scheduler", "foo://x", timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    line = one_line_error(proc)
+    assert "unknown address scheme 'foo'" in line and "known schemes" in line and "peer" not in line, line
