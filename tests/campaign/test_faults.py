@@ -590,3 +590,36 @@ def test_an_unknown_address_scheme_is_named_not_blamed_on_a_peer():
     assert proc.returncode == 2, proc.stderr
     line = one_line_error(proc)
     assert "unknown address scheme 'foo'" in line and "known schemes" in line and "peer" not in line, line
+
+
+@pytest.mark.parametrize("signum, code, said", [(signal.SIGINT, 130, "heli-sym: interrupted"),
+                                                (signal.SIGTERM, 143, "heli-sym: terminated")])
+def test_stopping_a_large_campaign_is_one_line_and_leaves_no_process(tmp_path, signum, code, said):
+    """Fault sweep 7b: a Ctrl-C on 100,000 runs took > 60 s and ended in Client.__del__'s traceback."""
+    import psutil
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "100000", "--duration", "0.2",
+                             "--workers", "2", "--out", str(out)], cwd=ROOT, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        me, lines = psutil.Process(proc.pid), []
+        while proc.poll() is None:  # until the count shows runs done (the ticker's plain lines off a terminal)
+            line = proc.stderr.readline()
+            lines.append(line)
+            if "runs done" in line and not line.split("[", 1)[1].startswith("0/"):
+                break
+        kids = me.children(recursive=True)
+        assert len(kids) >= 2, "the workers did not start"
+        (os.killpg if signum == signal.SIGINT else os.kill)(proc.pid, signum)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == code, err
+    rest = [ln for ln in err.splitlines() if "runs done" not in ln]
+    assert rest == [said], err  # no traceback, no "Task exception was never retrieved"
+    _, alive = psutil.wait_procs(kids, timeout=10)
+    assert not alive, "processes outlived the command"
+    assert not out.exists()
