@@ -418,14 +418,18 @@ def _external_cluster():
 def _when_some_batches_are_done(addr: str, proc: subprocess.Popen | threading.Thread) -> None:
     from distributed import Client
 
-    def finished_tasks(dask_scheduler=None):  # local: pickled by value for the scheduler's process
-        return sum(1 for ts in dask_scheduler.tasks.values() if ts.state == "memory")
+    def run_tasks(dask_scheduler=None):  # local: pickled by value for the scheduler's process
+        return {str(k): ts.state for k, ts in dask_scheduler.tasks.items() if str(k).startswith("montecarlo-runs")}
 
     with Client(addr, timeout=30) as watcher:
         deadline = time.monotonic() + 120
         alive = proc.is_alive if isinstance(proc, threading.Thread) else (lambda: proc.poll() is None)
+        seen: set[str] = set()
         while time.monotonic() < deadline and alive():
-            if watcher.run_on_scheduler(finished_tasks) >= 2:  # some batches done, most still queued
+            now = watcher.run_on_scheduler(run_tasks)
+            seen |= set(now)
+            # some batches done (in memory, or fetched and forgotten: a few are in flight at a time), most to come
+            if sum(1 for k in seen if now.get(k, "memory") == "memory") >= 2:
                 return
             time.sleep(0.05)
 
