@@ -165,7 +165,7 @@ def _processing(dask_scheduler=None):
 
 
 @pytest.mark.parametrize("phase, runs", [("warm", 6), ("montecarlo-run", 6), ("montecarlo-run", 16)])
-def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase, runs):
+def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase, runs, capfd):
     from distributed import Client
 
     from heli_sym.campaign import montecarlo
@@ -207,6 +207,10 @@ def test_a_worker_killed_mid_campaign_has_its_runs_recomputed_once(phase, runs):
     if phase == "montecarlo-run":  # the runs of the task in flight on the killed worker were flown again elsewhere
         first, last = (int(i) for i in key.rsplit("-", 2)[1:])
         assert all(res.rows[i]["pid"] != pids[victim] for i in range(first, last + 1))
+    # fault sweep 7b: the workers in use, not every process seen (a restart made it 3); the loss told once
+    assert res.summary["n_workers"] == 2 and res.summary["timing"]["workers_lost"] == 1
+    told = [ln for ln in capfd.readouterr().err.splitlines() if "was lost" in ln]
+    assert len(told) == 1 and victim in told[0] and "flown again elsewhere" in told[0], told
 
 
 # --------------------------------------------------------------------------
@@ -414,47 +418,50 @@ def _external_cluster():
 def _when_some_batches_are_done(addr: str, proc: subprocess.Popen | threading.Thread) -> None:
     from distributed import Client
 
-    def finished_tasks(dask_scheduler=None):  # local: pickled by value for the scheduler's process
-        return sum(1 for ts in dask_scheduler.tasks.values() if ts.state == "memory")
+    def run_tasks(dask_scheduler=None):  # local: pickled by value for the scheduler's process
+        return {str(k): ts.state for k, ts in dask_scheduler.tasks.items() if str(k).startswith("montecarlo-runs")}
 
     with Client(addr, timeout=30) as watcher:
         deadline = time.monotonic() + 120
         alive = proc.is_alive if isinstance(proc, threading.Thread) else (lambda: proc.poll() is None)
+        seen: set[str] = set()
         while time.monotonic() < deadline and alive():
-            if watcher.run_on_scheduler(finished_tasks) >= 2:  # some batches done, most still queued
+            now = watcher.run_on_scheduler(run_tasks)
+            seen |= set(now)
+            # some batches done (in memory, or fetched and forgotten: a few are in flight at a time), most to come
+            if sum(1 for k in seen if now.get(k, "memory") == "memory") >= 2:
                 return
             time.sleep(0.05)
 
 
-@pytest.mark.slow
-def test_a_scheduler_lost_mid_campaign_leaves_every_unflown_run_an_error_row(tmp_path):
-    """A scheduler killed while batches are queued: each run is one row, the unflown ones errors naming the loss."""
-    import csv
-
+def test_a_scheduler_lost_mid_campaign_is_one_error_line_and_writes_nothing(tmp_path):
+    """Fault sweep 7b: a scheduler killed while batches are queued is one line (exit 1), not a result of error rows."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    runs, out = 160, tmp_path / "mc"
+    out = tmp_path / "mc"
     with _external_cluster() as (addr, sched):
-        cmd = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", str(runs),
+        cmd = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "160",
                                 "--duration", "20", "--backend", "casadi", "--scheduler", addr, "--out", str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
         _when_some_batches_are_done(addr, cmd)
         sched.kill()
         stdout, stderr = cmd.communicate(timeout=120)
     assert cmd.returncode == 1, stderr
+    lines = [ln for ln in stderr.splitlines() if not ln.startswith("heli-sym montecarlo:")]  # the ticker's counts
     assert "Traceback" not in stderr and "distributed." not in stderr, stderr
-    rows = list(csv.DictReader((out / "montecarlo_runs.csv").open()))
-    assert sorted(int(r["run"]) for r in rows) == list(range(runs))  # every run once, none dropped
-    bad = [r for r in rows if r["status"] != "ok"]
-    assert 0 < len(bad) < runs and all("scheduler" in r["message"] for r in bad), {r["message"] for r in bad}
+    assert len(lines) == 1 and lines[0].startswith("heli-sym: error: the Dask scheduler was lost"), stderr
+    assert "run the command again" in lines[0]
+    assert stdout == ""  # no summary of error rows
+    assert not out.exists()  # nothing written
 
 
 @pytest.mark.slow
 def test_a_scheduler_that_freezes_mid_campaign_is_given_up_not_waited_on(monkeypatch):
-    """SIGSTOP on the scheduler: the campaign asks it after a quiet while, gets no answer, ends with error rows."""
-    from heli_sym.campaign import montecarlo, runner
+    """SIGSTOP on the scheduler: the campaign asks it after a quiet while, gets no answer, ends with one error."""
+    from heli_sym.campaign import dispatch, montecarlo
+    from heli_sym.errors import ClusterLostError
 
-    monkeypatch.setattr(runner, "WATCH_S", 1.0)
-    monkeypatch.setattr(runner, "CONTACT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(dispatch, "WATCH_S", 1.0)
+    monkeypatch.setattr(dispatch, "CONTACT_TIMEOUT_S", 2.0)
     runs = 160
     with _external_cluster() as (addr, sched):
         box: dict = {}
@@ -472,11 +479,10 @@ def test_a_scheduler_that_freezes_mid_campaign_is_given_up_not_waited_on(monkeyp
         os.kill(sched.pid, signal.SIGSTOP)
         th.join(90)
         assert not th.is_alive(), "the campaign waited on a frozen scheduler"
-    assert "exc" not in box, box.get("exc")
-    rows = box["res"].rows
-    assert sorted(r["run"] for r in rows) == list(range(runs))
-    bad = [r for r in rows if r["status"] != "ok"]
-    assert 0 < len(bad) < runs and all("stopped answering" in r["message"] for r in bad), {r["message"] for r in bad}
+    assert "res" not in box  # no result of mostly error rows
+    assert isinstance(box.get("exc"), ClusterLostError), box.get("exc")
+    msg = str(box["exc"])
+    assert "\n" not in msg and "stopped answering" in msg and "run the command again" in msg, msg
 
 
 class _Proxy(Listener):
@@ -529,3 +535,95 @@ def test_a_scheduler_without_workers_says_it_waits_then_fails_in_one_line(capsys
         assert 3 <= time.monotonic() - t0 < 10
     err = capsys.readouterr().err
     assert "has no worker yet: waiting up to 3 s for one" in err and FIRST_WORKER_QUIET_S < 3
+
+
+def test_a_frozen_worker_has_its_runs_flown_elsewhere_and_is_told(monkeypatch, capfd):
+    """Fault sweep 7b: SIGSTOP on a worker mid-run stalled the campaign for good (dask's worker-ttl is 5 min)."""
+    from heli_sym.campaign import montecarlo, runner
+
+    monkeypatch.setattr(runner, "WORKER_TTL_S", 2.0)  # dask takes at least 10 heartbeats (5 s)
+    runs, victim = 12, None
+    with local_cluster_of(runner, 2) as (cluster, client, pids):
+        box: dict = {}
+
+        def campaign() -> None:
+            try:
+                box["res"] = montecarlo("csmc", "hover", runs=runs, seed=3, scheduler=cluster.scheduler_address,
+                                        duration=10.0, backend="casadi", progress=False, warmup=False)
+            except BaseException as exc:  # noqa: BLE001 - reported by the assertion below
+                box["exc"] = exc
+
+        th = threading.Thread(target=campaign, daemon=True)
+        th.start()
+        try:
+            deadline = time.monotonic() + 60
+            while victim is None and time.monotonic() < deadline and th.is_alive():
+                busy = client.run_on_scheduler(_processing)
+                victim = next((a for k, a in busy.items() if k.startswith("montecarlo-run")), None)
+                time.sleep(0.02)
+            assert victim is not None, "no run task was seen running"
+            os.kill(pids[victim], signal.SIGSTOP)
+            th.join(60)
+            assert not th.is_alive(), "the campaign waited on a frozen worker"
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pids[victim], signal.SIGCONT)
+    assert "exc" not in box, box.get("exc")
+    res = box["res"]
+    assert sorted(r["run"] for r in res.rows) == list(range(runs))  # each run once
+    assert all(r["status"] == "ok" for r in res.rows), [r["message"] for r in res.rows]
+    err = capfd.readouterr().err
+    told = [ln for ln in err.splitlines() if "stopped answering" in ln]
+    assert len(told) == 1 and victim in told[0] and "flown again elsewhere" in told[0], err
+    assert res.summary["timing"]["workers_unresponsive"] == 1
+
+
+@contextlib.contextmanager
+def local_cluster_of(runner, n: int):
+    """A LocalCluster of ``n`` heli-sym workers with a client; yields (cluster, client, pids by address)."""
+    from distributed import Client
+
+    with runner.local_cluster(n) as cluster, Client(cluster) as client:
+        client.wait_for_workers(n)
+        yield cluster, client, client.run(os.getpid)
+
+
+def test_an_unknown_address_scheme_is_named_not_blamed_on_a_peer():
+    """Fault sweep 7b: foo://x said the peer's answer was not the Dask protocol, though there is no peer."""
+    proc = run_cli("montecarlo", "--runs", "2", "--duration", "0.2", "--scheduler", "foo://x", timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    line = one_line_error(proc)
+    assert "unknown address scheme 'foo'" in line and "known schemes" in line and "peer" not in line, line
+
+
+@pytest.mark.parametrize("signum, code, said", [(signal.SIGINT, 130, "heli-sym: interrupted"),
+                                                (signal.SIGTERM, 143, "heli-sym: terminated")])
+def test_stopping_a_large_campaign_is_one_line_and_leaves_no_process(tmp_path, signum, code, said):
+    """Fault sweep 7b: a Ctrl-C on 100,000 runs took > 60 s and ended in Client.__del__'s traceback."""
+    import psutil
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "100000", "--duration", "0.2",
+                             "--workers", "2", "--out", str(out)], cwd=ROOT, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        me, lines = psutil.Process(proc.pid), []
+        while proc.poll() is None:  # until the count shows runs done (the ticker's plain lines off a terminal)
+            line = proc.stderr.readline()
+            lines.append(line)
+            if "runs done" in line and not line.split("[", 1)[1].startswith("0/"):
+                break
+        kids = me.children(recursive=True)
+        assert len(kids) >= 2, "the workers did not start"
+        (os.killpg if signum == signal.SIGINT else os.kill)(proc.pid, signum)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == code, err
+    rest = [ln for ln in err.splitlines() if "runs done" not in ln]
+    assert rest == [said], err  # no traceback, no "Task exception was never retrieved"
+    _, alive = psutil.wait_procs(kids, timeout=10)
+    assert not alive, "processes outlived the command"
+    assert not out.exists()
