@@ -40,7 +40,7 @@ from heli_sym.errors import ClusterLostError, WorkerCodeError
 from heli_sym.identity import package_hash, run_checked
 from heli_sym.progress import Ticker
 
-__all__ = ["MAX_BATCH", "TASKS_PER_WORKER", "WORKER_TTL_S", "execute", "batches",
+__all__ = ["MAX_BATCH", "TASKS_PER_WORKER", "WORKER_TTL_S", "WORKERS_START_S", "execute", "batches",
            "cluster_client", "same_code_everywhere", "local_cluster", "warm_workers", "warm_here"]
 
 #: Runs in one task at most (:func:`batches`).
@@ -51,6 +51,8 @@ TASKS_PER_WORKER = 4
 #: its tasks to the others (``distributed.scheduler.worker-ttl``, :func:`local_cluster`; dask's 5 min
 #: default left a frozen worker's tasks waiting for good, dask itself never going below 10 heartbeats).
 WORKER_TTL_S = 20.0
+#: Seconds the workers of a new LocalCluster may take to start (:func:`cluster_client`).
+WORKERS_START_S = 120.0
 
 
 def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
@@ -243,14 +245,14 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
 
     with ExitStack() as stack:
         if scheduler is None:
-            with _signals_deferred(signal.SIGINT, signal.SIGTERM):  # acted on once the cluster is whole
+            with _signals_deferred(signal.SIGINT, signal.SIGTERM) as hits:  # acted on once the cluster is whole
                 mute = _muted_teardown(stack)
                 cluster = local_cluster(workers)
                 stack.callback(_close_quietly, cluster)
                 client = Client(cluster)
                 stack.callback(_close_quietly, client)
                 stack.callback(mute)  # pushed last: runs before the closes
-                client.wait_for_workers(workers)
+                _await_workers(client, workers, hits)
         else:
             mute = _muted_teardown(stack)
             client = stack.enter_context(open_client(scheduler, CONTACT_TIMEOUT_S, SCHEDULER_TIMEOUT_S))
@@ -259,6 +261,27 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
             mute()
         same_code_everywhere(client)
         yield client
+
+
+def _await_workers(client: Any, workers: int, hits: list[int]) -> None:
+    """Wait for the LocalCluster's ``workers``, at most :data:`WORKERS_START_S` s, and not once a signal is noted.
+
+    A SIGTERM sent to the whole process group while the workers start kills them too
+    (their nanny reports "failed to start"); an unbounded ``wait_for_workers`` then waited
+    for good with the signal deferred (fault sweep 7a).  A noted signal ends the wait (the
+    deferral then acts on it); workers that never come are one line.
+    """
+    deadline = time.monotonic() + WORKERS_START_S
+    while not hits:
+        try:
+            client.wait_for_workers(workers, timeout=0.5)
+            return
+        except TimeoutError:  # distributed's WorkerStartTimeoutError: not all there yet
+            pass
+        if time.monotonic() > deadline:
+            raise ClusterLostError(f"the local cluster's {workers} worker(s) did not start in {WORKERS_START_S:g} s "
+                                   "(the lines above may say why); check the memory and processes free here, or "
+                                   "give --workers 1")
 
 
 def same_code_everywhere(client: Any) -> None:
@@ -347,8 +370,10 @@ def local_cluster(workers: int) -> Any:
 
 
 @contextmanager
-def _signals_deferred(*signums: int) -> Iterator[None]:
+def _signals_deferred(*signums: int) -> Iterator[list[int]]:
     """The signals ``signums`` are noted in the block and acted on when it ends, not in its middle.
+
+    Yields the list of the signals noted so far, so a wait in the block can end early.
 
     Interrupting dask while it starts a cluster or a client (or closes one) leaves half-made
     objects that print warnings and tracebacks when they are collected or closed at exit.
@@ -357,12 +382,12 @@ def _signals_deferred(*signums: int) -> Iterator[None]:
     KeyboardInterrupt once the block has ended normally.  Only in the main thread (signals go there).
     """
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield []
         return
     hits: list[int] = []
     old = {s: signal.signal(s, lambda signum, frame: hits.append(signum)) for s in signums}
     try:
-        yield
+        yield hits
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)

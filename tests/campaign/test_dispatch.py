@@ -56,3 +56,34 @@ def test_a_failed_batch_is_flown_again_alone_before_the_queue(client):
     assert sorted(out) == [(0, 1), (2,), (3,), (4, 5)]
     assert out[(2,)] == [2] and isinstance(out[(3,)], RuntimeError)
     assert counts["tasks_alone"] == 2
+
+
+def test_waiting_for_local_workers_ends_on_a_signal_or_after_its_bound(monkeypatch):
+    """A SIGTERM to the process group killed the starting workers; wait_for_workers then waited for good
+    with the signal deferred (fault sweep 7a: 2 hangs in 20 tries)."""
+    import signal
+    import time
+
+    import pytest
+
+    from heli_sym.campaign import runner
+    from heli_sym.errors import ClusterLostError
+
+    class NeverReady:
+        calls = 0
+
+        def wait_for_workers(self, n, timeout=None):
+            NeverReady.calls += 1
+            assert timeout is not None  # never an unbounded wait
+            time.sleep(0.01)
+            raise TimeoutError("not yet")
+
+    hits: list[int] = []
+    t0 = time.monotonic()
+    hits.append(signal.SIGTERM)
+    runner._await_workers(NeverReady(), 2, hits)  # returns at once: the deferral acts on the signal
+    assert time.monotonic() - t0 < 1 and NeverReady.calls == 0
+    monkeypatch.setattr(runner, "WORKERS_START_S", 0.05)
+    with pytest.raises(ClusterLostError, match=r"2 worker\(s\) did not start in 0.05 s"):
+        runner._await_workers(NeverReady(), 2, [])
+    assert NeverReady.calls >= 1
