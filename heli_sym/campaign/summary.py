@@ -157,6 +157,14 @@ def _g(v: Any) -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3g}"
 
 
+def _value(v: Any) -> str:
+    """A swept gain's value as it reads back: ``0.3`` and ``0.30000000000000004`` are two rows, not twice 0.3."""
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+        short = f"{v:.6g}"
+        return short if float(short) == v else repr(float(v))
+    return _g(v)
+
+
 def format_summary(result: CampaignResult | dict[str, Any], timing: bool = True) -> str:
     """Plain-text report of a campaign: the per-controller (per-point) table and what did not finish.
 
@@ -180,7 +188,7 @@ def format_summary(result: CampaignResult | dict[str, Any], timing: bool = True)
              f"{s['n_errors']} errors"]
     keys = ["controller"] + list(s.get("params") or [])
     shown = STATS if s["runs"] > 1 else ("mean",)
-    widths = [max(len(k), *(len(_g(r[k]) if k != "controller" else r[k]) for r in s["table"])) for k in keys]
+    widths = [max(len(k), *(len(_value(r[k]) if k != "controller" else r[k]) for r in s["table"])) for k in keys]
     for group, entries, unit in (("rms_error", ROW_METRICS["rms_error"], "m, m, m, rad"),
                                  ("rms_input", ROW_METRICS["rms_input"], "rad")):
         lines.append("")
@@ -190,14 +198,14 @@ def format_summary(result: CampaignResult | dict[str, Any], timing: bool = True)
         lines.append("  ".join(k.ljust(w) for k, w in zip(keys, widths)) + "  ok/n   "
                      + "".join(e.rjust(w) for e, w in zip(entries, cw)))
         for r, c in zip(s["table"], cells):
-            left = "  ".join((r[k] if k == "controller" else _g(r[k])).ljust(w) for k, w in zip(keys, widths))
+            left = "  ".join((r[k] if k == "controller" else _value(r[k])).ljust(w) for k, w in zip(keys, widths))
             ok = f"{r['ok']}/{r['runs']}"
             lines.append(f"{left}  {ok:7}" + "".join(x.rjust(w) for x, w in zip(c, cw)))
     if s["not_ok"]:
         lines.append("")
         lines.append("runs that did not finish:")
         for r in s["not_ok"][:10]:
-            where = ", ".join(f"{k}={_g(r[k])}" for k in (s.get("params") or []))
+            where = ", ".join(f"{k}={_value(r[k])}" for k in (s.get("params") or []))
             lines.append(f"  {r['controller']} seed {r['seed']}{' ' + where if where else ''}: {r['status']}: "
                          f"{r['message']}")
         if len(s["not_ok"]) > 10:

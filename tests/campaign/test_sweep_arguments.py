@@ -81,3 +81,11 @@ def test_a_duration_below_one_step_is_refused_before_the_cluster(tmp_path, monke
     with pytest.raises(ConfigError, match="shorter than one step"):
         montecarlo("csmc", runs=2, duration=1e-9, out_dir=tmp_path / "o")
     assert not (tmp_path / "o").exists()
+
+
+def test_close_swept_values_print_as_two_rows():
+    """0.30000000000000004 and 0.3 both printed as 0.3: two rows that looked the same (fault sweep 7a)."""
+    from heli_sym.campaign import summary
+
+    assert summary._value(0.3) == "0.3" and summary._value(0.1 + 0.2) == "0.30000000000000004"
+    assert summary._value(5.0) == "5" and summary._value(1e-7) == "1e-07" and summary._value(None) == "-"
