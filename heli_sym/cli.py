@@ -85,8 +85,9 @@ def cmd_derive(args: argparse.Namespace) -> int:
         stale = derivation_docs.stale_reasons(der, out)
         if stale:
             again = "heli-sym derive" + ("" if args.out == "derivations" else f" --out {shlex.quote(str(args.out))}")
-            print(f"heli-sym: {out}/ is stale against the derivation: {', '.join(stale)}; run '{again}'",
-                  file=sys.stderr)
+            extra = all(r.endswith("not generated (remove it)") for r in stale)  # derive removes nothing
+            print(_one_line(f"heli-sym: {out}/ is stale against the derivation: {', '.join(stale)}"
+                            + ("" if extra else f"; run '{again}'")), file=sys.stderr)
             return 1
         if args.json != "-":
             print(f"{out}/ is up to date")
@@ -107,9 +108,10 @@ def cmd_docs(args: argparse.Namespace) -> int:
         raise HeliSymError(f"{path} is a folder; --out names the file, e.g. --out {path / 'CONVENTIONS.md'}")
     if args.check:
         if not holds_bytes(path, text.encode("utf-8")):
-            again = "heli-sym docs" + ("" if args.out == "docs/CONVENTIONS.md" else f" --out {args.out}")
-            print(f"heli-sym: {path} is stale or missing: it differs from heli_sym/data/conventions.toml; "
-                  f"run '{again}'", file=sys.stderr)
+            again = "heli-sym docs" + ("" if args.out == "docs/CONVENTIONS.md"
+                                       else f" --out {shlex.quote(str(args.out))}")
+            print(_one_line(f"heli-sym: {path} is stale or missing: it differs from heli_sym/data/conventions.toml; "
+                            f"run '{again}'"), file=sys.stderr)
             return 1
         print(f"{path} is up to date")
         return 0
@@ -647,27 +649,26 @@ def main(argv: list[str] | None = None) -> int:
     progress.SILENT = bool(getattr(args, "quiet", False))  # --quiet: no ticker lines from the library either
     heap.keep_freed_memory()  # flights one after another reuse freed arrays instead of faulting in fresh pages
     func: Callable[[argparse.Namespace], int] = args.func
-    try:
-        with readers_may_leave():  # '| head -1': the command still writes its files and returns its own code
+    with readers_may_leave():  # '| head -1': the command still writes its files and returns its own code
+        try:
             return interrupts.run(func, args)  # a signal CasADi swallowed or garbled is still the signal
-    except interrupts.Terminated:
-        print("heli-sym: terminated", file=sys.stderr)
-        return 143
-    except HeliSymError as exc:
-        print(f"heli-sym: error: {_one_line(str(exc))}", file=sys.stderr)
-        return exc.exit_code
-    except BrokenPipeError:  # pragma: no cover - output piped into e.g. head
-        return 0
-    except OSError as exc:
-        where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(_one_line(f"heli-sym: error: cannot write{where}: {exc.strerror or exc}"), file=sys.stderr)
-        return 1 if exc.errno in RUN_FAILURE_ERRNOS else 2  # a full disk fails the run; a bad path is usage
-    except KeyboardInterrupt:
-        print("heli-sym: interrupted", file=sys.stderr)
-        return 130
-    finally:  # a command's --quiet is its own: main() called in-process must not silence later work
-        progress.SILENT = silent_before
-
+        except interrupts.Terminated:
+            print("heli-sym: terminated", file=sys.stderr)
+            return 143
+        except HeliSymError as exc:
+            print(_one_line(f"heli-sym: error: {exc}"), file=sys.stderr)
+            return exc.exit_code
+        except BrokenPipeError:  # pragma: no cover - output piped into e.g. head
+            return 0
+        except OSError as exc:
+            where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+            print(_one_line(f"heli-sym: error: cannot write{where}: {exc.strerror or exc}"), file=sys.stderr)
+            return 1 if exc.errno in RUN_FAILURE_ERRNOS else 2  # a full disk fails the run; a bad path is usage
+        except KeyboardInterrupt:
+            print("heli-sym: interrupted", file=sys.stderr)
+            return 130
+        finally:  # a command's --quiet is its own: main() called in-process must not silence later work
+            progress.SILENT = silent_before
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -212,7 +212,7 @@ def atomic_write_set(files: dict[Path, bytes]) -> None:
         backups: list[tuple[str, Path, Path | None]] = []
         held = contextlib.ExitStack()
         try:
-            for folder in sorted({path.parent for _, path in staged}) if len(staged) > 1 else ():
+            for folder in sorted({path.parent.resolve() for _, path in staged}) if len(staged) > 1 else ():
                 held.enter_context(entry_lock(folder / WRITE_LOCK, f"waiting for another heli-sym process "
                                               f"writing into {folder}", WRITE_LOCK_TIMEOUT_S))
             for tmp, path in staged:

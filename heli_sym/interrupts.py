@@ -15,6 +15,10 @@ the signal (:func:`pending`):
   recorded for that signal, and a command that returns while one is recorded as
   interrupted (its outputs are then whole: every write is atomic).
 
+Only the first signal raises; a second one (a user pressing Ctrl-C again) is only
+recorded, so it cannot land in the rollback of the first one's unwinding.  :func:`check`
+raises in whatever thread calls it (a worker thread's job then ends with it as its error).
+
 Only in the main thread (signals go there); elsewhere :func:`handled` changes nothing.
 """
 
@@ -25,12 +29,13 @@ import signal
 import threading
 from typing import Any, Iterator
 
-__all__ = ["Terminated", "handled", "pending", "check", "run", "EXIT_CODES"]
+__all__ = ["Terminated", "handled", "pending", "check", "note", "run", "EXIT_CODES"]
 
 #: The exit code of a command stopped by each signal (128 + the signal's number, as a shell reports it).
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 _PENDING: list[int] = []  # the signals received since handled() began, in order
+_RAISED: list[int] = []  # the signal a handler has raised (at most one: later ones are recorded only)
 
 
 class Terminated(BaseException):
@@ -42,9 +47,22 @@ def _exception(signum: int) -> BaseException:
 
 
 def _on_signal(signum: int, frame: Any) -> None:
+    note(signum)
+    if not _RAISED:  # a second Ctrl-C is only recorded: raised, it could land in a rollback of the first's unwinding
+        _RAISED.append(signum)
+        raise _exception(signum)
+
+
+def note(signum: int) -> None:
+    """Record ``signum`` as received (a handler that defers it, e.g. while a Dask cluster starts, calls this too).
+
+    Parameters
+    ----------
+    signum : int
+        ``signal.SIGINT`` or ``signal.SIGTERM``.
+    """
     if signum not in _PENDING:
         _PENDING.append(signum)
-    raise _exception(signum)
 
 
 def pending() -> int | None:
@@ -82,6 +100,7 @@ def handled() -> Iterator[None]:
         yield
         return
     _PENDING.clear()
+    _RAISED.clear()
     previous = {s: signal.signal(s, _on_signal) for s in EXIT_CODES}
     try:
         yield
@@ -89,6 +108,7 @@ def handled() -> Iterator[None]:
         for s, handler in previous.items():
             signal.signal(s, handler)
         _PENDING.clear()
+        _RAISED.clear()
 
 
 def run(func: Any, *args: Any) -> Any:

@@ -1,8 +1,8 @@
-"""Advisory locks between processes on one file-system entry (the compile cache, a report's folder).
+"""Advisory locks between processes on one file-system entry (the compile cache, a report's or an output set's folder).
 
 :func:`entry_lock` holds an exclusive ``flock`` on a lock file beside (or in) what
-it guards, so two heli-sym processes never build the same cache entry or install
-into the same report folder at once.  It never makes things worse than no lock:
+it guards, so two heli-sym processes never build the same cache entry, install
+into the same report folder or rename two output sets into one folder at once.  It never makes things worse than no lock:
 
 * where ``fcntl`` is missing, or the lock file cannot be made (a read-only or full
   cache, a file system without locks), the work goes on unlocked;
@@ -11,7 +11,8 @@ into the same report folder at once.  It never makes things worse than no lock:
 * a holder that is alive but stuck (stopped, hung) is waited for at most
   ``timeout`` seconds, with one line after :data:`WAIT_NOTE_S`; then the work goes
   on unlocked (every writer renames complete files into place, so an unlocked
-  race wastes work, never corrupts it).
+  race wastes work and never leaves a broken file; two output sets renamed into one
+  folder unlocked may then mix).
 
 The lock file is removed by its holder on release (a holder killed meanwhile leaves an
 empty, unlocked file, which the next holder reuses and removes); a

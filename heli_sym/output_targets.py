@@ -16,6 +16,7 @@ from typing import Any, Iterable
 from heli_sym.errors import HeliSymError
 from heli_sym.fileio import folder_problem, write_user_target
 from heli_sym.jsontext import json_text
+from heli_sym.streams import own_stream
 
 __all__ = ["check_writable", "json_apart", "json_with_outputs", "refuse_foreign", "MARKER_BYTES"]
 
@@ -152,7 +153,8 @@ def refuse_foreign(paths: Iterable[str | os.PathLike[str]], marker: str, command
         except OSError:
             continue  # missing, unreadable, a dangling link: nothing to keep, or the write names the fault
         try:
-            if not stat.S_ISREG(os.fstat(fd).st_mode):
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode) or own_stream(st) is not None:  # '--out /dev/stdout > log': the stream
                 continue
             head = os.read(fd, MARKER_BYTES)
         except OSError:

@@ -5,7 +5,9 @@ and makes the text streams backslash-escape what their encoding cannot hold;
 :func:`write_stream` writes UTF-8 bytes after what a stream holds;
 :func:`is_own_stdout` / :func:`own_stream` tell a path (``/dev/stdout``, a link) that
 is this process's own output, which :func:`heli_sym.fileio.write_user_target` writes
-as the stream instead of reopening or truncating it.
+as the stream instead of reopening or truncating it; :class:`ReaderMayLeave`
+(:func:`readers_may_leave`) lets a command run on when the reader of its stdout or
+stderr leaves (``| head -1``).
 """
 
 from __future__ import annotations

@@ -100,11 +100,19 @@ def batch_results(client: Any, func: Callable[[list[Any]], list[Any]], specs: li
     fetches: dict[str, int] = {}  # tries at fetching a finished task's result, by key
 
     def top_up() -> None:
+        nonlocal limit
+        if todo and len(pending) >= limit:  # workers that joined since (a given scheduler's): the client's cached view
+            try:
+                limit = max(limit, IN_FLIGHT_PER_WORKER * len(client.scheduler_info().get("workers", {})))
+            except Exception:  # noqa: BLE001 - no view yet: the limit stays
+                pass
         while todo and len(pending) < limit:
             group, k = todo.popleft()
             try:
                 fut = client.submit(run_checked, code, func, [specs[i] for i in group], pure=False, key=k)
             except Exception as exc:  # noqa: BLE001 - the client closed: the scheduler is gone
+                if client.status == "running":  # a bug of ours (a spec that cannot be pickled), not a lost cluster
+                    raise
                 raise _lost(_describe(exc)) from None
             index[fut.key] = group
             pending.add(fut)

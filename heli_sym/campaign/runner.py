@@ -30,7 +30,7 @@ import uuid
 from contextlib import ExitStack, contextmanager
 from typing import Any, Callable, Iterator
 
-from heli_sym import heap
+from heli_sym import heap, interrupts
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.dispatch import SCHEDULER_TIMEOUT_S, batch_results, worker_events
 from heli_sym.campaign.ready import startup_seconds
@@ -385,7 +385,11 @@ def _signals_deferred(*signums: int) -> Iterator[list[int]]:
         yield []
         return
     hits: list[int] = []
-    old = {s: signal.signal(s, lambda signum, frame: hits.append(signum)) for s in signums}
+    def noted(signum: int, frame: Any) -> None:
+        hits.append(signum)
+        interrupts.note(signum)  # if the block fails instead, the command still ends as this signal
+
+    old = {s: signal.signal(s, noted) for s in signums}
     try:
         yield hits
     finally:

@@ -38,3 +38,22 @@ def test_report_and_compare_use_the_same_facts():
     assert compare.PAPER_TABLE1 is conventions.PAPER_TABLE1
     assert [t for t, _ in report_constants.CONVENTIONS] == [t for _, t, _ in conventions.CONVENTIONS]
     assert compare.PAPER_TABLE1["csmc"]["x"] == 0.0578 and compare.PAPER_TABLE2["smc"]["ped"] == 0.0789
+
+
+def test_the_conventions_state_the_limits_the_code_uses():
+    """Each number the conventions state about campaigns, outputs and error lines is the constant's (review)."""
+    from heli_sym import fileio
+    from heli_sym.campaign import dispatch, parameters, runner
+    from heli_sym.output_targets import MARKER_BYTES
+
+    text = conventions.conventions_markdown()
+    phrases = [f"at most {dispatch.IN_FLIGHT_PER_WORKER} tasks per worker",
+               f"no heartbeat for {runner.WORKER_TTL_S:g} s",
+               f"without a worker for {dispatch.SCHEDULER_TIMEOUT_S:g} s",
+               f"{runner.WORKERS_START_S:g} s to start",
+               f"each at most {parameters.MAX_SWEEP_MAGNITUDE:.0e}".replace("e+", "e"),
+               f"at most {cli._LONGEST_LINE} characters",
+               f"`{fileio.WRITE_LOCK}`",
+               f"first {MARKER_BYTES // 1024} KiB"]
+    missing = [p for p in phrases if p not in text]
+    assert not missing, missing

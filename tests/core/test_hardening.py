@@ -759,7 +759,7 @@ def test_an_error_quoting_a_huge_key_stays_a_readable_line(tmp_path, capsys):
     g = tmp_path / "k.toml"
     g.write_text("[csmc]\n" + "k" * 500_000 + " = 1\n")
     code, _, err = run(capsys, ["verify", "--quiet", "--gains", str(g)])
-    assert code == 2 and err.count("\n") == 1 and len(err) < 700
+    assert code == 2 and err.count("\n") == 1 and len(err.rstrip("\n")) <= 600
     assert "characters left out" in err and err.startswith("heli-sym: error:")
 
 

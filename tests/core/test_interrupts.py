@@ -113,3 +113,31 @@ def test_a_ctrl_c_during_the_imports_is_one_line():
             "sys.exit(main())\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 130 and proc.stderr == "heli-sym: interrupted\n", proc.stderr
+
+
+def test_only_the_first_signal_raises_a_second_is_recorded():
+    """A second Ctrl-C raised again could land in the rollback of the first one's unwinding (review)."""
+    seen = []
+
+    def work() -> None:
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            seen.append("first")
+            signal.raise_signal(signal.SIGINT)  # the cleanup goes on: recorded, not raised
+            seen.append("cleanup done")
+            raise
+
+    with pytest.raises(KeyboardInterrupt):
+        interrupts.run(work)
+    assert seen == ["first", "cleanup done"]
+
+
+def test_a_deferred_signal_noted_then_delivered_still_raises():
+    """A deferral (the Dask cluster's start) notes the signal and delivers it after: it must still raise."""
+    def work() -> None:
+        interrupts.note(signal.SIGTERM)
+        signal.raise_signal(signal.SIGTERM)
+
+    with pytest.raises(interrupts.Terminated):
+        interrupts.run(work)

@@ -382,3 +382,24 @@ def test_a_file_the_command_did_not_write_is_not_replaced(argv, name, tmp_path, 
     mine.unlink()  # the command's own files it replaces, as before
     assert cli.main([a.format(d=tmp_path) for a in argv]) == 0
     assert cli.main([a.format(d=tmp_path) for a in argv]) == 0 and "do not edit" in mine.read_text()
+
+
+def test_docs_to_its_own_redirected_stdout_is_written(tmp_path):
+    """refuse_foreign took '/dev/stdout > out.md' for a user's file without the marker (review of 1167fc0)."""
+    for redirect in (">", ">>"):
+        proc = _shell(f"docs --out /dev/stdout {redirect} out.md", tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        assert "generated from heli_sym/data/conventions.toml" in (tmp_path / "out.md").read_text()
+
+
+def test_an_error_line_whose_reader_left_keeps_its_exit_code(tmp_path):
+    """The error lines were printed after the streams were unwrapped: a closed stderr reader made exit 2 into 1."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "heli_sym", "verify", "--gains", str(tmp_path / "none.toml")],
+                              stdout=subprocess.PIPE, stderr=write, text=True, cwd=tmp_path, env=env, timeout=120)
+    finally:
+        os.close(write)
+    assert proc.returncode == 2
