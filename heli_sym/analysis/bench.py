@@ -57,7 +57,7 @@ TARGETS = (
     ("warm_load_s", "warm (cached) load [s]", "<", 0.5),
     ("cold_load_s", "cold compile + load [s]", "<", 15.0),
     ("step_us", "controller step, C [us]", "<", 2.0),
-    ("run_overhead_ms", "per-run checks + metrics of a 60 s run, CPU [ms]", "<=", 5.0),
+    ("run_overhead_ms", "checks + metrics per 60 s run, CPU [ms]", "<=", 5.0),
 )
 #: Target of the NMPC baseline (same form; :func:`run_benchmarks` reports
 #: ``TARGETS + MPC_TARGETS``): the C solver's median time per warm-started
