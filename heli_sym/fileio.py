@@ -81,6 +81,40 @@ def _alive(pid: int) -> bool:
     return True
 
 
+#: A lock file of :mod:`heli_sym.locks` (an output set's or a report's folder, a compiled library's entry).
+_LOCK_NAME = re.compile(r"^\.heli-sym-[a-z]+\.lock$|\.so\.lock$")
+
+
+def _unheld_lock_removed(path: Path, now: float) -> bool:
+    """Remove the lock file ``path`` a killed holder left: empty, unchanged for :data:`STALE_AFTER_S`, held by nobody.
+
+    Removed while this process holds its lock, as a holder does on release (a waiter that
+    then locks the removed file sees the path gone and locks the current one).
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no locks were made
+        return False
+    try:
+        fd = os.open(path, os.O_RDWR | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return False
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size or now - st.st_mtime < STALE_AFTER_S:
+            return False
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held by a live process: BlockingIOError, kept
+        now_st = os.stat(path, follow_symlinks=False)
+        if (now_st.st_dev, now_st.st_ino) != (st.st_dev, st.st_ino):
+            return False
+        os.unlink(path)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+
+
 def sweep_stale(folder: Path) -> list[Path]:
     """Remove the temporary entries a killed process left in ``folder`` (a cache folder, an output folder).
 
@@ -90,7 +124,9 @@ def sweep_stale(folder: Path) -> list[Path]:
     stops the interpreter with a compiler running) cannot remove it.  An entry is
     removed when its host is this one (by name), its process no longer runs and it has
     not changed for :data:`STALE_AFTER_S`; other hosts' entries (a cache shared over the
-    network) and live processes' are left alone.  Called before every build and write.
+    network) and live processes' are left alone.  An empty lock file of :mod:`heli_sym.locks`
+    that nobody holds and that has not changed for as long (its holder was killed) is removed
+    too.  Called before every build and write.
 
     Parameters
     ----------
@@ -111,6 +147,8 @@ def sweep_stale(folder: Path) -> list[Path]:
     for name in names:
         m = _TMP_NAME.match(name)
         if not m:
+            if _LOCK_NAME.search(name) and _unheld_lock_removed(Path(folder) / name, now):
+                removed.append(Path(folder) / name)
             continue
         pid, owner = (m.group(1), m.group(2)) if m.group(1) else (m.group(3), m.group(4))
         if owner != host or _alive(int(pid)):  # this process is alive too

@@ -40,11 +40,25 @@ def test_a_large_campaign_keeps_a_few_tasks_in_flight_not_all_of_them(client, mo
     assert len(submitted) == n
 
 
-def test_a_failed_batch_is_flown_again_alone_before_the_queue(client):
-    """The retry one run to a task is kept: a batch that fails whole has its runs flown alone."""
+def test_a_failed_batch_is_flown_again_alone_before_the_queue(client, monkeypatch):
+    """The retry one run to a task is kept: a batch that fails whole has its runs flown alone, before the
+    groups still queued (one task in flight at a time, so the queue is not empty when it fails)."""
+    monkeypatch.setattr(dispatch, "IN_FLIGHT_PER_WORKER", 1)
+    submitted = []
+    real = client.submit
+
+    def counting(*args, **kwargs):
+        submitted.append(kwargs["key"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(client, "submit", counting)
     def picky(specs):
+        import time
+
         if len(specs) > 1 and 3 in specs:
             raise RuntimeError("batch of 3")
+        if 3 not in specs:
+            time.sleep(0.3)  # [0, 1] still runs when [2, 3] fails: [4, 5] is still queued then
         if specs == [3]:
             raise RuntimeError("run 3")
         return specs
@@ -56,6 +70,8 @@ def test_a_failed_batch_is_flown_again_alone_before_the_queue(client):
     assert sorted(out) == [(0, 1), (2,), (3,), (4, 5)]
     assert out[(2,)] == [2] and isinstance(out[(3,)], RuntimeError)
     assert counts["tasks_alone"] == 2
+    # with a limit of 2 (its floor), the retries come before [4, 5], which was still queued
+    assert submitted.index("alone-test-alone-2-2") < submitted.index("alone-test-4-5"), submitted
 
 
 def test_waiting_for_local_workers_ends_on_a_signal_or_after_its_bound(monkeypatch):

@@ -188,3 +188,26 @@ def test_a_set_of_files_with_names_near_name_max_replaces_them(tmp_path):
     assert a.read_bytes() == b"new"
     fileio.atomic_write_bytes(a, b"newer")
     assert a.read_bytes() == b"newer" and sorted(p.name for p in tmp_path.iterdir()) == sorted([a.name, "b"])
+
+
+def test_a_lock_file_a_killed_holder_left_is_swept_once_stale(tmp_path):
+    """A writer killed with SIGKILL left an empty .heli-sym-write.lock in the user's --out for good (review)."""
+    import fcntl
+    import os
+    import time
+
+    old = time.time() - fileio.STALE_AFTER_S - 10
+    stale, fresh, held, mine = (tmp_path / fileio.WRITE_LOCK, tmp_path / "x.so.lock", tmp_path / "y.so.lock",
+                                tmp_path / "poetry.lock")
+    for p in (stale, fresh, held, mine):
+        p.write_bytes(b"")
+    for p in (stale, held, mine):
+        os.utime(p, (old, old))
+    holder = os.open(held, os.O_RDWR)
+    fcntl.flock(holder, fcntl.LOCK_EX)  # a live process's lock (another open file description)
+    try:
+        removed = fileio.sweep_stale(tmp_path)
+    finally:
+        os.close(holder)
+    assert removed == [stale] and not stale.exists()
+    assert fresh.exists() and held.exists() and mine.exists()  # too new, held, not heli-sym's
