@@ -16,16 +16,22 @@ def client():
         yield c
 
 
-def test_a_large_campaign_keeps_a_few_tasks_in_flight_not_all_of_them(client, monkeypatch):
-    """All tasks submitted up front grew the client by 25 MB/s on 100,000 runs: now a few per worker at a time."""
-    submitted = []
+@pytest.fixture
+def submitted(client, monkeypatch):
+    """The keys ``client.submit`` was called with, in order."""
+    keys: list[str] = []
     real = client.submit
 
     def counting(*args, **kwargs):
-        submitted.append(kwargs["key"])
+        keys.append(kwargs["key"])
         return real(*args, **kwargs)
 
     monkeypatch.setattr(client, "submit", counting)
+    return keys
+
+
+def test_a_large_campaign_keeps_a_few_tasks_in_flight_not_all_of_them(client, submitted):
+    """All tasks submitted up front grew the client by 25 MB/s on 100,000 runs: now a few per worker at a time."""
     n = 200
     groups = [[i] for i in range(n)]
     in_flight, seen = [], []
@@ -40,18 +46,10 @@ def test_a_large_campaign_keeps_a_few_tasks_in_flight_not_all_of_them(client, mo
     assert len(submitted) == n
 
 
-def test_a_failed_batch_is_flown_again_alone_before_the_queue(client, monkeypatch):
+def test_a_failed_batch_is_flown_again_alone_before_the_queue(client, submitted, monkeypatch):
     """The retry one run to a task is kept: a batch that fails whole has its runs flown alone, before the
-    groups still queued (one task in flight at a time, so the queue is not empty when it fails)."""
+    groups still queued (two tasks in flight at a time, so the queue is not empty when it fails)."""
     monkeypatch.setattr(dispatch, "IN_FLIGHT_PER_WORKER", 1)
-    submitted = []
-    real = client.submit
-
-    def counting(*args, **kwargs):
-        submitted.append(kwargs["key"])
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(client, "submit", counting)
     def picky(specs):
         import time
 
