@@ -14,14 +14,13 @@ import os
 import re
 import shlex
 import sys
-import unicodedata
 from pathlib import Path
 from typing import Any, Callable
 
 from heli_sym import heap, interrupts, progress
 from heli_sym._validate import workers as check_workers
 from heli_sym.control.registry import all_names
-from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError
+from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError, one_line
 from heli_sym.fileio import atomic_write_set, holds_bytes, write_user_target
 from heli_sym.jsontext import json_text
 from heli_sym.streams import is_own_stdout, open_standard_streams, readers_may_leave, write_stream
@@ -86,7 +85,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
         if stale:
             again = "heli-sym derive" + ("" if args.out == "derivations" else f" --out {shlex.quote(str(args.out))}")
             extra = all(r.endswith("not generated (remove it)") for r in stale)  # derive removes nothing
-            print(_one_line(f"heli-sym: {out}/ is stale against the derivation: {', '.join(stale)}"
+            print(one_line(f"heli-sym: {out}/ is stale against the derivation: {', '.join(stale)}"
                             + ("" if extra else f"; run '{again}'")), file=sys.stderr)
             return 1
         if args.json != "-":
@@ -110,7 +109,7 @@ def cmd_docs(args: argparse.Namespace) -> int:
         if not holds_bytes(path, text.encode("utf-8")):
             again = "heli-sym docs" + ("" if args.out == "docs/CONVENTIONS.md"
                                        else f" --out {shlex.quote(str(args.out))}")
-            print(_one_line(f"heli-sym: {path} is stale or missing: it differs from heli_sym/data/conventions.toml; "
+            print(one_line(f"heli-sym: {path} is stale or missing: it differs from heli_sym/data/conventions.toml; "
                             f"run '{again}'"), file=sys.stderr)
             return 1
         print(f"{path} is up to date")
@@ -171,11 +170,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             raise SimulationError(f"{exc} (the gains fail {'; '.join(failing)})") from None
         raise
     if failing:  # one line, the run went ahead
-        print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
+        print(one_line(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", None),
+              file=sys.stderr)
     from heli_sym.verify.flight import input_warning
 
     if (beyond := input_warning(res.metrics)) is not None:
-        print(f"heli-sym: warning: {beyond}", file=sys.stderr)
+        print(one_line(f"heli-sym: warning: {beyond}", None), file=sys.stderr)
     m = res.metrics
     if args.json != "-":
         asked = "" if m["duration"] == m["duration_requested"] else f" flown of {m['duration_requested']:g} s asked"
@@ -247,12 +247,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     own = {n: [f for f in _failing_conditions(args.gains, n) if f not in shared] for n in names}
     failing = shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
     if failing:  # one line, as simulate's (the names were checked by compare): the flights went ahead
-        print(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", file=sys.stderr)
+        print(one_line(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", None),
+              file=sys.stderr)
     from heli_sym.verify.flight import input_warning
 
     beyond = {n: w for n, r in runs.items() if r is not None and (w := input_warning(r.metrics)) is not None}
     if beyond:  # one line for all the flights, as simulate's for one
-        print("heli-sym: warning: " + "; ".join(f"{n}: {w}" for n, w in beyond.items()), file=sys.stderr)
+        print(one_line("heli-sym: warning: " + "; ".join(f"{n}: {w}" for n, w in beyond.items()), None),
+              file=sys.stderr)
     if args.json != "-":
         print(format_tables(result))
         if args.plot:
@@ -611,25 +613,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_ESCAPES = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
-#: Longest error line: what a message quotes of the user's text beyond it is left out in the middle.
-_LONGEST_LINE = 600
-
-
-def _one_line(message: str) -> str:
-    """An error message on one line whatever it quotes: control characters (a path's newline, tab or ESC) escaped.
-
-    Line breaks and tabs as ``\\n``, ``\\r``, ``\\t``, every other C0/C1 control character as ``\\xNN``,
-    so a quoted name can neither split the line nor send a terminal escape sequence; a line longer than
-    :data:`_LONGEST_LINE` characters keeps its start and its end (the advice).
-    """
-    line = "".join(_ESCAPES.get(c, f"\\x{ord(c):02x}") if unicodedata.category(c) == "Cc" else c for c in message)
-    if len(line) > _LONGEST_LINE:  # a 500 000-character key quoted twice made a 1 MB line (fault sweep 7a)
-        head, tail = _LONGEST_LINE * 2 // 3, _LONGEST_LINE // 4
-        line = f"{line[:head]} ...[{len(line) - head - tail} characters left out]... {line[-tail:]}"
-    return line
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run one ``heli-sym`` command line; the process's exit code (see the module docstring)."""
     if 1 in open_standard_streams():  # every command's results go to stdout: closed, they would be lost unseen
@@ -656,13 +639,13 @@ def main(argv: list[str] | None = None) -> int:
             print("heli-sym: terminated", file=sys.stderr)
             return 143
         except HeliSymError as exc:
-            print(_one_line(f"heli-sym: error: {exc}"), file=sys.stderr)
+            print(one_line(f"heli-sym: error: {exc}"), file=sys.stderr)
             return exc.exit_code
         except BrokenPipeError:  # pragma: no cover - output piped into e.g. head
             return 0
         except OSError as exc:
             where = f" {exc.filename}" if getattr(exc, "filename", None) else ""
-            print(_one_line(f"heli-sym: error: cannot write{where}: {exc.strerror or exc}"), file=sys.stderr)
+            print(one_line(f"heli-sym: error: cannot write{where}: {exc.strerror or exc}"), file=sys.stderr)
             return 1 if exc.errno in RUN_FAILURE_ERRNOS else 2  # a full disk fails the run; a bad path is usage
         except KeyboardInterrupt:
             print("heli-sym: interrupted", file=sys.stderr)

@@ -9,9 +9,39 @@ The command-line layer prints its message on one line and exits with
 from __future__ import annotations
 
 import errno as _errno
+import unicodedata as _unicodedata
 
 __all__ = ["HeliSymError", "ParameterError", "ConfigError", "SimulationError", "OutputError", "CompileError",
-           "WorkerCodeError", "ClusterLostError", "RUN_FAILURE_ERRNOS", "write_error"]
+           "WorkerCodeError", "ClusterLostError", "RUN_FAILURE_ERRNOS", "write_error", "one_line", "LONGEST_LINE"]
+
+_ESCAPES = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}
+#: Longest error line: what a message quotes of the user's text beyond it is left out in the middle.
+LONGEST_LINE = 600
+
+
+def one_line(message: str, longest: int | None = LONGEST_LINE) -> str:
+    """A message on one line whatever it quotes: control characters (a path's newline, tab or ESC) escaped.
+
+    Line breaks and tabs as ``\\n``, ``\\r``, ``\\t``, every other C0/C1 control character as ``\\xNN``,
+    so a quoted name can neither split the line nor send a terminal escape sequence; a line longer than
+    ``longest`` characters keeps its start and its end (the advice).
+
+    Parameters
+    ----------
+    message : str
+        The whole line as printed (``heli-sym: error: ...``).
+    longest : int or None, default LONGEST_LINE
+        Longest result; None: no cut (a warning listing what failed keeps every item).
+
+    Returns
+    -------
+    str
+    """
+    line = "".join(_ESCAPES.get(c, f"\\x{ord(c):02x}") if _unicodedata.category(c) == "Cc" else c for c in message)
+    if longest is not None and len(line) > longest:  # a 500 000-character key quoted twice made a 1 MB line
+        head, tail = longest * 2 // 3, longest // 4
+        line = f"{line[:head]} ...[{len(line) - head - tail} characters left out]... {line[-tail:]}"
+    return line
 
 
 class HeliSymError(Exception):

@@ -29,6 +29,8 @@ import time
 from pathlib import Path
 from typing import Callable, Iterator
 
+from heli_sym.errors import one_line
+
 try:
     import fcntl
 except ImportError:  # pragma: no cover - not POSIX
@@ -58,7 +60,7 @@ def lock_path(path: Path) -> Path:
 
 
 def _say(message: str) -> None:
-    print(f"heli-sym: {message}", file=sys.stderr)
+    print(one_line(f"heli-sym: {message}", None), file=sys.stderr)  # a folder's tab or ESC escaped
 
 
 def _open(lock: Path) -> int | None:

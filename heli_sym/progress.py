@@ -16,6 +16,7 @@ import time
 from typing import Any, TextIO
 
 from heli_sym import interrupts
+from heli_sym.errors import one_line
 
 __all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar", "note"]
 
@@ -42,7 +43,7 @@ def note(message: str) -> None:
     """
     if message not in _NOTED:
         _NOTED.add(message)
-        print(f"heli-sym: {message}", file=sys.stderr)
+        print(one_line(f"heli-sym: {message}", None), file=sys.stderr)  # a path's tab or ESC escaped
 
 
 def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:

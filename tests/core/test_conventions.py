@@ -44,6 +44,7 @@ def test_the_conventions_state_the_limits_the_code_uses():
     """Each number the conventions state about campaigns, outputs and error lines is the constant's (review)."""
     from heli_sym import fileio
     from heli_sym.campaign import dispatch, parameters, runner
+    from heli_sym.errors import LONGEST_LINE
     from heli_sym.output_targets import MARKER_BYTES
 
     text = conventions.conventions_markdown()
@@ -52,7 +53,7 @@ def test_the_conventions_state_the_limits_the_code_uses():
                f"without a worker for {dispatch.SCHEDULER_TIMEOUT_S:g} s",
                f"{runner.WORKERS_START_S:g} s to start",
                f"each at most {parameters.MAX_SWEEP_MAGNITUDE:.0e}".replace("e+", "e"),
-               f"at most {cli._LONGEST_LINE} characters",
+               f"at most {LONGEST_LINE} characters",
                f"`{fileio.WRITE_LOCK}`",
                f"first {MARKER_BYTES // 1024} KiB"]
     missing = [p for p in phrases if p not in text]

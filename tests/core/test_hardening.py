@@ -783,3 +783,14 @@ def test_writing_a_long_flights_outputs_is_not_silent(tmp_path, capsys, monkeypa
     monkeypatch.setattr(SimulationResult, "files", lambda self, *a, **k: time.sleep(0.3) or real(self, *a, **k))
     code, _, err = run(capsys, ["simulate", "--duration", "0.05", "--backend", "casadi", "--out", str(tmp_path)])
     assert code == 0 and "heli-sym simulate: [0/1," in err and "compressing the time series" in err
+
+
+def test_notes_and_lock_lines_escape_control_characters(capsys):
+    """Only error lines were escaped: a note or a lock-wait line quoting a path with ESC reached the terminal raw."""
+    from heli_sym import locks, progress
+
+    progress.note("cache folder /tmp/a\tb\x1b[31m is read-only: building in a temporary folder")
+    locks._say("waiting for another heli-sym process writing into /tmp/c\x1b[0m")
+    err = capsys.readouterr().err
+    assert "\\t" in err and "\\x1b[31m" in err and "\\x1b[0m" in err and err.count("\n") == 2
+    assert not any(ord(ch) < 32 and ch != "\n" for ch in err)
