@@ -81,12 +81,13 @@ def cmd_derive(args: argparse.Namespace) -> int:
             print(f"heli-sym: {out}/ is not a folder: nothing to check; run 'heli-sym derive --out {args.out}' "
                   "to write it", file=sys.stderr)
             return 1
-        stale = derivation_docs.stale_reasons(der, out)
+        stale = derivation_docs.stale(der, out)
         if stale:
             again = "heli-sym derive" + ("" if args.out == "derivations" else f" --out {shlex.quote(str(args.out))}")
-            extra = all(r.endswith("not generated (remove it)") for r in stale)  # derive removes nothing
-            print(one_line(f"heli-sym: {out}/ is stale against the derivation: {', '.join(stale)}"
-                            + ("" if extra else f"; run '{again}'")), file=sys.stderr)
+            extra = not set(stale) & set(derivation_docs.file_names())  # derive removes no file it does not write
+            reasons = derivation_docs.stale_reasons(der, out, stale)
+            print(one_line(f"heli-sym: {out}/ is stale against the derivation: {', '.join(reasons)}"
+                           + ("" if extra else f"; run '{again}'")), file=sys.stderr)
             return 1
         if args.json != "-":
             print(f"{out}/ is up to date")

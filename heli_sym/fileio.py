@@ -23,7 +23,7 @@ from typing import Any
 
 from heli_sym._validate import hash_tag
 from heli_sym.errors import ConfigError, write_error
-from heli_sym.locks import entry_lock
+from heli_sym.locks import LOCK_NAME, entry_lock, remove_unheld
 from heli_sym.streams import own_stream, write_stream
 
 if sys.version_info >= (3, 11):
@@ -81,40 +81,6 @@ def _alive(pid: int) -> bool:
     return True
 
 
-#: A lock file of :mod:`heli_sym.locks` (an output set's or a report's folder, a compiled library's entry).
-_LOCK_NAME = re.compile(r"^\.heli-sym-[a-z]+\.lock$|\.so\.lock$")
-
-
-def _unheld_lock_removed(path: Path, now: float) -> bool:
-    """Remove the lock file ``path`` a killed holder left: empty, unchanged for :data:`STALE_AFTER_S`, held by nobody.
-
-    Removed while this process holds its lock, as a holder does on release (a waiter that
-    then locks the removed file sees the path gone and locks the current one).
-    """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not POSIX: no locks were made
-        return False
-    try:
-        fd = os.open(path, os.O_RDWR | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
-    except OSError:
-        return False
-    try:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode) or st.st_size or now - st.st_mtime < STALE_AFTER_S:
-            return False
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held by a live process: BlockingIOError, kept
-        now_st = os.stat(path, follow_symlinks=False)
-        if (now_st.st_dev, now_st.st_ino) != (st.st_dev, st.st_ino):
-            return False
-        os.unlink(path)
-        return True
-    except OSError:
-        return False
-    finally:
-        os.close(fd)
-
-
 def sweep_stale(folder: Path) -> list[Path]:
     """Remove the temporary entries a killed process left in ``folder`` (a cache folder, an output folder).
 
@@ -147,7 +113,7 @@ def sweep_stale(folder: Path) -> list[Path]:
     for name in names:
         m = _TMP_NAME.match(name)
         if not m:
-            if _LOCK_NAME.search(name) and _unheld_lock_removed(Path(folder) / name, now):
+            if LOCK_NAME.search(name) and remove_unheld(Path(folder) / name, STALE_AFTER_S):
                 removed.append(Path(folder) / name)
             continue
         pid, owner = (m.group(1), m.group(2)) if m.group(1) else (m.group(3), m.group(4))

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
+import stat
 import sys
 import time
 from pathlib import Path
@@ -36,7 +38,7 @@ try:
 except ImportError:  # pragma: no cover - not POSIX
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["WAIT_NOTE_S", "entry_lock", "lock_path"]
+__all__ = ["WAIT_NOTE_S", "LOCK_NAME", "entry_lock", "lock_path", "remove_unheld"]
 
 #: Seconds of waiting for another process's lock before one line says so.
 WAIT_NOTE_S = 3.0
@@ -79,6 +81,48 @@ def _is_current(fd: int, lock: Path) -> bool:
     except OSError:
         return False
     return (st.st_dev, st.st_ino) == (now.st_dev, now.st_ino)
+
+
+#: The name of a lock file made here: an output set's or a report's folder lock, a compiled library's entry lock.
+LOCK_NAME = re.compile(r"^\.heli-sym-[a-z]+\.lock$|\.so\.lock$")
+
+
+def remove_unheld(lock: Path, older_than: float) -> bool:
+    """Remove the lock file ``lock`` a killed holder left: empty, unchanged for ``older_than`` s, held by nobody.
+
+    Removed while holding its lock, as a holder does on release (a waiter that then locks
+    the removed file sees the path gone, :func:`_is_current`, and locks the current one).
+
+    Parameters
+    ----------
+    lock : pathlib.Path
+    older_than : float
+        Seconds since its last change.
+
+    Returns
+    -------
+    bool
+        Whether it was removed.
+    """
+    if fcntl is None:
+        return False
+    try:
+        fd = os.open(lock, os.O_RDWR | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0))
+    except OSError:
+        return False
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size or time.time() - st.st_mtime < older_than:
+            return False
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # held by a live process: BlockingIOError, kept
+        if not _is_current(fd, lock):
+            return False
+        os.unlink(lock)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
 
 
 def _acquire(lock: Path, timeout: float, waiting: str, say: Callable[[str], None]) -> int | None:

@@ -594,7 +594,7 @@ def stale(derivation: Derivation, out_dir: str | Path) -> list[str]:
     return sorted(bad)
 
 
-def stale_reasons(derivation: Derivation, out_dir: str | Path) -> list[str]:
+def stale_reasons(derivation: Derivation, out_dir: str | Path, names: list[str] | None = None) -> list[str]:
     """:func:`stale`'s files, each with what is wrong: ``"a.md missing"``, ``"b.md differs"``, ``"c.md not generated"``.
 
     Parameters
@@ -603,6 +603,8 @@ def stale_reasons(derivation: Derivation, out_dir: str | Path) -> list[str]:
         What the files are rendered from.
     out_dir : str or Path
         The folder checked.
+    names : list of str, optional
+        What :func:`stale` returned for them, when the caller has it (not rendered again).
 
     Returns
     -------
@@ -612,7 +614,7 @@ def stale_reasons(derivation: Derivation, out_dir: str | Path) -> list[str]:
     out_dir = Path(out_dir)
     made = set(file_names())
     out = []
-    for name in stale(derivation, out_dir):
+    for name in stale(derivation, out_dir) if names is None else names:
         path = out_dir / name
         if name not in made:
             out.append(f"{name} not generated (remove it)")
