@@ -282,7 +282,10 @@ def sympy_to_casadi(expr: sp.Matrix, symbols: list[sp.Symbol], values: list[Any]
     Parameters
     ----------
     expr : sympy.Matrix
-        Expression in ``symbols`` (``sin``, ``cos``, ``tan`` and ``sqrt`` are mapped to CasADi's).
+        Expression in ``symbols`` (``sin``, ``cos`` and ``sqrt`` are mapped to CasADi's, ``tan a`` to
+        ``sin a / cos a``: the same value to round-off, and the sine and cosine are shared with the
+        rotation matrix of the same angle (one ``sincos`` call in generated C instead of a further
+        ``tan`` call: 6 % of a closed-loop step, whose RK4 stages each evaluate Pi(Theta)).
     symbols : list of sympy.Symbol
         The free symbols of ``expr``, in the order of ``values``.
     values : list
@@ -296,9 +299,13 @@ def sympy_to_casadi(expr: sp.Matrix, symbols: list[sp.Symbol], values: list[Any]
     fn = sp.lambdify(
         symbols,
         expr,
-        modules=[{"sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "sqrt": ca.sqrt, "ImmutableDenseMatrix": _ca_matrix}],
+        modules=[{"sin": ca.sin, "cos": ca.cos, "tan": _tan, "sqrt": ca.sqrt, "ImmutableDenseMatrix": _ca_matrix}],
     )
     return fn(*values)
+
+
+def _tan(a: Any) -> Any:
+    return ca.sin(a) / ca.cos(a)
 
 
 def _ca_matrix(rows: list[list[Any]]) -> ca.SX:
