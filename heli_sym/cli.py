@@ -27,6 +27,7 @@ from heli_sym.streams import is_own_stdout, open_standard_streams, readers_may_l
 from heli_sym.output_targets import check_writable, json_apart, json_with_outputs, refuse_foreign
 from heli_sym.progress import DELAY_S, Progress, Ticker
 from heli_sym.timing import result_document
+from heli_sym.wording import counted
 
 __all__ = ["main"]
 
@@ -94,7 +95,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
         return 0
     written = derivation_docs.write(der, out)
     if args.json != "-":
-        print(f"wrote {len(written)} files to {out}/")
+        print(f"wrote {counted(len(written), 'file')} to {out}/")
     return 0
 
 
@@ -197,7 +198,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             figures = figure_set(figs, args.out or "reports", prefix=f"{res.scenario}_{res.controller}_")  # as the npz
             files.update(figures)
         written = list(files)
-        ticker.stage = f"writing {len(files)} files"
+        ticker.stage = f"writing {counted(len(files), 'file')}"
         json_done = json_with_outputs(result_document(m), args.json, files)  # the seconds it took under "timing"
         atomic_write_set(files)  # the run's data, figures and JSON as one set: all written, or none changed
     if args.json != "-":
@@ -205,7 +206,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             npz, js = written[:2]
             print(f"wrote {npz} and {js}")
         if args.plot:
-            print(f"wrote {len(figs)} figures as PNG and SVG ({len(figures)} files) to {args.out or 'reports'}/")
+            print(f"wrote {counted(len(figs), 'figure')} as PNG and SVG ({counted(len(figures), 'file')}) to {args.out or 'reports'}/")
     if not json_done:
         _emit_json(result_document(m), args.json)
     return 0
@@ -259,7 +260,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.json != "-":
         print(format_tables(result))
         if args.plot:
-            print(f"wrote {len(figs)} figures as PNG and SVG ({len(paths)} files) to {args.out}/")
+            print(f"wrote {counted(len(figs), 'figure')} as PNG and SVG ({counted(len(paths), 'file')}) to {args.out}/")
     if not json_done:
         _emit_json(result_document(result), args.json)
     return 1 if any("diverged" in m for m in result["controllers"].values()) else 0
@@ -318,7 +319,7 @@ def cmd_codegen(args: argparse.Namespace) -> int:
     files = {folders[n] / f: data for n in names for f, data in codegen.render(n, real=args.real).items()}
     codegen.write_files(files)  # every controller's folder as one set: all written or none changed
     for n in names:
-        print(f"wrote {sum(p.parent == folders[n] for p in files)} files to {folders[n]}/")
+        print(f"wrote {counted(sum(p.parent == folders[n] for p in files), 'file')} to {folders[n]}/")
     return 0
 
 

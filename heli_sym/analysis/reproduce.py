@@ -89,6 +89,7 @@ from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_sp
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
 from heli_sym.errors import ClusterLostError, ConfigError, SimulationError
 from heli_sym.progress import Ticker, note
+from heli_sym.wording import counted
 
 __all__ = ["DIVERGED_PENALTY", "WITHIN", "CACHE_VERSION", "COLUMNS", "reproduce", "fly", "fly_batch", "cells_distance",
            "flight_cache_dir", "format_study"]
@@ -289,7 +290,7 @@ class _Flights:
         """Fly every spec not in the memo or the disk cache."""
         missing = {k: s for k, s in specs.items() if self._load(k) is None}
         client = self._open(len(missing)) if missing else None
-        print(f"reproduce: {label}: {len(specs)} flights, {len(specs) - len(missing)} cached, "
+        print(f"reproduce: {label}: {counted(len(specs), 'flight')}, {len(specs) - len(missing)} cached, "
               f"{len(missing)} to fly" + (f" ({self.executor if client is not None else 'in-process'})"
                                           if missing else ""), file=sys.stderr)
         if not missing:
@@ -423,7 +424,8 @@ class _Study:
             plans[self._key(h)] = (h, plan, keys)
         if todo:
             self.batches += 1
-            new = f"{len(todo)} of {len(hyps)} hypotheses" if len(todo) < len(hyps) else f"{len(todo)} hypotheses"
+            new = (f"{len(todo)} of {counted(len(hyps), 'hypothesis')}" if len(todo) < len(hyps)
+                   else counted(len(todo), "hypothesis"))
             self.flights.run(specs, f"{label} ({new} to fly)")  # the others were flown already: not "15" for 16
         for hk, (h, plan, keys) in plans.items():
             cells = self._cells(plan, keys)
@@ -647,7 +649,7 @@ def format_study(result: Mapping[str, Any]) -> str:
     str
     """
     d, b = result["default"], result["best"]
-    lines = [f"reproduction study: {len(result['hypotheses'])} hypotheses ({result['search']}), "
+    lines = [f"reproduction study: {counted(len(result['hypotheses']), 'hypothesis')} ({result['search']}), "
              f"seeds {result['seeds']}, {result['duration']:g} s {result['scenario']}",
              f"default  distance {d['distance']:.3f}  {d['assumptions']}",
              f"best     distance {b['distance']:.3f}  {b['assumptions']}", "",

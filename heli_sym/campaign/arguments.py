@@ -25,6 +25,7 @@ from heli_sym.fileio import folder_problem
 from heli_sym.params import load_gains
 from heli_sym.sim.disturbance import disturbance_table, make_disturbance
 from heli_sym.sim.scenario import Scenario, load_scenario
+from heli_sym.wording import counted
 
 __all__ = ["MAX_TASKS", "MAX_WORKERS", "MAX_FLIGHT_S", "known_controllers", "prepare", "check_size", "check_out_dir",
            "cap_workers",
@@ -183,7 +184,7 @@ def cap_workers(prep: dict[str, Any], n_tasks: int) -> dict[str, Any]:
     asked, cores = prep["workers"], usable_cores()
     capped = max(1, min(asked, n_tasks, cores))
     if capped != asked:
-        why = f"{n_tasks} runs" if n_tasks <= cores else f"{cores} cores"
+        why = counted(n_tasks, "run") if n_tasks <= cores else counted(cores, "core")
         progress.note(f"note: using {capped} workers instead of {asked} ({why})")
         prep["workers"] = capped
     return prep

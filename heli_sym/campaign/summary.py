@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from heli_sym.campaign.result import ROW_METRICS, STAT_METRICS, STATS, CampaignResult
+from heli_sym.wording import counted
 
 __all__ = ["stats_table", "worker_records", "collect", "format_summary"]
 
@@ -184,8 +185,8 @@ def format_summary(result: CampaignResult | dict[str, Any], timing: bool = True)
     lines = [f"{head}: {s['scenario']} {s['duration']:g} s, {s['runs']} run(s) per "
              f"{'controller' if s['kind'] == 'montecarlo' else 'point'} (seeds {s['seeds'][0]}-{s['seeds'][1]}), "
              f"gains {s['gains']}, backend {s['backend']}, {s['n_workers']} worker(s)",
-             f"{s['n_runs']} runs: {s['n_runs'] - s['n_diverged'] - s['n_errors']} ok, {s['n_diverged']} diverged, "
-             f"{s['n_errors']} errors"]
+             f"{counted(s['n_runs'], 'run')}: {s['n_runs'] - s['n_diverged'] - s['n_errors']} ok, {s['n_diverged']} diverged, "
+             f"{counted(s['n_errors'], 'error')}"]
     keys = ["controller"] + list(s.get("params") or [])
     shown = STATS if s["runs"] > 1 else ("mean",)
     widths = [max(len(k), *(len(_value(r[k]) if k != "controller" else r[k]) for r in s["table"])) for k in keys]
@@ -219,5 +220,5 @@ def format_summary(result: CampaignResult | dict[str, Any], timing: bool = True)
                         if s["backend"] == "c" else f"ran on backend {s['backend']}"
                         + ("" if s["backend"] == s["backend_requested"] else f" (asked: {s['backend_requested']})")))
     if s["files"]:
-        lines.append(f"wrote {len(s['files'])} files: {', '.join(s['files'])}")
+        lines.append(f"wrote {counted(len(s['files']), 'file')}: {', '.join(s['files'])}")
     return "\n".join(lines)

@@ -23,6 +23,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from heli_sym.plots.style import SVG_HASHSALT, controller_style, figure_file_bytes
+from heli_sym.wording import counted
 
 __all__ = ["montecarlo_figures", "sweep_figures", "figure_png", "figure_svg", "figure_files", "FIGURE_FORMATS"]
 
@@ -166,7 +167,7 @@ def montecarlo_figures(summary: Mapping[str, Any], rows: list[dict[str, Any]],
                 fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=4, frameon=False)
             unfinished = {n: sum(1 for r in rows if r["controller"] == n and r["status"] != "ok") for n in names}
             div = ", ".join(f"{n}: {k}" for n, k in unfinished.items() if k)
-            fig.suptitle(f"Monte Carlo {s['scenario']} {s['duration']:g} s, {s['runs']} seeds "
+            fig.suptitle(f"Monte Carlo {s['scenario']} {s['duration']:g} s, {counted(s['runs'], 'seed')} "
                          + (f"(not finished - {div})" if div else "(every run finished)"))
             figs[f"montecarlo_{group}_{kind}"] = fig
     return figs

@@ -18,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from heli_sym.plots.style import OKABE_ITO
+from heli_sym.wording import counted
 
 __all__ = ["DARK_LOG10", "distance_figure", "ratio_heatmap", "reproduce_figures"]
 
@@ -61,7 +62,7 @@ def distance_figure(result: Mapping[str, Any]) -> Any:
     ax.invert_yaxis()
     ax.axvline(math.log10(2.0), color="k", lw=0.8, ls="--")
     ax.set_xlabel("distance: mean |log10(reproduced / printed)| over 24 cells [-]\n(dashed: a factor 2 per cell)")
-    ax.set_title(f"{n} hypotheses ({result['search']})\nbest: green, hatched //; default: vermillion, hatched xx",
+    ax.set_title(f"{counted(n, 'hypothesis')} ({result['search']})\nbest: green, hatched //; default: vermillion, hatched xx",
                  fontsize=9)
     fig.tight_layout()
     return fig

@@ -27,6 +27,7 @@ from heli_sym.report.constants import QUICK_DURATIONS
 from heli_sym.report.context import Context
 from heli_sym.report.figures import embed_figure
 from heli_sym.report.markup import esc, num, table
+from heli_sym.wording import counted
 
 __all__ = ["TINY_ASSUMPTIONS", "TINY_SEEDS", "MIN_CAUSE", "RUNTIME_KEYS", "report_space", "report_study",
            "study_causes", "study_figures", "study_html"]
@@ -227,7 +228,7 @@ def study_html(study: Mapping[str, Any], figures: list[dict[str, Any]], quick: b
     note = (" <strong>Quick mode:</strong> a tiny study (short flights, one seed); its numbers only show the "
             "machinery." if quick else "")
     parts.append(f"<p><code>heli_sym.analysis.reproduce</code> on <code>{esc(study['space'])}</code>: "
-                 f"{len(study['hypotheses'])} hypotheses ({esc(study['search'])}), each flown for CSMC, ENDO-SMC "
+                 f"{counted(len(study['hypotheses']), 'hypothesis')} ({esc(study['search'])}), each flown for CSMC, ENDO-SMC "
                  f"and SMC over seeds {esc(', '.join(map(str, study['seeds'])))}, {esc(num(study['duration']))} s "
                  f"{esc(study['scenario'])}; a cell is the mean over the seeds. Distance: mean |log10(reproduced / "
                  f"printed)| over the 24 cells (0.301 = a factor 2 on every cell). Flights are cached on disk.{note}</p>")

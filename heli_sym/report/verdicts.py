@@ -25,6 +25,7 @@ from heli_sym.report.constants import (CHATTER_FLOOR, DURATIONS, SWITCHING_CONTR
 from heli_sym.report.jsonable import canonical
 from heli_sym.report.markup import num, slug
 from heli_sym.report.outline import NUMBER, TITLES
+from heli_sym.wording import counted
 
 __all__ = ["PAPER_STATUSES", "HELI_SYM_STATUSES", "STATUSES", "KINDS", "GAIN_CONDITION_PREFIXES", "claim_status",
            "claim_verdict", "check_verdict", "compute_verdicts", "summarize", "make_verdict", "RATIO_LIMIT"]
@@ -472,7 +473,7 @@ def compute_verdicts(sections: dict[str, dict[str, Any]], quick: bool = False) -
         if stats.get("first"):  # over seeds: a column counts when CSMC ranks first in most seeds
             n_seeds = stats["n_seeds"]
             best = {c: 2 * stats["first"][c].get("csmc", 0) > n_seeds for c in cols if c in stats["first"]}
-            rank_txt = "; ".join(f"{c}: CSMC first in {stats['first'][c].get('csmc', 0)} of {n_seeds} seeds"
+            rank_txt = "; ".join(f"{c}: CSMC first in {stats['first'][c].get('csmc', 0)} of {counted(n_seeds, 'seed')}"
                                  for c in cols if c in stats["first"])
         else:
             best = {c: o["csmc_best"] for c, o in od.items()}
@@ -514,7 +515,7 @@ def _reproduction_verdict(tab: dict[str, Any] | None, why: str, quick: bool) -> 
     far = [f"{x['table']} {x['controller']} {x['column']}" for x in b["cells"]
            if x["ratio"] is None or not 1 / RATIO_LIMIT <= x["ratio"] <= RATIO_LIMIT]
     changed = {k: v for k, v in b["assumptions"].items() if d["assumptions"].get(k) != v}
-    desc = (f"{len(st['hypotheses'])} hypotheses, seeds {st['seeds']}: distance default {num(d['distance'], 3)}, "
+    desc = (f"{counted(len(st['hypotheses']), 'hypothesis')}, seeds {st['seeds']}: distance default {num(d['distance'], 3)}, "
             f"best {num(b['distance'], 3)} ({', '.join(f'{k} = {v}' for k, v in changed.items()) or 'the default'}); "
             f"best set: {len(far)} of {len(b['cells'])} cells beyond {RATIO_LIMIT:g}x; "
             f"{len(c['unreproduced'])} cells no hypothesis reproduces; {len(c['contradictions'])} contradictions"

@@ -211,7 +211,7 @@ def test_existing_scheduler_gives_the_local_distances(study, tmp_path, monkeypat
     assert [h["distance"] for h in res["hypotheses"]] == [h["distance"] for h in study["result"]["hypotheses"]]
     assert res["best"]["assumptions"] == TRUTH
     err = capsys.readouterr().err
-    assert "reproduce: default (1 hypotheses to fly)" in err and "dask.distributed scheduler" in err
+    assert "reproduce: default (1 hypothesis to fly)" in err and "dask.distributed scheduler" in err
 
 
 @pytest.mark.needs_cc

@@ -10,6 +10,7 @@ from heli_sym.report.context import Context, error_message
 from heli_sym.report.figures import embed_figure
 from heli_sym.report.jsonable import jsonable
 from heli_sym.report.markup import esc, num, table
+from heli_sym.wording import counted
 
 __all__ = ["CAMPAIGN_RUNTIME_KEYS", "section_montecarlo"]
 
@@ -68,7 +69,7 @@ def section_montecarlo(ctx: Context) -> dict[str, Any]:
              f"{esc(summ['seeds'][1])}) of the {esc(summ.get('scenario'))} scenario, "
              f"{esc(num(summ.get('duration')))} s, "
              f"for every controller (<code>heli_sym.campaign.monte_carlo.default_campaign</code>, Dask): "
-             f"{esc(summ['n_runs'])} runs, {esc(summ['n_diverged'])} diverged, {esc(summ['n_errors'])} errors. "
+             f"{esc(counted(summ['n_runs'], 'run'))}, {esc(summ['n_diverged'])} diverged, {esc(counted(summ['n_errors'], 'error'))}. "
              "Cells: mean / 95th percentile / maximum over the runs that finished.</p>"]
     parts.append(_what_it_measures(summ))
     for group, entries, unit in (("rms_error", T1_COLS, "m, m, m, rad"), ("rms_input", T2_COLS, "rad")):
