@@ -8,7 +8,7 @@ unstated detail of the paper.  An assumption has a ``name``, a one-line
 effects of an option (all optional):
 
 * ``gains = {section = {field = value}}`` -- merged over the ``default`` gain set;
-* ``initial = {position | velocity | attitude | rates = [3 numbers]}`` -- over the
+* ``initial = {position | velocity | attitude | rates = [3 numbers or constant expressions]}`` -- over the
   scenario's initial state;
 * ``disturbance = {...}`` -- merged over the scenario's disturbance table
   (``gust`` merged key by key);
@@ -35,14 +35,14 @@ from os import PathLike
 from pathlib import Path
 from typing import Any, Mapping
 
-from heli_sym._validate import check_keys, integer, label, number, vector
+from heli_sym._validate import check_keys, integer, label, number
 from heli_sym.campaign.arguments import MAX_FLIGHT_S
 from heli_sym.conventions import PAPER_CONTROLLERS
 from heli_sym.fileio import load_user_toml
 from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.params import gains_from_dict
 from heli_sym.sim.disturbance_config import DisturbanceConfig
-from heli_sym.sim.scenario import INITIAL_KEYS, Scenario, load_scenario
+from heli_sym.sim.scenario import INITIAL_KEYS, Scenario, initial_vector, load_scenario
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -226,7 +226,10 @@ def _space(data: Any, source: str, quick: bool) -> Space:
     check_keys(q, _QUICK, "quick")
     if quick:
         settings.update(q)
-    scenario = load_scenario(str(settings.get("scenario", "maneuver")))
+    try:
+        scenario = load_scenario(str(settings.get("scenario", "maneuver")))
+    except HeliSymError as exc:  # "<space>: settings.scenario: <scenario file>: ...": the key that named it
+        raise ConfigError(f"settings.scenario: {exc}") from None
     if "duration" in settings:
         scenario = scenario.with_duration(number(settings["duration"], "settings.duration", minimum=0.0, strict=True))
     seeds = settings.get("seeds", [0, 1, 2])
@@ -305,7 +308,7 @@ def _effects(v: Any, where: str, scenario: Scenario) -> dict[str, Any]:
     if "initial" in v:
         check_keys(v["initial"], INITIAL_KEYS, f"{where}.initial")
         for k, vec in v["initial"].items():
-            v["initial"][k] = list(vector(vec, 3, f"{where}.initial.{k}", what="numbers"))
+            v["initial"][k] = initial_vector(vec, f"{where}.initial.{k}")  # a scenario's rule: "pi/2" too
     if "disturbance" in v:
         try:
             DisturbanceConfig.from_dict(_merge(_base_disturbance(scenario), v["disturbance"]))

@@ -49,6 +49,7 @@ from heli_sym.sim.disturbance_config import DisturbanceConfig
 __all__ = [
     "MAX_DURATION",
     "INITIAL_KEYS",
+    "initial_vector",
     "Scenario",
     "scenario_from_dict",
     "available_scenarios",
@@ -72,6 +73,31 @@ def _number(value: Any, where: str) -> float:
     if isinstance(value, str):
         value = float(parse_expression(value, where, allow_t=False))
     return number(value, where)
+
+
+def initial_vector(vec: Any, where: str) -> list[float]:
+    """One entry of a scenario's ``[initial]`` table: 3 numbers or constant expressions (``"pi/30"``).
+
+    Parameters
+    ----------
+    vec : Any
+        The value read from TOML.
+    where : str
+        Its name in error messages (``"initial.attitude"``).
+
+    Returns
+    -------
+    list of float
+        The 3 finite values.
+
+    Raises
+    ------
+    ConfigError
+        Not a list of 3, or an entry that is neither a finite number nor a constant expression.
+    """
+    if not isinstance(vec, list) or len(vec) != 3:
+        raise ConfigError(f"{where}: expected a list of 3 numbers, got {vec!r}")
+    return [_number(v, f"{where}[{i}]") for i, v in enumerate(vec)]
 
 
 @dataclass(frozen=True)
@@ -242,10 +268,7 @@ def scenario_from_dict(data: Any, source: str = "scenario", default_name: str = 
             raise ConfigError(f"initial: unknown key {bad[0]!r}; allowed: {', '.join(INITIAL_KEYS)}")
         x0: list[float] = []
         for key in INITIAL_KEYS:
-            vec = init.get(key, [0.0, 0.0, 0.0])
-            if not isinstance(vec, list) or len(vec) != 3:
-                raise ConfigError(f"initial.{key}: expected a list of 3 numbers, got {vec!r}")
-            x0 += [_number(v, f"initial.{key}[{i}]") for i, v in enumerate(vec)]
+            x0 += initial_vector(init.get(key, [0.0, 0.0, 0.0]), f"initial.{key}")
         disturbance = data.get("disturbance", {"kind": "paper"})
         return Scenario(name=name, description=data.get("description", ""), duration=data["duration"],
                         x0=tuple(x0), reference=ref, disturbance=disturbance)

@@ -11,7 +11,7 @@ import pytest
 
 from heli_sym import disk_cache, progress
 from heli_sym.analysis import reproduce as rp
-from heli_sym.analysis.reproduce_space import load_space
+from heli_sym.analysis.reproduce_space import flight_plan, load_space
 from heli_sym.cli import main
 from heli_sym.conventions import PAPER_CONTROLLERS
 from heli_sym.errors import ConfigError
@@ -342,6 +342,14 @@ BAD = {
                        "is not one of its options"),
     "quick of lists": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\nquick=[[1]]\n'
                        '[assumption.options]\nx = {}\n', "quick: expected a list of its options"),
+    "unknown scenario": ('[settings]\nscenario = "nosuch"\n[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+                         '[assumption.options]\nx = {}\n', "settings.scenario: scenario 'nosuch' not found"),
+    "initial of 2 numbers": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+                             '[assumption.options]\nx = { initial = { attitude = [0.0, 0.1] } }\n',
+                             "assumption 'a'.options.x.initial.attitude: expected a list of 3 numbers"),
+    "initial expression with t": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+                                  '[assumption.options]\nx = { initial = { attitude = [0.0, 0.0, "t/2"] } }\n',
+                                  "initial.attitude[2]"),
     "too many assumptions": ("".join(f'[[assumption]]\nname="a{i}"\njustification="j"\ndefault="x"\n'
                                      '[assumption.options]\nx = {}\n' for i in range(17)), "17 assumptions, at most 16"),
 }
@@ -360,6 +368,16 @@ def test_bad_space_is_one_line_exit_2(case, tmp_path, capsys):
     assert not (tmp_path / "out").exists()  # nothing half-written
     with pytest.raises(ConfigError):
         load_space(p)
+
+
+def test_space_initial_state_takes_a_scenarios_expressions(tmp_path):
+    """``initial`` in a space reads what a scenario's ``[initial]`` reads: numbers or constant expressions."""
+    p = tmp_path / "space.toml"
+    p.write_text('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+                 '[assumption.options]\nx = { initial = { attitude = [0.0, 0.0, "pi/2"], position = [1, 2, 3] } }\n')
+    space = load_space(p)
+    plan = flight_plan(space, {"a": "x"})
+    assert plan["x0"][8] == pytest.approx(math.pi / 2, abs=0) and plan["x0"][0:3] == [1.0, 2.0, 3.0]
 
 
 def test_missing_space_file_and_bad_workers(tmp_path, capsys):
