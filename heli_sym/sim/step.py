@@ -29,7 +29,10 @@ CasADi's virtual machine (:func:`chunk_of`: ``mapaccum``) or compiled to C
 state straight into its output column and reads the next step's state from there,
 so there are none of the per-step copies of ``mapaccum``'s generated code; 30 %
 less time per step, bitwise the same numbers).  Gains and Delta are one column
-for the whole chunk in both.
+for the whole chunk in both.  On x86-64 Linux the compiled step's body is built twice,
+for AVX2 and for any x86-64, and the loader picks the one the processor runs
+(:func:`clone_for_avx2`: about 10 % less time per step, the same numbers bit for bit),
+so a library shipped to another host of a campaign runs there too.
 """
 
 from __future__ import annotations
@@ -54,7 +57,7 @@ from heli_sym.sim.scenario import Scenario
 
 __all__ = ["CHUNK", "LOG_FIELDS", "LOG_SLICES", "N_LOG", "BOUNDS", "GUARD_MIN", "FINITE_MAX", "plant_step",
            "closed_loop_step", "chunk_of", "chunk_source", "chunk_function", "chunk_artefact", "load_chunk_artefact", "scenario_key",
-           "CHUNK_MEMO", "ARTEFACTS"]
+           "CHUNK_MEMO", "ARTEFACTS", "clone_for_avx2"]
 
 CHUNK = 1000
 # divergence bounds (a state beyond these is not a flight any more)
@@ -244,10 +247,46 @@ def chunk_source(step: ca.Function, chunk: int) -> tuple[str, str]:
     # CasADi's helpers (casadi_sign, casadi_fabs, ...) are global functions, which a shared library calls
     # through its PLT, one indirect call each; static, the compiler inlines them (same arithmetic)
     src = _HELPER.sub(r"static \1 \2(", rewrite_runtime(gen.dump()))
-    return name, src + loop
+    return name, clone_for_avx2(src, core.name(), env.get_template("target_clones.c.j2").render()) + loop
 
 
 _HELPER = re.compile(r"^(casadi_real|casadi_int|void|int) (casadi_[A-Za-z0-9_]+)\(", re.MULTILINE)
+
+
+def clone_for_avx2(src: str, core: str, clones: str) -> str:
+    """``src`` with the body of the Function ``core`` compiled for AVX2 too (``templates/target_clones.c.j2``).
+
+    CasADi's code of a Function ``core`` is a ``static int casadi_fN(...)`` body called by the
+    exported ``core(...)``; that body gets the ``HELI_SYM_STEP_CLONES`` attribute, defined by
+    ``clones`` just before it (after CasADi's includes, which tell the C library): one clone
+    for processors with AVX2, one for any x86-64, picked when the library is loaded.  The
+    clones' numbers are the same bit for bit (the closed loop against the VM, tests); the AVX2
+    clone takes about 10 % less time per step and the compile about 0.4 s more.
+
+    Parameters
+    ----------
+    src : str
+        Generated C source.
+    core : str
+        Name of the Function whose body is cloned.
+    clones : str
+        The C text defining ``HELI_SYM_STEP_CLONES``.
+
+    Returns
+    -------
+    str
+        The source with the attribute; ``src`` unchanged when the body is not found (a CasADi
+        that writes its code another way: the plain function, as with any other compiler).
+    """
+    call = re.search(rf"^CASADI_SYMBOL_EXPORT int {re.escape(core)}\([^)]*\)\s*\{{\s*return (casadi_f\d+)\(",
+                     src, re.MULTILINE)
+    if call is None:
+        return src
+    head = f"static int {call.group(1)}("
+    at = src.find("\n" + head)
+    if at < 0:
+        return src
+    return src[:at + 1] + clones + "HELI_SYM_STEP_CLONES " + src[at + 1:]
 
 
 CHUNK_MEMO: dict[tuple[Any, ...], ca.Function] = {}

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import casadi as ca
+import re
+
 import numpy as np
 import pytest
 
@@ -12,7 +13,8 @@ from heli_sym.conventions import H
 from heli_sym.params import load_gains
 from heli_sym.sim.disturbance import make_disturbance
 from heli_sym.sim.scenario import load_scenario
-from heli_sym.sim.step import BOUNDS, chunk_of, chunk_source, closed_loop_step
+from heli_sym.sim.loop import simulate
+from heli_sym.sim.step import BOUNDS, chunk_of, chunk_source, clone_for_avx2, closed_loop_step
 
 N = 40
 
@@ -80,3 +82,25 @@ def test_the_c_loop_runs_without_the_outputs_it_was_not_asked_for(chunks):
     buf.set_res(2, memoryview(n_bad))  # S_all and log left unset: the loop keeps them in its work space
     evaluate()
     assert n_bad[0] == float(c(*args)[2])
+
+
+def test_only_the_steps_body_is_cloned_for_avx2(chunks):
+    """The per-step body carries the clones attribute, defined just before it; the once-per-chunk part does not."""
+    _, _, _, step, _ = chunks
+    _, src = chunk_source(step, N)
+    core = re.search(r"int \w+_core\([^)]*\)\s*\{\s*return (casadi_f\d+)\(", src).group(1)
+    pre = re.search(r"int \w+_pre\([^)]*\)\s*\{\s*return (casadi_f\d+)\(", src).group(1)
+    assert f"HELI_SYM_STEP_CLONES static int {core}(" in src
+    assert f"HELI_SYM_STEP_CLONES static int {pre}(" not in src
+    assert src.count("HELI_SYM_STEP_CLONES static int") == 1
+    assert src.index("#define HELI_SYM_STEP_CLONES") > src.index("#include <math.h>")  # after the C library's header
+    assert clone_for_avx2("int f(void) { return 0; }", "f", "/* x */") == "int f(void) { return 0; }"  # no body: as is
+
+
+@pytest.mark.needs_cc
+def test_the_compiled_flight_is_the_vms_bit_for_bit():
+    """Whichever clone the processor runs (AVX2 or plain), every state and input equals the VM's exactly."""
+    c = simulate("maneuver", "csmc", duration=2.5, backend="c", progress=False)
+    vm = simulate("maneuver", "csmc", duration=2.5, backend="casadi", progress=False)
+    assert c.metrics["backend"] == "c" and vm.metrics["backend"] == "casadi"
+    assert np.array_equal(c.x, vm.x) and np.array_equal(c.u, vm.u) and np.array_equal(c.d_hat, vm.d_hat)
