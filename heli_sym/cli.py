@@ -154,6 +154,16 @@ def _failing_conditions(gains_arg: str, controller: str | None) -> list[str]:
     return preflight_failures(load_gains(gains_arg), controller)
 
 
+def _warn_failing_gains(gains_arg: str, names: list[str]) -> None:
+    """One warning line for what the gains fail, shared checks once and each controller's own after them."""
+    shared = _failing_conditions(gains_arg, None)  # the surface checks every sliding-mode law shares
+    own = {n: [f for f in _failing_conditions(gains_arg, n) if f not in shared] for n in names}
+    failing = shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
+    if failing:  # one line, as simulate's
+        print(one_line(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", None),
+              file=sys.stderr)
+
+
 def _shown_command() -> str:
     """This command line as text a document can hold: shell-quoted, bytes that are not UTF-8 as ``\\xNN``."""
     return shlex.join(["heli-sym", *(os.fsencode(a).decode("utf-8", "backslashreplace") for a in sys.argv[1:])])
@@ -245,12 +255,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         json_done = json_with_outputs(result_document(result), args.json, files)  # with the figures: one set
         atomic_write_set(files)
     bar.close()
-    shared = _failing_conditions(args.gains, None)  # the surface checks every sliding-mode law shares
-    own = {n: [f for f in _failing_conditions(args.gains, n) if f not in shared] for n in names}
-    failing = shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
-    if failing:  # one line, as simulate's (the names were checked by compare): the flights went ahead
-        print(one_line(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", None),
-              file=sys.stderr)
+    _warn_failing_gains(args.gains, names)  # the names were checked by compare: the flights went ahead
     from heli_sym.verify.flight import input_warning
 
     beyond = {n: w for n, r in runs.items() if r is not None and (w := input_warning(r.metrics)) is not None}
@@ -428,6 +433,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     check_writable(json_file=args.json)
     res = montecarlo(**_campaign_kwargs(args))
     _emit_campaign(res, args)
+    _warn_failing_gains(args.gains, res.summary["controllers"])  # every run flew the one gain set
     return 1 if res.n_diverged or res.n_errors else 0
 
 

@@ -309,6 +309,22 @@ def test_cli_montecarlo_json_and_exit_code(campaign_cli, scheduler, tmp_path, ca
     assert [(r["controller"], int(r["run"]), r["status"]) for r in rows] == [("csmc", 0, "ok"), ("csmc", 1, "ok")]
 
 
+def test_cli_montecarlo_warns_once_about_gains_that_fail_their_conditions(campaign_cli, scheduler, tmp_path, capsys):
+    """Pre-flight warnings ran in simulate and compare only: a campaign flew the printed gains without a word."""
+    rc = campaign_cli(["montecarlo", "--runs", "1", "--duration", "0.05", "--scheduler", scheduler,
+                       "--gains", "paper-printed", "--controller", "csmc,smc", "--out", str(tmp_path)])
+    out, err = capsys.readouterr()
+    warn = [ln for ln in err.splitlines() if ln.startswith("heli-sym: warning: the gains fail")]
+    assert rc == 0 and len(warn) == 1 and warn[0].endswith("'heli-sym verify'")
+    assert warn[0].count("hurwitz.position.x (") == 1  # the surface's failures once, not once per controller
+    assert "2 runs: 2 ok, 0 diverged, 0 errors" in out  # one run of each controller
+    rc = campaign_cli(["montecarlo", "--runs", "1", "--duration", "0.05", "--scheduler", scheduler,
+                       "--out", str(tmp_path)])
+    out, err = capsys.readouterr()
+    assert rc == 0 and "the gains fail" not in err
+    assert "1 run: 1 ok, 0 diverged, 0 errors" in out  # counted nouns: not "1 runs"
+
+
 def test_cli_sweep_bad_parameter_exits_2_in_one_line(campaign_cli, capsys):
     assert campaign_cli(["sweep", "--param", "csmc.nope", "--values", "1,2", "--duration", "0.1"]) == 2
     err = capsys.readouterr().err
