@@ -96,6 +96,7 @@ and the tolerance.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, Callable, Mapping
 
 from heli_sym.checks import Check
@@ -250,7 +251,14 @@ def _static_checks(name: str, order: int, lam: tuple[float, ...], L: float) -> l
     out = [positivity_check(lam, L, check_id=f"ftdo.{name}.positive"),
            family_check(lam, order, L, check_id=f"ftdo.{name}.family", observer=name)]
     if order == 1:
-        out.append(supertwisting_check(lam, L, check_id=f"ftdo.{name}.supertwisting"))
+        st = supertwisting_check(lam, L, check_id=f"ftdo.{name}.supertwisting")
+        if st.status == "fail" and st.data["l1_gt_1"] and out[1].status == "pass":
+            # Levant 1998's condition is sufficient only: gains of one of Levant's own families (mu >= 1) are
+            # convergent by his result, so failing the condition there is not a failure of the observer
+            st = dataclasses.replace(st, status="warn", detail=(
+                f"{st.detail}, but the gains are Levant's family {out[1].data['match']} (mu >= 1), convergent "
+                "by his result: the condition is sufficient, not necessary"))
+        out.append(st)
     return out
 
 

@@ -150,6 +150,17 @@ def test_static_checks_are_ftdo_checks_without_the_simulations(sim):
         F.ftdo_static_checks({**GOOD, "lambda2": (1.0, 2.0, 3.0)})
 
 
+def test_levants_own_gains_failing_the_sufficient_condition_are_a_warning_not_a_failure(sim):
+    """Levant 2003's (1.5, 1.1) fails Levant 1998's sufficient condition, yet converges by his result."""
+    lev = {**GOOD, "lambda2": (1.5, 1.1), "lambda3": (3.0, 1.1), "L2": 15.0}  # d3: 9 < 84, in no family
+    by_id = {c.id: c for c in F.ftdo_static_checks(lev)}
+    assert by_id["ftdo.d2.family"].status == "pass"
+    st = by_id["ftdo.d2.supertwisting"]
+    assert st.status == "warn" and "family levant2003" in st.detail and "sufficient, not necessary" in st.detail
+    assert st.data["satisfied"] is False  # the numbers still say what the condition gives
+    assert by_id["ftdo.d3.family"].status != "pass" and by_id["ftdo.d3.supertwisting"].status == "fail"
+
+
 def test_observer_gains_text_names_the_gain_file_fields():
     assert F.observer_gains_text("ftdo.d1.positive", GOOD) == "ftdo.lambda1 = [4, 3, 3, 5], ftdo.L1 = 10"
     assert F.observer_gains_text("ftdo.d3.supertwisting", GOOD) == "ftdo.lambda3 = [3, 2.5], ftdo.L3 = 8"
