@@ -79,8 +79,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.check:
         if not out.is_dir():
-            print(f"heli-sym: {out}/ is not a folder: nothing to check; run 'heli-sym derive --out {args.out}' "
-                  "to write it", file=sys.stderr)
+            print(one_line(f"heli-sym: {out}/ is not a folder: nothing to check; run 'heli-sym derive --out "
+                           f"{shlex.quote(str(args.out))}' to write it"), file=sys.stderr)
             return 1
         stale = derivation_docs.stale(der, out)
         if stale:
@@ -308,13 +308,14 @@ def cmd_codegen(args: argparse.Namespace) -> int:
         if not Path(args.out).is_dir():
             again = " ".join(["heli-sym codegen"] + [f"--{k} {v}" for k, v in (("controller", args.controller),
                              ("real", args.real)) if v != {"controller": "csmc", "real": "double"}[k]]
-                             + [f"--out {args.out}"])
-            print(f"heli-sym: {args.out}/ is not a folder: nothing to check; run '{again}' to write it", file=sys.stderr)
+                             + [f"--out {shlex.quote(str(args.out))}"])
+            print(one_line(f"heli-sym: {args.out}/ is not a folder: nothing to check; run '{again}' to write it"),
+                  file=sys.stderr)
             return 1
         problems = codegen.check_problems(names, args.out, real=args.real)
         if problems:
-            print(f"heli-sym: the export in {args.out}/ is not up to date: {'; '.join(problems)}; run the same "
-                  "command without --check", file=sys.stderr)
+            print(one_line(f"heli-sym: the export in {args.out}/ is not up to date: {'; '.join(problems)}; run the "
+                           "same command without --check"), file=sys.stderr)
             return 1
         print(f"{args.out}/ is up to date ({', '.join(names)})")
         return 0

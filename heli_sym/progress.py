@@ -47,8 +47,12 @@ def note(message: str) -> None:
 
 
 def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:
-    """One plain progress line: ``<label>: [done/total, elapsed s] <text>``."""
-    return f"{label}: [{done}/{total}, {time.perf_counter() - t0:.1f} s] {text}\n"
+    """One plain progress line: ``<label>: [done/total, elapsed s] <text>``, control characters escaped.
+
+    A stage's text quotes the user's names (``flying csmc on <scenario path>``): a newline or ESC
+    in them neither splits the line nor reaches the terminal raw (:func:`heli_sym.errors.one_line`).
+    """
+    return one_line(f"{label}: [{done}/{total}, {time.perf_counter() - t0:.1f} s] {text}", None) + "\n"
 
 
 class Progress:

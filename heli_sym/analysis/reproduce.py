@@ -87,7 +87,7 @@ from heli_sym import __version__, disk_cache, jit
 from heli_sym._validate import workers as check_workers
 from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_space
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
-from heli_sym.errors import ClusterLostError, ConfigError, SimulationError
+from heli_sym.errors import ClusterLostError, ConfigError, SimulationError, one_line
 from heli_sym.progress import Ticker, note
 from heli_sym.wording import counted
 
@@ -220,7 +220,7 @@ class _Flights:
             if self.scheduler is None:
                 self.executor = f"dask LocalCluster ({n} workers)"
             self.startup_s = time.perf_counter() - t0
-            print(f"reproduce: {self.executor} ready in {self.startup_s:.1f} s", file=sys.stderr)
+            print(one_line(f"reproduce: {self.executor} ready in {self.startup_s:.1f} s", None), file=sys.stderr)
         return self.client
 
     def used(self) -> str:
@@ -290,9 +290,9 @@ class _Flights:
         """Fly every spec not in the memo or the disk cache."""
         missing = {k: s for k, s in specs.items() if self._load(k) is None}
         client = self._open(len(missing)) if missing else None
-        print(f"reproduce: {label}: {counted(len(specs), 'flight')}, {len(specs) - len(missing)} cached, "
-              f"{len(missing)} to fly" + (f" ({self.executor if client is not None else 'in-process'})"
-                                          if missing else ""), file=sys.stderr)
+        print(one_line(f"reproduce: {label}: {counted(len(specs), 'flight')}, {len(specs) - len(missing)} cached, "
+                       f"{len(missing)} to fly" + (f" ({self.executor if client is not None else 'in-process'})"
+                                                   if missing else ""), None), file=sys.stderr)
         if not missing:
             return
         if self.progress:

@@ -185,7 +185,7 @@ def cap_workers(prep: dict[str, Any], n_tasks: int) -> dict[str, Any]:
     capped = max(1, min(asked, n_tasks, cores))
     if capped != asked:
         why = counted(n_tasks, "run") if n_tasks <= cores else counted(cores, "core")
-        progress.note(f"note: using {capped} workers instead of {asked} ({why})")
+        progress.note(f"note: using {counted(capped, 'worker')} instead of {asked} ({why})")
         prep["workers"] = capped
     return prep
 

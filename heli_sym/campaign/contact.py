@@ -21,7 +21,7 @@ import threading
 import time
 from typing import Any
 
-from heli_sym.errors import ConfigError
+from heli_sym.errors import ConfigError, one_line
 
 __all__ = ["CONTACT_TIMEOUT_S", "FIRST_WORKER_QUIET_S", "probe_scheduler", "open_client"]
 
@@ -173,8 +173,8 @@ def open_client(address: str, timeout: float, workers_timeout: float) -> Any:
         except TimeoutError:  # not silent while waiting for the rest
             if workers_timeout <= FIRST_WORKER_QUIET_S:
                 raise
-            print(f"heli-sym: the scheduler at {address} has no worker yet: waiting up to {workers_timeout:g} s "
-                  "for one", file=sys.stderr)
+            print(one_line(f"heli-sym: the scheduler at {address} has no worker yet: waiting up to "
+                           f"{workers_timeout:g} s for one", None), file=sys.stderr)
             client.wait_for_workers(1, timeout=workers_timeout - FIRST_WORKER_QUIET_S)
     except TimeoutError:
         client.close()

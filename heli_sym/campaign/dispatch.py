@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from typing import Any, Callable, Iterator
 
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S
-from heli_sym.errors import ClusterLostError
+from heli_sym.errors import ClusterLostError, one_line
 from heli_sym.identity import package_hash, run_checked
 
 __all__ = ["SCHEDULER_TIMEOUT_S", "WATCH_S", "IN_FLIGHT_PER_WORKER", "batch_results", "scheduler_workers",
@@ -221,7 +221,7 @@ def worker_events(client: Any, counts: dict[str, int], restarted: bool) -> Itera
     counts.setdefault("workers_unresponsive", 0)
 
     def say(line: str) -> None:
-        print(f"heli-sym: {line}", file=sys.stderr, flush=True)
+        print(one_line(f"heli-sym: {line}", None), file=sys.stderr, flush=True)  # a worker's address is the user's
 
     def on_scheduler(event: Any) -> None:
         msg = event[1] if isinstance(event, tuple) and len(event) == 2 else event

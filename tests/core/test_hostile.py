@@ -349,7 +349,7 @@ def test_workers_are_capped_to_runs_and_cores_with_one_note(capsys, monkeypatch)
     monkeypatch.setattr(campaign_arguments, "usable_cores", lambda: 2)
     prep = campaign_arguments.cap_workers({"workers": 64, "scheduler": None}, n_tasks=1)
     assert prep["workers"] == 1
-    assert capsys.readouterr().err == "heli-sym: note: using 1 workers instead of 64 (1 runs)\n"
+    assert capsys.readouterr().err == "heli-sym: note: using 1 worker instead of 64 (1 run)\n"
     prep = campaign_arguments.cap_workers({"workers": 64, "scheduler": None}, n_tasks=500)
     assert prep["workers"] == 2 and "(2 cores)" in capsys.readouterr().err
     prep = campaign_arguments.cap_workers({"workers": 2, "scheduler": None}, n_tasks=500)

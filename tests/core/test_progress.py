@@ -20,6 +20,16 @@ def test_plain_lines_after_the_delay_and_counts():
     assert lines[1].endswith("] a ...") and any(ln.startswith("job: [1/2, ") for ln in lines[2:])
 
 
+def test_a_stage_quoting_a_users_name_stays_one_line_without_raw_control_characters():
+    out = io.StringIO()
+    bar = Progress("job", 1, stream=out, delay=0)
+    bar("flying csmc on /tmp/a\nb\x1b[31m.toml")
+    bar.close()
+    text = out.getvalue()
+    assert "\x1b" not in text and all(ln.startswith("job: [") for ln in text.splitlines())
+    assert "/tmp/a\\nb\\x1b[31m.toml ..." in text
+
+
 def test_a_stream_closed_before_the_delayed_first_line_is_silently_dropped():
     out = io.StringIO()
     errors: list[BaseException] = []
