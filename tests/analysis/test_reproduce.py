@@ -11,6 +11,7 @@ import pytest
 
 from heli_sym import disk_cache, progress
 from heli_sym.analysis import reproduce as rp
+from heli_sym.analysis import reproduce_flights as rf
 from heli_sym.analysis.reproduce_space import flight_plan, load_space
 from heli_sym.cli import main
 from heli_sym.conventions import PAPER_CONTROLLERS
@@ -79,7 +80,7 @@ def study(tmp_path_factory):
     space = d / "space.toml"
     space.write_text(SPACE)
     mp = pytest.MonkeyPatch()
-    mp.setattr(rp, "flight_cache_dir", lambda: d / "cache")
+    mp.setattr(rf, "flight_cache_dir", lambda: d / "cache")
     paper = _own_tables(-5.0, 0.03, 0.5)
     res = rp.reproduce(str(space), workers=1, backend="c", paper=paper, progress=False)
     yield {"space": space, "paper": paper, "result": res, "dir": d}
@@ -116,7 +117,7 @@ def test_attribution_names_each_changed_assumption(study):
 
 @pytest.mark.needs_cc
 def test_rerun_reads_the_cache_and_gives_the_same_result(study, monkeypatch):
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: study["dir"] / "cache")
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: study["dir"] / "cache")
     again = rp.reproduce(str(study["space"]), workers=1, backend="c", paper=study["paper"], progress=False)
     assert again["flights"]["flown"] == 0 and again["flights"]["cached"] == 4 * 3 * len(SEEDS)
     assert [h["distance"] for h in again["hypotheses"]] == [h["distance"] for h in study["result"]["hypotheses"]]
@@ -130,7 +131,7 @@ def test_damaged_flight_records_are_flown_again_with_one_line(study, monkeypatch
 
     cache = tmp_path / "cache"
     shutil.copytree(study["dir"] / "cache", cache)
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: cache)
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: cache)
     monkeypatch.setattr(progress, "_NOTED", set())
     entries = sorted(p for p in cache.glob("*.json"))
     assert len(entries) == 4 * 3 * len(SEEDS) and all(jit.entry_state(p) == "ok" for p in entries)
@@ -158,7 +159,7 @@ def test_swapped_flight_records_are_flown_again_and_an_unwritable_cache_is_said(
 
     cache = tmp_path / "cache"
     shutil.copytree(study["dir"] / "cache", cache)
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: cache)
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: cache)
     monkeypatch.setattr(progress, "_NOTED", set())
     a, b = sorted(cache.glob("*.json"))[:2]
     for name in (a.name, a.name + ".sha256"):
@@ -175,7 +176,7 @@ def test_swapped_flight_records_are_flown_again_and_an_unwritable_cache_is_said(
     # a cache folder that cannot be written is said once, and the study still runs
     blocked = tmp_path / "blocked"
     blocked.write_text("a file where the cache folder goes")
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: blocked / "reproduce")
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: blocked / "reproduce")
     monkeypatch.setattr(progress, "_NOTED", set())
     rp.reproduce(str(study["space"]), workers=1, backend="c", paper=study["paper"], progress=False)
     err = capsys.readouterr().err
@@ -190,7 +191,7 @@ def test_fully_cached_study_starts_no_cluster(study, monkeypatch):
     def no_cluster(workers):
         raise AssertionError("a LocalCluster was started for a fully cached study")
 
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: study["dir"] / "cache")
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: study["dir"] / "cache")
     monkeypatch.setattr(runner, "local_cluster", no_cluster)
     again = rp.reproduce(str(study["space"]), workers=2, backend="c", paper=study["paper"], progress=False)
     assert again["flights"]["flown"] == 0 and again["flights"]["executor"] == "none: every flight was cached"
@@ -202,7 +203,7 @@ def test_existing_scheduler_gives_the_local_distances(study, tmp_path, monkeypat
     """Flown on the worker of a real LocalCluster started here (not this process): same distances."""
     from distributed import LocalCluster
 
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: tmp_path / "cache")
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: tmp_path / "cache")
     with LocalCluster(n_workers=1, processes=True, threads_per_worker=1, dashboard_address=":0") as cluster:
         res = rp.reproduce(str(study["space"]), scheduler=cluster.scheduler_address, backend="c",
                            paper=study["paper"], progress=False)
@@ -219,7 +220,7 @@ def test_default_local_cluster_gives_the_in_process_distances(study, tmp_path, m
     """workers=2 (the default) flies on a LocalCluster of the campaign machinery, capped to the cores."""
     from heli_sym.campaign.arguments import usable_cores
 
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: tmp_path / "cache")
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: tmp_path / "cache")
     res = rp.reproduce(str(study["space"]), backend="c", paper=study["paper"], progress=False)
     n = min(2, usable_cores())
     assert res["flights"]["flown"] == 4 * 3 * len(SEEDS)
@@ -243,7 +244,7 @@ def test_unreachable_scheduler_is_one_line_exit_2(tmp_path, capsys):
 @pytest.mark.needs_cc
 def test_contradictory_rows_are_reported(study, monkeypatch):
     """CSMC's rows from the on-reference start, SMC's from the origin: no one initial state fits both."""
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: study["dir"] / "cache")
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: study["dir"] / "cache")
     mixed = _own_tables(0.0, 0.03, 0.5)
     paper = {t: {**mixed[t], "csmc": study["paper"][t]["csmc"]} for t in ("table1", "table2")}
     res = rp.reproduce(str(study["space"]), workers=1, backend="c", paper=paper, progress=False)
@@ -295,7 +296,7 @@ def test_ftdo_discretization_is_an_assumption_and_part_of_the_flight_key():
     assert a.default == "explicit-euler" and set(a.options) == {"explicit-euler", "implicit"}
     implicit = flight_plan(space, {**space.default, "ftdo_discretization": "implicit"})
     assert implicit["gains"]["ftdo"]["discretization"] == "implicit"
-    flights = rp._Flights(space, "casadi", 1, None, False, False)
+    flights = rf.Flights(space, "casadi", 1, None, False, False)
     base = flight_plan(space, space.default)
     # CSMC's observers change, so its cached flight must not be reused; SMC has no FTDO: same flight
     assert flights.spec(base, "csmc", 0)[0] != flights.spec(implicit, "csmc", 0)[0]
@@ -398,7 +399,7 @@ def _kill_smc_plugin():
         def setup(self, worker) -> None:
             import os as _os
 
-            from heli_sym.analysis import reproduce as _rp
+            from heli_sym.analysis import reproduce_flights as _rp
 
             real = _rp.fly
 
@@ -418,7 +419,7 @@ def test_a_flight_that_keeps_killing_its_worker_ends_the_study_with_one_line(stu
     from distributed import Client, LocalCluster
 
     cache = tmp_path / "cache"
-    monkeypatch.setattr(rp, "flight_cache_dir", lambda: cache)
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: cache)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.scheduler.worker-saturation": 1.0}):
         with LocalCluster(n_workers=1, processes=True, threads_per_worker=1, dashboard_address=":0") as cluster, \
