@@ -15,16 +15,18 @@ from __future__ import annotations
 
 import errno
 import hashlib
+import json
 import os
 import shutil
 import stat
 import tempfile
 from pathlib import Path
+from typing import Any, Callable
 
 from heli_sym.fileio import sweep_stale, temp_prefix
 from heli_sym.progress import note
 
-__all__ = ["read_entry", "file_digest", "checksum_path", "recorded_digest", "install_entry", "write_cached",
+__all__ = ["read_cached_json", "read_entry", "file_digest", "checksum_path", "recorded_digest", "install_entry", "write_cached",
            "read_cached"]
 
 
@@ -188,3 +190,41 @@ def read_cached(path: Path, what: str = "cached") -> bytes | None:
         note(f"{what} {path} {'fails its checksum' if recorded else 'has no checksum'}: rebuilding it")
         return None
     return data
+
+
+def read_cached_json(path: Path, what: str, valid: Callable[[Any], bool], shape: str, again: str) -> Any | None:
+    """The JSON value of the cache entry ``path`` (:func:`read_cached`) when ``valid`` accepts it, else None.
+
+    A checksum says the bytes are whole, not that they are what the reader wrote (an entry damaged
+    together with its checksum): bytes that are not JSON, or a value ``valid`` refuses, are None with
+    one line ``<what> <path> is not <shape>: <again>``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The entry.
+    what : str
+        How the lines name the entry ("cached flight").
+    valid : callable
+        ``valid(value) -> bool``: the value has the shape the reader needs.
+    shape : str
+        What a valid value is, in the note ("a flight record").
+    again : str
+        What happens instead, in the note ("flying it again").
+
+    Returns
+    -------
+    Any or None
+    """
+    data = read_cached(path, what)
+    if data is None:
+        return None
+    try:
+        value = json.loads(data.decode("utf-8"))
+    except ValueError:  # UnicodeDecodeError is one
+        value = None
+    if value is None or not valid(value):
+        note(f"{what} {path} is not {shape}: {again}")
+        return None
+    return value
+

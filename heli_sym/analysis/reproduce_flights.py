@@ -206,15 +206,8 @@ class Flights:
         if not self.use_cache:
             return None
         path = self.dir / f"{key}.json"
-        data = disk_cache.read_cached(path, "cached flight")  # checksummed: a damaged record is flown again
-        if data is None:
-            return None
-        try:
-            rec = json.loads(data.decode("utf-8"))
-        except ValueError:
-            rec = None
-        if not _is_record(rec):
-            note(f"cached flight {path} is not a flight record: flying it again")
+        rec = disk_cache.read_cached_json(path, "cached flight", _is_record, "a flight record", "flying it again")
+        if rec is None:  # missing, or damaged: flown again
             return None
         if rec.pop("key", None) != key:  # a checksum says the bytes are whole, not whose flight they are
             note(f"cached flight {path} holds another flight's record: flying it again")

@@ -179,23 +179,14 @@ def _c_test_cache(key: str) -> Path:
 def _cached_c_test(key: str) -> dict[str, Any] | None:
     """The recorded ``make check`` result of an export with exactly these files and this compiler, if any.
 
-    Trusted only with its checksum (:func:`heli_sym.disk_cache.read_cached`) and the shape of a result
-    (``status`` and ``detail`` strings): a damaged record runs the test again.
+    Trusted only with its checksum and the shape of a result (``status`` and ``detail`` strings;
+    :func:`heli_sym.disk_cache.read_cached_json`): a damaged record runs the test again.
     """
-    from heli_sym.disk_cache import read_cached
-    from heli_sym.progress import note
+    from heli_sym.disk_cache import read_cached_json
 
-    data = read_cached(_c_test_cache(key), "cached C test result")
-    if data is None:
-        return None
-    try:
-        rec = json.loads(data.decode("utf-8"))
-    except ValueError:
-        rec = None
-    if not (isinstance(rec, dict) and isinstance(rec.get("status"), str) and isinstance(rec.get("detail"), str)):
-        note(f"cached C test result {_c_test_cache(key)} is not a test result: running the test again")
-        return None
-    return rec
+    return read_cached_json(_c_test_cache(key), "cached C test result",
+                            lambda r: isinstance(r, dict) and isinstance(r.get("status"), str)
+                            and isinstance(r.get("detail"), str), "a test result", "running the test again")
 
 
 def _store_c_test(key: str, result: dict[str, Any]) -> None:
