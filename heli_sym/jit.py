@@ -326,9 +326,10 @@ def _build(name: str, compiler: str, so: Path, src: str) -> None:
         c_file = Path(tmp) / f"{name}.c"
         c_file.write_text(src)
         tmp_so = Path(tmp) / so.name
+        kept = "not kept: the cache cannot take it" if so.parent in _UNCACHED else "cached for next time"
         proc = run_compiler([compiler, *CFLAGS, str(c_file), "-o", str(tmp_so), "-lm"],
-                             f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} "
-                             "(cached for next time)", compile_timeout(len(src)), tmp)
+                             f"compiling {name} ({len(src) / 1e6:.1f} MB of C) with {Path(compiler).name} ({kept})",
+                             compile_timeout(len(src)), tmp)
         failed = proc.returncode != 0 or not tmp_so.is_file()
         full = (disk_full(proc) or _low_space(so.parent, len(src))) if failed else None
         if full is not None:  # the disk, not the source: build it elsewhere (never recorded in _FAILED)

@@ -247,3 +247,28 @@ def test_the_benchmarks_compile_timer_runs_the_compiler_like_every_build(monkeyp
     x = ca.SX.sym("x", 3)
     rec = mpc_bench.compile_cpu_seconds(ca.Function("timed_probe", [x], [ca.sin(x) + 1]))
     assert len(calls) == 1 and calls[0][2] > 0 and rec["cpu_s"] >= 0 and rec["source_bytes"] > 0
+
+
+@pytest.mark.needs_cc
+def test_the_compile_line_says_cached_only_when_the_library_is_kept(monkeypatch, tmp_path):
+    """A cache that cannot take the library: its build line said '(cached for next time)' all the same."""
+    from heli_sym import compiler
+
+    said = []
+    real = compiler.run_compiler
+
+    def record(cmd, what, timeout, tmpdir):
+        said.append(what)
+        return real(cmd, what, timeout, tmpdir)
+
+    monkeypatch.setattr(jit, "run_compiler", record)
+    blocked = tmp_path / "a-file"
+    blocked.write_text("not a folder")
+    monkeypatch.setenv("HELI_SYM_CACHE", str(blocked))  # unusable: built in this process's temporary folder
+    x = ca.SX.sym("x", 2)
+    fn, where = jit.compile_to_library(ca.Function("jit_probe_not_kept", [x], [3 * x]))
+    assert jit.backend_of(fn) == "c" and where is not None and not str(where).startswith(str(blocked))
+    assert len(said) == 1 and said[0].endswith("(not kept: the cache cannot take it)"), said
+    monkeypatch.setenv("HELI_SYM_CACHE", str(tmp_path / "cache"))
+    jit.compile_to_library(ca.Function("jit_probe_kept", [x], [4 * x]))
+    assert len(said) == 2 and said[1].endswith("(cached for next time)"), said
