@@ -26,6 +26,7 @@ import jinja2
 import numpy as np
 
 from heli_sym.c_runtime import rewrite_runtime
+from heli_sym.conventions import CODEGEN_MARKER
 from heli_sym.errors import HeliSymError
 from heli_sym.model.plant import NU, NX, plant_function
 from heli_sym.sim.scenario import load_scenario
@@ -159,7 +160,9 @@ def generate_c(basename: str, functions: list[ca.Function], memory_pool: tuple[s
     Returns
     -------
     Generated
-        Source, header and the ``*_SZ_*`` work sizes read from the header.
+        Source, header and the ``*_SZ_*`` work sizes read from the header; both files open with
+        a comment line holding :data:`heli_sym.conventions.CODEGEN_MARKER` (``heli-sym codegen``
+        replaces no file without it).
 
     Raises
     ------
@@ -199,7 +202,8 @@ def generate_c(basename: str, functions: list[ca.Function], memory_pool: tuple[s
         if line.startswith("static ") and not allowed:
             raise CodegenError(f"{basename}.c has mutable static data ({line.strip()!r}); "
                                "the wrapper would not be reentrant")
-    return Generated(source, header, sizes)
+    mark = f"/* {CODEGEN_MARKER} (CasADi {ca.__version__}'s code generator's output, below). */\n"
+    return Generated(mark + source, mark + header, sizes)
 
 
 #: C99 <math.h> functions of double whose float variant is the name + ``f``.
@@ -421,5 +425,7 @@ def render_template(name: str, context: dict[str, Any]) -> str:
     Returns
     -------
     str
+        The text; ``{{ marker }}`` in a template is :data:`heli_sym.conventions.CODEGEN_MARKER`, which
+        every exported file carries in its first lines.
     """
-    return template_env().get_template(name).render(context)
+    return template_env().get_template(name).render({**context, "marker": CODEGEN_MARKER})

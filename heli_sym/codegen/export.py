@@ -17,9 +17,10 @@ from typing import Any
 from heli_sym.codegen.controller import render_controller
 from heli_sym.codegen.mpc import render_mpc
 from heli_sym.control.registry import CONTROLLERS
-from heli_sym.conventions import MPC_CONTROLLERS
+from heli_sym.conventions import CODEGEN_MARKER, MPC_CONTROLLERS
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import atomic_write_set, holds_bytes
+from heli_sym.output_targets import refuse_foreign
 
 __all__ = ["MPC_NAMES", "MPC_DOUBLE_ONLY", "canonical_name", "check", "check_problems", "controller_names", "export",
            "export_folder", "export_selection", "render", "write_files"]
@@ -205,6 +206,8 @@ def export(controller: str = "csmc", out_dir: str | Path = "codegen", gains: Any
         Unknown controller, gains or options.
     CodegenError
         The controller cannot be exported.
+    HeliSymError
+        A file of the folder was not written by heli-sym (:func:`write_files`): nothing is written.
     """
     files = render(controller, gains, options, real)
     folder = Path(out_dir) / export_folder(controller, real)
@@ -215,7 +218,10 @@ def write_files(files: dict[Path, bytes]) -> list[Path]:
     """Write the files that differ from what is on disk, as one set (:func:`heli_sym.fileio.atomic_write_set`).
 
     An export that cannot be written whole (a folder where a file goes, a full disk)
-    changes nothing; unchanged files are not touched (their times stay).
+    changes nothing; unchanged files are not touched (their times stay).  A file that
+    heli-sym did not write (no :data:`heli_sym.conventions.CODEGEN_MARKER` in its first
+    lines: a user's ``README.md`` in the export folder) is never replaced: the whole
+    export is refused before anything is written.
 
     Parameters
     ----------
@@ -229,10 +235,13 @@ def write_files(files: dict[Path, bytes]) -> list[Path]:
 
     Raises
     ------
+    HeliSymError
+        A target is a file heli-sym did not write (:func:`heli_sym.output_targets.refuse_foreign`; exit 2).
     OSError
         With ``filename`` the target that could not be written.
     """
     changed = {p: d for p, d in files.items() if not holds_bytes(p, d)}
+    refuse_foreign(changed, CODEGEN_MARKER, "heli-sym codegen")
     atomic_write_set(changed)
     for p in changed:
         p.chmod(0o644)

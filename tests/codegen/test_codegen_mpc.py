@@ -90,6 +90,10 @@ def test_options_are_checked():
 
 def test_export_writes_the_documented_interface(exported):
     folder = exported / "mpc"
+    from heli_sym.conventions import CODEGEN_MARKER
+    from heli_sym.output_targets import MARKER_BYTES
+
+    assert [p.name for p in folder.iterdir() if CODEGEN_MARKER.encode() not in p.read_bytes()[:MARKER_BYTES]] == []
     header = (folder / "mpc.h").read_text()
     N = 4
     nw, ng = N * 16 + 12, (N + 1) * 12
