@@ -59,12 +59,23 @@ interrupted or fails, ``out_dir`` keeps what it had and the temporary
 directory is removed.  Two reports finishing into one ``out_dir`` at once
 install one after the other (a lock file in it while they do), so it holds
 one whole report, never files of both.
+
+Files it did not write
+----------------------
+``verification.html`` and ``verification.json`` open with
+:data:`heli_sym.conventions.REPORT_MARKER`, and the JSON lists the files of
+``figures/`` under ``"figure_files"``.  A report replaces an HTML or JSON file
+only when it carries the marker, and its figures folder (replaced whole) only
+when every entry in it is one the previous report's JSON lists: anything else
+(a user's ``verification.html``, a ``figures/mine.png``), a folder or a
+non-regular file where one of its files goes, or a file where its figures folder
+goes, is refused in one line naming it (:class:`heli_sym.errors.ConfigError`,
+exit 2) before any section runs, and checked again just before the install.
 """
 
 from __future__ import annotations
 
 import contextlib
-import errno
 import html
 import json
 import os
@@ -79,10 +90,11 @@ from typing import Any, Callable
 
 from heli_sym import __version__
 from heli_sym._validate import seed as check_seed
-from heli_sym.conventions import PAPER_TITLE
+from heli_sym.conventions import PAPER_TITLE, REPORT_MARKER
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.locks import entry_lock
+from heli_sym.output_targets import refuse_foreign
 from heli_sym.report.constants import CONVENTIONS, DURATIONS, PAPER_CONTROLLERS, QUICK_DURATIONS
 from heli_sym.report.context import FIG_DIR, Context, error_message
 from heli_sym.report.jsonable import jsonable
@@ -103,7 +115,7 @@ from heli_sym.report.sections.tables import section_tables
 from heli_sym.report.verdicts import STATUSES, compute_verdicts, summarize
 
 __all__ = [
-    "build_report", "SECTIONS", "SCHEMA", "HTML_NAME", "JSON_NAME", "FIG_DIR",
+    "build_report", "SECTIONS", "SCHEMA", "HTML_NAME", "JSON_NAME", "FIG_DIR", "FIGURE_LIST",
     # the report's API in one place (defined in the modules beside this one)
     "compute_verdicts", "summarize", "markdown_to_html", "STATUSES", "CONVENTIONS", "DURATIONS", "QUICK_DURATIONS",
     "PAPER_CONTROLLERS", "reproducible_part",
@@ -117,6 +129,8 @@ SCHEMA = "heli-sym-report/2"
 _AGGREGATES = ("gains_printed", "reference", "ftdo", "tracking", "chattering", "table1", "table2", "reproduction")
 HTML_NAME = "verification.html"
 JSON_NAME = "verification.json"
+#: The key of ``verification.json`` listing the files the report put in ``figures/`` (the next one deletes only those).
+FIGURE_LIST = "figure_files"
 
 #: (id, title, function) in page order; the summary is computed last from the others.
 _FUNCTIONS: dict[str, Callable[[Context], dict[str, Any]]] = {
@@ -178,7 +192,7 @@ def _render_html(ctx: Context, sections: list[dict[str, Any]], summary: dict[str
         s["subsections"] = [(anchor, html.unescape(re.sub(r"<[^>]+>", "", title)).strip())
                             for anchor, title in _H3.findall(text)]
     return tpl.render(sections=sections, summary=summary, version=__version__, seed=ctx.seed, quick=ctx.quick,
-                      paper_title=PAPER_TITLE,
+                      paper_title=PAPER_TITLE, marker=REPORT_MARKER,
                       date=ctx.provenance["date_utc"], commit=ctx.provenance["git"]["commit"])
 
 
@@ -188,11 +202,50 @@ _LOCK_NAME = ".heli-sym-report.lock"
 _INSTALL_WAIT_S = 60.0
 
 
+def _listed_figures(json_file: Path) -> set[str]:
+    """The names a report's ``verification.json`` lists as its files in ``figures/`` (none when unreadable)."""
+    try:
+        listed = json.loads(json_file.read_text(encoding="utf-8")).get(FIGURE_LIST)
+    except (OSError, ValueError, AttributeError):  # missing, not JSON, not an object
+        return set()
+    return {n for n in listed if isinstance(n, str)} if isinstance(listed, list) else set()
+
+
+def _check_targets(out: Path) -> None:
+    """Refuse an entry of ``out`` that the report would replace but did not write, or that cannot take it.
+
+    Raises
+    ------
+    ConfigError
+        Naming the entry: a folder or a non-regular file where the HTML or the JSON goes, an HTML or
+        JSON file without :data:`REPORT_MARKER`, a file where ``figures/`` goes, or an entry of
+        ``figures/`` that the JSON beside it does not list (the install replaces the folder whole).
+    """
+    for name in (JSON_NAME, HTML_NAME):
+        dest = out / name
+        if dest.is_dir():
+            raise ConfigError(f"cannot write {dest}: a folder is in the way of the report's file")
+        if dest.exists() and not dest.is_file():  # a FIFO or a device would be renamed over, not written through
+            raise ConfigError(f"cannot write {dest}: it is not a regular file (the report's file is renamed there)")
+    refuse_foreign([out / JSON_NAME, out / HTML_NAME], REPORT_MARKER, "heli-sym report")
+    figures = out / FIG_DIR
+    if not os.path.lexists(figures):
+        return
+    if not figures.is_dir():
+        raise ConfigError(f"cannot write {figures}: {folder_problem(figures) or 'not a folder'}")
+    listed = _listed_figures(out / JSON_NAME)
+    for entry in sorted(os.listdir(figures)):
+        if entry not in listed:
+            raise ConfigError(f"{figures / entry} exists and was not written by heli-sym report: it is not deleted; "
+                              "give an --out where it writes only its own files, or move that file away")
+
+
 def _install(build_dir: Path, out: Path) -> None:
     """Move the built report into ``out`` whole or not at all: JSON, figures, then the HTML (last: complete).
 
-    A folder where one of the report's files goes (or a file where its figures folder
-    goes) fails before anything moves, naming it.  The previous report's entries are
+    What is in the way, or not the previous report's, fails before anything moves,
+    naming it (:func:`_check_targets`, again: the user or another report may have
+    changed ``out`` while this one was built).  The previous report's entries are
     moved aside into ``build_dir`` first and put back if a later move fails (or a
     Ctrl-C / SIGTERM lands between two), so ``out`` never mixes two reports.  Two
     reports installing into one ``out`` at once take turns (:func:`heli_sym.locks.entry_lock`
@@ -200,6 +253,8 @@ def _install(build_dir: Path, out: Path) -> None:
 
     Raises
     ------
+    ConfigError
+        From :func:`_check_targets`.
     OSError
         Naming the entry of ``out`` that could not be written.
     """
@@ -208,6 +263,7 @@ def _install(build_dir: Path, out: Path) -> None:
     try:
         with entry_lock(out / _LOCK_NAME, f"waiting for another heli-sym report installing into {out}",
                         _INSTALL_WAIT_S):
+            _check_targets(out)
             _move_in(build_dir, out)
     except BaseException:
         for folder in made:  # deepest first: only the folders this install made, and only when empty
@@ -219,12 +275,6 @@ def _install(build_dir: Path, out: Path) -> None:
 def _move_in(build_dir: Path, out: Path) -> None:
     """:func:`_install`'s moves into the existing ``out``: every old entry set aside, put back on a failure."""
     names = (JSON_NAME, FIG_DIR, HTML_NAME)  # every one set aside, so a report without figures leaves no old ones
-    for name in names:
-        dest = out / name
-        if name == FIG_DIR and os.path.lexists(dest) and not dest.is_dir():
-            raise OSError(errno.ENOTDIR, "not a folder", str(dest))
-        if name != FIG_DIR and dest.is_dir():
-            raise OSError(errno.EISDIR, "Is a directory", str(dest))
     if (build_dir / FIG_DIR).is_dir():
         mask = os.umask(0)
         os.umask(mask)
@@ -261,13 +311,15 @@ def _start_build(out: Path, shown: str) -> Path:
     """The temporary build folder beside ``out``, after checking ``out`` can take the report.
 
     Done before any section runs, so ``--out`` naming a file, an unwritable folder, a
-    dangling link or a name too long fails at once, naming the user's path (not the
+    dangling link or a name too long, or an entry of it in the way or not the previous
+    report's (:func:`_check_targets`), fails at once, naming the user's path (not the
     temporary folder), and nothing is created that a failure would leave behind: the
     build folder goes beside the nearest existing folder when ``out``'s parent is missing.
     """
     problem = folder_problem(out)
     if problem is not None:
         raise ConfigError(f"cannot write the report to {shown}: {problem}")
+    _check_targets(out)  # a folder at verification.json failed only after every section was built
     where = next(q for q in [out.parent, *out.parents] if q.is_dir())
     try:
         if out.is_dir():  # the files are renamed into it at the end: it must take new entries
@@ -288,7 +340,8 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
     ----------
     out_dir : str or Path, default "reports"
         Folder receiving ``verification.html``, ``verification.json`` and ``figures/``; other files in it
-        are left alone.
+        are left alone, and so is a file of those names, or in ``figures/``, that the previous report did
+        not write (refused before any section runs).
     seed : int, default 0
         Seed of the disturbance realisation of every run.
     quick : bool, default False
@@ -317,8 +370,8 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
     ValueError
         Unknown section id.
     ConfigError
-        ``seed`` not an integer >= 0, or ``out_dir`` a file or not writable
-        (checked before any section runs).
+        ``seed`` not an integer >= 0, ``out_dir`` a file or not writable, or one of the report's
+        entries in it in the way or not the previous report's (checked before any section runs).
     KeyboardInterrupt
         Propagated after removing the partial build; ``out_dir`` is unchanged.
     """
@@ -374,7 +427,10 @@ def build_report(out_dir: str | Path = "reports", seed: int = 0, quick: bool = F
             entry["data"] = jsonable(split_timings(s["data"], f"sections.{s['id']}", timings))
             sec_json[s["id"]] = entry
         timings["total_wall_s"] = time.perf_counter() - t_start
+        fig_dir = build_dir / FIG_DIR
         report_json = {
+            "about": REPORT_MARKER,  # the first key: within the first bytes, where _check_targets looks
+            FIGURE_LIST: sorted(p.name for p in fig_dir.iterdir()) if fig_dir.is_dir() else [],
             "schema": SCHEMA,
             "inputs": {"seed": int(seed), "quick": bool(quick), "durations": ctx.durations,
                        "sections": [s["id"] for s in built]},

@@ -384,6 +384,31 @@ def test_a_file_the_command_did_not_write_is_not_replaced(argv, name, tmp_path, 
     assert cli.main([a.format(d=tmp_path) for a in argv]) == 0 and "do not edit" in mine.read_text()
 
 
+@pytest.mark.parametrize("entry", ["verification.json", "verification.html", "figures"])
+def test_a_report_entry_in_the_way_is_named_before_any_section_is_built(entry, tmp_path, capsys, monkeypatch):
+    """A folder at verification.json failed ('Is a directory') after all 10 sections (~100 s, fault sweep)."""
+    from heli_sym import cli
+    from heli_sym.report import build
+
+    monkeypatch.setattr(build, "_run_section", lambda *a: pytest.fail("a section ran"))
+    out = tmp_path / "r"
+    out.mkdir()
+    if entry == "figures":
+        (out / entry).write_text("a file where the figures folder goes")
+        why = "is a file, not a folder"
+    else:
+        (out / entry).mkdir()
+        why = "a folder is in the way"
+    assert cli.main(["report", "--quick", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot write {out / entry}: " in err and why in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"] and [p.name for p in out.iterdir()] == [entry]
+    os.remove(out / entry) if entry == "figures" else os.rmdir(out / entry)
+    os.mkfifo(out / "verification.html")  # renamed over, not written through: a FIFO would be lost
+    assert cli.main(["report", "--quick", "--quiet", "--out", str(out)]) == 2
+    assert "verification.html: it is not a regular file" in capsys.readouterr().err
+
+
 def test_docs_to_its_own_redirected_stdout_is_written(tmp_path):
     """refuse_foreign took '/dev/stdout > out.md' for a user's file without the marker (review of 1167fc0)."""
     for redirect in (">", ">>"):

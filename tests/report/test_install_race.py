@@ -6,6 +6,7 @@ in a harness; once the result had no verification.json).
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import shutil
 import tempfile
@@ -14,17 +15,27 @@ from pathlib import Path
 
 import pytest
 
+from heli_sym.conventions import REPORT_MARKER
 from heli_sym.report import build
 
 ROUNDS = 60
 pytestmark = pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="needs fork")
 
 
+def _json(tag: str) -> str:
+    """A report's JSON as the next install recognises it (:data:`REPORT_MARKER`, its figures listed)."""
+    return json.dumps({"about": REPORT_MARKER, build.FIGURE_LIST: ["fig.png"], "tag": tag})
+
+
+def _html(tag: str) -> str:
+    return f"<!-- {REPORT_MARKER} -->{tag}"
+
+
 def _fake_report(where: Path, tag: str) -> Path:
     """A built report's folder (as ``build_report`` leaves it before the install), every file saying ``tag``."""
     folder = Path(tempfile.mkdtemp(dir=where, prefix=".fake-build-"))
-    (folder / build.JSON_NAME).write_text(f'{{"tag": "{tag}"}}\n')
-    (folder / build.HTML_NAME).write_text(tag)
+    (folder / build.JSON_NAME).write_text(_json(tag))
+    (folder / build.HTML_NAME).write_text(_html(tag))
     (folder / build.FIG_DIR).mkdir()
     (folder / build.FIG_DIR / "fig.png").write_text(tag)
     return folder
@@ -64,8 +75,8 @@ def test_two_installs_into_one_folder_leave_one_whole_report(tmp_path, monkeypat
             barrier.wait()
             barrier.wait()
             files = {str(p.relative_to(out)): p.read_text() for p in sorted(out.rglob("*")) if p.is_file()}
-            tag = files.get(build.HTML_NAME)
-            whole = {build.JSON_NAME: f'{{"tag": "{tag}"}}\n', build.HTML_NAME: tag, f"{build.FIG_DIR}/fig.png": tag}
+            tag = files.get(build.HTML_NAME, "").rpartition("-->")[2]
+            whole = {build.JSON_NAME: _json(tag), build.HTML_NAME: _html(tag), f"{build.FIG_DIR}/fig.png": tag}
             if tag not in (f"0-{r}", f"1-{r}") or files != whole:
                 wrong.append((r, files))
             barrier.wait()

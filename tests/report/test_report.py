@@ -17,6 +17,8 @@ from pathlib import Path
 import pytest
 
 from heli_sym import cli
+from heli_sym.conventions import REPORT_MARKER
+from heli_sym.errors import ConfigError
 from heli_sym.report import build as report
 from heli_sym.report.markup import slug, verdict_badge
 
@@ -447,10 +449,17 @@ def test_a_failed_rebuild_keeps_the_previous_report(tmp_path: Path, monkeypatch:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["reports"]
 
 
+def _own(name: str, tag: str) -> str:
+    """What a report's ``name`` holds in these tests: its marker (and the JSON its list of figures), and ``tag``."""
+    if name == report.JSON_NAME:
+        return json.dumps({"about": REPORT_MARKER, report.FIGURE_LIST: ["f.png"], "tag": tag})
+    return f"<!-- {REPORT_MARKER} --> html {tag}"
+
+
 def _a_report(folder: Path, tag: str) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / report.JSON_NAME).write_text(f"json {tag}")
-    (folder / report.HTML_NAME).write_text(f"html {tag}")
+    (folder / report.JSON_NAME).write_text(_own(report.JSON_NAME, tag))
+    (folder / report.HTML_NAME).write_text(_own(report.HTML_NAME, tag))
     (folder / "figures").mkdir(exist_ok=True)
     (folder / "figures" / "f.png").write_text(f"png {tag}")
 
@@ -467,7 +476,7 @@ def test_a_new_report_without_figures_leaves_no_old_figures_beside_it(tmp_path: 
     _a_report(new, "new")
     shutil.rmtree(new / "figures")  # e.g. --sections without the figure sections
     build._install(new, out)
-    assert _files(out) == {report.JSON_NAME: "json new", report.HTML_NAME: "html new"}
+    assert _files(out) == {name: _own(name, "new") for name in (report.JSON_NAME, report.HTML_NAME)}
 
 
 @pytest.mark.parametrize("fault", ["html is a folder", "last rename fails", "interrupt before the html",
@@ -501,11 +510,57 @@ def test_an_install_that_fails_half_way_puts_the_previous_report_back(tmp_path: 
 
         monkeypatch.setattr(build.os, "replace", replace)
     before = _files(out)
-    with pytest.raises((OSError, KeyboardInterrupt)) as exc:
+    with pytest.raises((OSError, KeyboardInterrupt, ConfigError)) as exc:
         build._install(new, out)
-    if not fault.startswith("interrupt"):
+    if fault == "html is a folder":
+        assert f"cannot write {out / report.HTML_NAME}: a folder is in the way" in str(exc.value)
+    elif not fault.startswith("interrupt"):
         assert exc.value.filename == str(out / report.HTML_NAME)
     assert _files(out) == before  # the old report whole, nothing of the new one
+
+
+def test_the_report_marks_its_files_and_lists_its_figures(built: dict) -> None:
+    """How the next report tells its own files from a user's: the marker in the first bytes, the figures listed."""
+    from heli_sym.output_targets import MARKER_BYTES
+
+    for name in (report.HTML_NAME, report.JSON_NAME):
+        assert REPORT_MARKER.encode() in (built["out"] / name).read_bytes()[:MARKER_BYTES], name
+    assert built["json"][report.FIGURE_LIST] == sorted(p.name for p in (built["out"] / report.FIG_DIR).iterdir())
+
+
+@pytest.mark.parametrize("theirs", ["figures/mine.png", "figures/sub", report.HTML_NAME, report.JSON_NAME])
+def test_a_file_the_report_did_not_write_is_neither_replaced_nor_deleted(built: dict, tmp_path: Path, theirs: str,
+                                                                         monkeypatch: pytest.MonkeyPatch,
+                                                                         capsys: pytest.CaptureFixture) -> None:
+    """'report --out d' deleted d/figures/mine.png and replaced a user's verification.html, exit 0 (fault sweep)."""
+    out = tmp_path / "r"
+    shutil.copytree(built["out"], out)  # a previous report: its own files are replaced, as before
+    mine = out / theirs
+    if theirs == "figures/sub":
+        mine.mkdir()
+    else:
+        mine.write_text("mine\n")
+    def contents() -> dict[str, bytes | None]:
+        return {str(p.relative_to(out)): p.read_bytes() if p.is_file() else None for p in sorted(out.rglob("*"))}
+
+    before = contents()
+    real = report._run_section
+    monkeypatch.setattr(report, "_run_section", lambda *a: pytest.fail("a section ran"))
+    assert cli.main(["report", "--quick", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{mine} exists and was not written by heli-sym report" in err, err
+    assert contents() == before and sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+    monkeypatch.setattr(report, "_run_section", real)
+    if mine.is_dir():
+        mine.rmdir()
+    else:
+        mine.unlink()
+    if theirs == report.JSON_NAME:  # without the JSON that listed them, the figures are no report's
+        with pytest.raises(ConfigError, match=f"{report.FIG_DIR}/.* exists and was not written by heli-sym report"):
+            report.build_report(out_dir=out, quick=True, sections=["provenance"], quiet=True)
+        shutil.rmtree(out / report.FIG_DIR)
+    summary = report.build_report(out_dir=out, quick=True, sections=["provenance"], quiet=True)
+    assert summary["sections"] == {"provenance": "ok"} and not (out / report.FIG_DIR).exists()  # none listed now
 
 
 def test_unknown_section_is_rejected(tmp_path: Path) -> None:
