@@ -123,7 +123,7 @@ def json_with_outputs(data: Any, target: str | None, files: dict[Path, bytes]) -
     return True
 
 
-def refuse_foreign(paths: Iterable[str | os.PathLike[str]], marker: str, command: str) -> None:
+def refuse_foreign(paths: Iterable[str | os.PathLike[str]], marker: str | tuple[str, ...], command: str) -> None:
     """Refuse to replace a regular file that ``command`` did not write (no ``marker`` in its first bytes).
 
     ``derive --out .`` replaced the project's own README.md with the derivations' one, and
@@ -136,8 +136,9 @@ def refuse_foreign(paths: Iterable[str | os.PathLike[str]], marker: str, command
     ----------
     paths : iterable of path-like
         The files the command would write.
-    marker : str
-        The line every file the command writes starts with (within its first lines).
+    marker : str or tuple of str
+        The line every file the command writes starts with (within its first lines); a tuple: any
+        of them (the marker and the words the command's earlier versions wrote).
     command : str
         The command, for the message (``"heli-sym derive"``).
 
@@ -146,7 +147,7 @@ def refuse_foreign(paths: Iterable[str | os.PathLike[str]], marker: str, command
     HeliSymError
         Exit 2, naming the first foreign file and what to do.
     """
-    needle = marker.encode("utf-8")
+    needles = [m.encode("utf-8") for m in ((marker,) if isinstance(marker, str) else marker)]
     for path in paths:
         try:
             fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
@@ -161,7 +162,7 @@ def refuse_foreign(paths: Iterable[str | os.PathLike[str]], marker: str, command
             continue
         finally:
             os.close(fd)
-        if needle not in head:
+        if not any(n in head for n in needles):
             raise HeliSymError(f"{path} exists and was not written by {command}: it is not replaced; give an "
                                "--out where it writes only its own files, or move that file away")
 

@@ -17,7 +17,7 @@ from typing import Any
 from heli_sym.codegen.controller import render_controller
 from heli_sym.codegen.mpc import render_mpc
 from heli_sym.control.registry import CONTROLLERS
-from heli_sym.conventions import CODEGEN_MARKER, MPC_CONTROLLERS
+from heli_sym.conventions import CODEGEN_LEGACY_MARKERS, CODEGEN_MARKER, MPC_CONTROLLERS
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import atomic_write_set, holds_bytes
 from heli_sym.output_targets import refuse_foreign
@@ -241,7 +241,7 @@ def write_files(files: dict[Path, bytes]) -> list[Path]:
         With ``filename`` the target that could not be written.
     """
     changed = {p: d for p, d in files.items() if not holds_bytes(p, d)}
-    refuse_foreign(changed, CODEGEN_MARKER, "heli-sym codegen")
+    refuse_foreign(changed, (CODEGEN_MARKER, *CODEGEN_LEGACY_MARKERS), "heli-sym codegen")  # an older export too
     atomic_write_set(changed)
     for p in changed:
         p.chmod(0o644)

@@ -90,11 +90,11 @@ from typing import Any, Callable
 
 from heli_sym import __version__
 from heli_sym._validate import seed as check_seed
-from heli_sym.conventions import PAPER_TITLE, REPORT_MARKER
+from heli_sym.conventions import PAPER_TITLE, REPORT_LEGACY_TITLE, REPORT_MARKER
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.locks import entry_lock
-from heli_sym.output_targets import refuse_foreign
+from heli_sym.output_targets import MARKER_BYTES, refuse_foreign
 from heli_sym.report.constants import CONVENTIONS, DURATIONS, PAPER_CONTROLLERS, QUICK_DURATIONS
 from heli_sym.report.context import FIG_DIR, Context, error_message
 from heli_sym.report.jsonable import jsonable
@@ -202,13 +202,34 @@ _LOCK_NAME = ".heli-sym-report.lock"
 _INSTALL_WAIT_S = 60.0
 
 
-def _listed_figures(json_file: Path) -> set[str]:
-    """The names a report's ``verification.json`` lists as its files in ``figures/`` (none when unreadable)."""
+def _report_json(json_file: Path) -> dict[str, Any] | None:
+    """A report's ``verification.json`` as read (None: missing, not JSON, or not a report's)."""
     try:
-        listed = json.loads(json_file.read_text(encoding="utf-8")).get(FIGURE_LIST)
-    except (OSError, ValueError, AttributeError):  # missing, not JSON, not an object
+        data = json.loads(json_file.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    ours = isinstance(data, dict) and str(data.get("schema", "")).startswith(SCHEMA.split("/")[0] + "/")
+    return data if ours else None
+
+
+def _listed_figures(out: Path) -> set[str]:
+    """The names of ``out``'s files in ``figures/`` that its report wrote (none when it has no report).
+
+    ``verification.json`` lists them under :data:`FIGURE_LIST`; a report written before that
+    list existed names its figures where its HTML embeds or links them (``figures/<name>``),
+    the HTML recognised by its title (:data:`heli_sym.conventions.REPORT_LEGACY_TITLE`).
+    """
+    data = _report_json(out / JSON_NAME)
+    listed = data.get(FIGURE_LIST) if data is not None else None
+    if isinstance(listed, list):
+        return {n for n in listed if isinstance(n, str)}
+    try:
+        page = (out / HTML_NAME).read_text(encoding="utf-8", errors="replace")
+    except OSError:
         return set()
-    return {n for n in listed if isinstance(n, str)} if isinstance(listed, list) else set()
+    if data is None or REPORT_LEGACY_TITLE not in page[:MARKER_BYTES]:
+        return set()
+    return set(re.findall(rf"\b{re.escape(FIG_DIR)}/([A-Za-z0-9_.-]+\.(?:png|svg|pdf))\b", page))
 
 
 def _check_targets(out: Path) -> None:
@@ -227,13 +248,16 @@ def _check_targets(out: Path) -> None:
             raise ConfigError(f"cannot write {dest}: a folder is in the way of the report's file")
         if dest.exists() and not dest.is_file():  # a FIFO or a device would be renamed over, not written through
             raise ConfigError(f"cannot write {dest}: it is not a regular file (the report's file is renamed there)")
-    refuse_foreign([out / JSON_NAME, out / HTML_NAME], REPORT_MARKER, "heli-sym report")
+    # a report of an earlier version (no marker yet) is replaced too: its HTML by its title, its JSON by its schema
+    refuse_foreign([out / HTML_NAME], (REPORT_MARKER, REPORT_LEGACY_TITLE), "heli-sym report")
+    if _report_json(out / JSON_NAME) is None:
+        refuse_foreign([out / JSON_NAME], REPORT_MARKER, "heli-sym report")
     figures = out / FIG_DIR
     if not os.path.lexists(figures):
         return
     if not figures.is_dir():
         raise ConfigError(f"cannot write {figures}: {folder_problem(figures) or 'not a folder'}")
-    listed = _listed_figures(out / JSON_NAME)
+    listed = _listed_figures(out)
     for entry in sorted(os.listdir(figures)):
         if entry not in listed:
             raise ConfigError(f"{figures / entry} exists and was not written by heli-sym report: it is not deleted; "

@@ -18,7 +18,7 @@ import pytest
 
 from heli_sym import cli
 from heli_sym.conventions import REPORT_MARKER
-from heli_sym.errors import ConfigError
+from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.report import build as report
 from heli_sym.report.markup import slug, verdict_badge
 
@@ -660,3 +660,25 @@ def test_seed_intervals_of_an_rms_never_reach_below_zero() -> None:
     lo_x, hi_x = st["ci95"]["csmc"]["x"]
     assert 0 < lo_x < st["mean"]["csmc"]["x"] < hi_x  # a narrow interval is left alone
     assert abs((hi_x - st["mean"]["csmc"]["x"]) - (st["mean"]["csmc"]["x"] - lo_x)) < 1e-12
+
+
+def test_a_report_written_before_the_marker_is_still_the_reports_own(tmp_path: Path) -> None:
+    """An upgrade must not refuse its own earlier report: its HTML by its title, its figures where it names them."""
+    from heli_sym.conventions import REPORT_LEGACY_TITLE
+
+    out = tmp_path / "old"
+    (out / report.FIG_DIR).mkdir(parents=True)
+    (out / report.HTML_NAME).write_text(f"<!DOCTYPE html>\n<html>\n<head>\n{REPORT_LEGACY_TITLE}\n</head><body>"
+                                        '<img src="figures/fig3_disturbance.png"> (files figures/fig3_disturbance.svg)'
+                                        "</body></html>\n")
+    (out / report.JSON_NAME).write_text(json.dumps({"inputs": {}, "schema": "heli-sym-report/2"}))
+    for name in ("fig3_disturbance.png", "fig3_disturbance.svg"):
+        (out / report.FIG_DIR / name).write_bytes(b"\x89PNG")
+    report._check_targets(out)  # accepted: nothing raised
+    (out / report.FIG_DIR / "mine.png").write_bytes(b"mine")
+    with pytest.raises(ConfigError, match="mine.png exists and was not written by heli-sym report"):
+        report._check_targets(out)
+    (out / report.FIG_DIR / "mine.png").unlink()
+    (out / report.JSON_NAME).write_text(json.dumps({"schema": "someone-else/1"}))  # not a report's JSON: refused
+    with pytest.raises(HeliSymError, match="verification.json exists and was not written by heli-sym report"):
+        report._check_targets(out)
