@@ -11,20 +11,21 @@ from __future__ import annotations
 import argparse
 import io
 import os
-import re
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 from heli_sym import heap, interrupts, progress
 from heli_sym._validate import workers as check_workers
+from heli_sym.cli_inputs import (failing_conditions, input_files, joined_number_lists, number_list, path_value,
+                                 warn_failing_gains, warn_space_gains)
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError, one_line
 from heli_sym.fileio import atomic_write_set, holds_bytes, write_user_target
 from heli_sym.jsontext import json_text
 from heli_sym.streams import is_own_stdout, open_standard_streams, readers_may_leave, write_stream
-from heli_sym.output_targets import check_writable, json_apart, json_with_outputs, refuse_foreign
+from heli_sym.output_targets import Owned, check_writable, inputs_apart, json_apart, json_with_outputs, refuse_foreign
 from heli_sym.progress import DELAY_S, Progress, Ticker
 from heli_sym.timing import result_document
 from heli_sym.wording import counted
@@ -34,13 +35,32 @@ __all__ = ["main"]
 SCENARIO_HELP = "hover, maneuver or a scenario .toml file"
 CONTROLLERS_HELP = ", ".join(all_names())
 GAINS_HELP = "named gain set (default, paper-printed) or a gains .toml file"
+#: The study's JSON in ``reproduce --out`` (beside the figures of :func:`heli_sym.plots.reproduce.reproduce_figures`).
+REPRODUCE_JSON = "reproduce.json"
 
 
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose usage errors are one line and exit 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"heli-sym: error: {message} (see '{self.prog} --help')\n")
+        self.exit(2, one_line(f"heli-sym: error: {message} (see '{self.prog} --help')") + "\n")  # '--bogus<ESC>'
+
+
+def _say(line: str) -> None:
+    """Print one line on stdout that quotes the user's path or name: its control characters escaped, not cut."""
+    print(one_line(line, None))
+
+
+def _say_lines(text: str, end: str = "\n") -> None:
+    """Print the library's text (a table) on stdout, each of its lines as :func:`_say` prints one."""
+    print("\n".join(one_line(line, None) for line in text.split("\n")), end=end)
+
+
+def _apart(args: argparse.Namespace, outputs: Iterable[Path] = (), owned: Owned | None = None) -> None:
+    """Before the work: ``--json`` is none of the ``outputs`` (or ``owned`` files), and no output an input file."""
+    outputs = list(outputs)
+    json_apart(args.json, outputs, owned)
+    inputs_apart(input_files(args), [("--json", args.json), *(("--out", p) for p in outputs)], owned)
 
 
 def _emit_json(data: Any, target: str | None) -> None:
@@ -60,8 +80,11 @@ def cmd_derive(args: argparse.Namespace) -> int:
     from heli_sym.verify.claims import STAGES, derive
 
     check_writable(None if args.check else args.out, args.json)
-    if not args.check:
-        targets = [Path(args.out) / name for name in derivation_docs.file_names()]
+    targets = [Path(args.out) / name for name in derivation_docs.file_names()]
+    if args.check:  # writes none of the files it compares ('--check --json derivations/01_model.md')
+        inputs_apart([("a file --check compares", p) for p in {*targets, *Path(args.out).glob("*.md")}],
+                     [("--json", args.json)])
+    else:
         json_apart(args.json, targets)
         refuse_foreign(targets, derivation_docs.HEADER, "heli-sym derive")  # 'derive --out .' and the README
     bar = Progress("heli-sym derive", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
@@ -91,11 +114,11 @@ def cmd_derive(args: argparse.Namespace) -> int:
                            + ("" if extra else f"; run '{again}'")), file=sys.stderr)
             return 1
         if args.json != "-":
-            print(f"{out}/ is up to date")
+            _say(f"{out}/ is up to date")
         return 0
     written = derivation_docs.write(der, out)
     if args.json != "-":
-        print(f"wrote {counted(len(written), 'file')} to {out}/")
+        _say(f"wrote {counted(len(written), 'file')} to {out}/")
     return 0
 
 
@@ -114,13 +137,13 @@ def cmd_docs(args: argparse.Namespace) -> int:
             print(one_line(f"heli-sym: {path} is stale or missing: it differs from heli_sym/data/conventions.toml; "
                             f"run '{again}'"), file=sys.stderr)
             return 1
-        print(f"{path} is up to date")
+        _say(f"{path} is up to date")
         return 0
     check_writable(json_file=str(path))  # a file where a folder of the path goes: named ('... is a file')
     refuse_foreign([path], DOCS_MARKER, "heli-sym docs")  # 'docs --out README.md' keeps the README
     write_user_target(path, text.encode("utf-8"))  # a link stays a link (its target is rewritten)
     if not is_own_stdout(path):  # the document itself went to stdout: no 'wrote' line after it
-        print(f"wrote {path}")
+        _say(f"wrote {path}")
     return 0
 
 
@@ -131,6 +154,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
     from heli_sym.params import load_gains
 
     check_writable(json_file=args.json)
+    _apart(args)  # '--gains g.toml --json g.toml' replaced the gain file
     from heli_sym.sim.scenario import load_scenario
 
     gains = load_gains(args.gains)  # a bad gain file is one line, before any progress line
@@ -140,28 +164,17 @@ def cmd_verify(args: argparse.Namespace) -> int:
     result = verify(gains, progress=bar, scenarios=scenarios)
     bar.close()
     if args.json != "-":
-        print(format_table(result))
+        _say_lines(format_table(result))  # 'gains <the file's path>: 69 checks'
     _emit_json(result, args.json)
     return verify_exit_code(result)
 
 
 # -- simulate -------------------------------------------------------------
-def _failing_conditions(gains_arg: str, controller: str | None) -> list[str]:
-    """The fast design conditions the flown gains fail, each with what fails."""
-    from heli_sym.verify.conditions import preflight_failures
-    from heli_sym.params import load_gains
+def _figures(folder: str | Path, prefix: str) -> Owned:
+    """The figures ``<prefix><key>.<format>`` in ``folder`` by their pattern (which ones: the results decide)."""
+    from heli_sym.plots.flights import FORMATS
 
-    return preflight_failures(load_gains(gains_arg), controller)
-
-
-def _warn_failing_gains(gains_arg: str, names: list[str]) -> None:
-    """One warning line for what the gains fail, shared checks once and each controller's own after them."""
-    shared = _failing_conditions(gains_arg, None)  # the surface checks every sliding-mode law shares
-    own = {n: [f for f in _failing_conditions(gains_arg, n) if f not in shared] for n in names}
-    failing = shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
-    if failing:  # one line, as simulate's
-        print(one_line(f"heli-sym: warning: the gains fail {'; '.join(failing)}; see 'heli-sym verify'", None),
-              file=sys.stderr)
+    return folder, lambda name: name.startswith(prefix) and name.rsplit(".", 1)[-1] in FORMATS
 
 
 def _shown_command() -> str:
@@ -173,7 +186,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from heli_sym.sim.loop import simulate
 
     check_writable(args.out or ("reports" if args.plot else None), args.json)  # --plot alone writes reports/
-    failing = _failing_conditions(args.gains, args.controller)
+    from heli_sym.fileio import safe_filename
+    from heli_sym.sim.scenario import load_scenario
+
+    stem = safe_filename(f"{load_scenario(args.scenario).name}_{args.controller.lower()}")  # as res.files names them
+    _apart(args, [Path(args.out) / f"{stem}.{ext}" for ext in ("npz", "json")] if args.out else [],
+           _figures(args.out or "reports", f"{stem}_") if args.plot else None)
+    failing = failing_conditions(args.gains, args.controller)
     try:
         res = simulate(scenario=args.scenario, controller=args.controller, gains=args.gains,
                        disturbance=args.disturbance, seed=args.seed, duration=args.duration, backend=args.backend)
@@ -214,9 +233,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.json != "-":
         if args.out:
             npz, js = written[:2]
-            print(f"wrote {npz} and {js}")
+            _say(f"wrote {npz} and {js}")
         if args.plot:
-            print(f"wrote {counted(len(figs), 'figure')} as PNG and SVG ({counted(len(figures), 'file')}) to {args.out or 'reports'}/")
+            _say(f"wrote {counted(len(figs), 'figure')} as PNG and SVG ({counted(len(figures), 'file')}) to "
+                 f"{args.out or 'reports'}/")
     if not json_done:
         _emit_json(result_document(m), args.json)
     return 0
@@ -235,7 +255,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from heli_sym.params import load_gains
     from heli_sym.sim.scenario import load_scenario
 
-    load_gains(args.gains), load_scenario(args.scenario)  # bad input is one line, before any progress line
+    load_gains(args.gains)  # bad input is one line, before any progress line
+    _apart(args, owned=_figures(args.out, f"{load_scenario(args.scenario).name}_") if args.plot else None)
     bar = Progress("heli-sym compare", 2 if args.plot else 1, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     bar(f"flying {', '.join(names)} on {args.scenario}")
     result, runs = compare(scenario=args.scenario, controllers=controllers, gains=args.gains,
@@ -255,7 +276,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         json_done = json_with_outputs(result_document(result), args.json, files)  # with the figures: one set
         atomic_write_set(files)
     bar.close()
-    _warn_failing_gains(args.gains, names)  # the names were checked by compare: the flights went ahead
+    warn_failing_gains(args.gains, names)  # the names were checked by compare: the flights went ahead
     from heli_sym.verify.flight import input_warning
 
     beyond = {n: w for n, r in runs.items() if r is not None and (w := input_warning(r.metrics)) is not None}
@@ -263,9 +284,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(one_line("heli-sym: warning: " + "; ".join(f"{n}: {w}" for n, w in beyond.items()), None),
               file=sys.stderr)
     if args.json != "-":
-        print(format_tables(result))
+        _say_lines(format_tables(result))
         if args.plot:
-            print(f"wrote {counted(len(figs), 'figure')} as PNG and SVG ({counted(len(paths), 'file')}) to {args.out}/")
+            _say(f"wrote {counted(len(figs), 'figure')} as PNG and SVG ({counted(len(paths), 'file')}) to {args.out}/")
     if not json_done:
         _emit_json(result_document(result), args.json)
     return 1 if any("diverged" in m for m in result["controllers"].values()) else 0
@@ -277,12 +298,13 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     from heli_sym.plots.discretization import discretization_figure
 
     check_writable(args.out, args.json)
+    fig_path = Path(args.out) / "discretization.png"
+    json_apart(args.json, [fig_path])  # before the study, not after it
     steps = Progress("heli-sym discretization", 2)
     try:
         result = discretization_study(quick=args.quick, backend=args.backend, stage=steps)
     finally:
         steps.close()
-    fig_path = Path(args.out) / "discretization.png"
     png = io.BytesIO()
     discretization_figure(result["observer"]).savefig(png, format="png", dpi=120)
     result["figure"] = str(fig_path)
@@ -290,8 +312,8 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     json_done = json_with_outputs(result, args.json, files)
     atomic_write_set(files)  # the figure and the JSON whole or not at all (a full disk leaves no half PNG)
     if args.json != "-":
-        print(format_study(result))
-        print(f"wrote {fig_path}")
+        _say_lines(format_study(result))
+        _say(f"wrote {fig_path}")
     if not json_done:
         _emit_json(result, args.json)
     return 0
@@ -303,7 +325,7 @@ def cmd_codegen(args: argparse.Namespace) -> int:
 
     names, skipped = codegen.export_selection(args.controller, args.real)
     for name, why in skipped.items():  # one line each; the others go ahead
-        print(f"heli-sym: note: {name} skipped: {why}", file=sys.stderr)
+        print(one_line(f"heli-sym: note: {name} skipped: {why}", None), file=sys.stderr)
     if args.check:
         if not Path(args.out).is_dir():
             again = " ".join(["heli-sym codegen"] + [f"--{k} {v}" for k, v in (("controller", args.controller),
@@ -317,7 +339,7 @@ def cmd_codegen(args: argparse.Namespace) -> int:
             print(one_line(f"heli-sym: the export in {args.out}/ is not up to date: {'; '.join(problems)}; run the "
                            "same command without --check"), file=sys.stderr)
             return 1
-        print(f"{args.out}/ is up to date ({', '.join(names)})")
+        _say(f"{args.out}/ is up to date ({', '.join(names)})")
         return 0
     folders = {n: Path(args.out) / codegen.export_folder(n, args.real) for n in names}
     for folder in folders.values():  # a file or a dangling link where a controller's folder goes: named, not '.gitignore'
@@ -325,7 +347,7 @@ def cmd_codegen(args: argparse.Namespace) -> int:
     files = {folders[n] / f: data for n in names for f, data in codegen.render(n, real=args.real).items()}
     codegen.write_files(files)  # every controller's folder as one set: all written or none changed
     for n in names:
-        print(f"wrote {counted(sum(p.parent == folders[n] for p in files), 'file')} to {folders[n]}/")
+        _say(f"wrote {counted(sum(p.parent == folders[n] for p in files), 'file')} to {folders[n]}/")
     return 0
 
 
@@ -336,7 +358,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     summary = build_report(out_dir=args.out, seed=args.seed, quick=args.quick, quiet=args.quiet,
                            cache=not args.no_cache, command_line=_shown_command())
     counts = summary["summary"]
-    print(f"wrote {summary['html']}: heli-sym {counts['heli-sym']['fail']} failing checks, "
+    _say(f"wrote {summary['html']}: heli-sym {counts['heli-sym']['fail']} failing checks, "
           f"{summary['n_section_errors']} section errors; the paper: {counts['paper']['fails']} fails, "
           f"{counts['paper']['deviates']} deviates, {counts['paper']['holds']} holds")
     return 1 if summary["n_fail"] or summary["n_section_errors"] else 0
@@ -364,60 +386,38 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """``heli-sym reproduce``: exit 0 when the study ran (its conclusions are results)."""
     from heli_sym.analysis.reproduce import format_study, reproduce
+    from heli_sym.analysis.reproduce_space import load_space
     from heli_sym.plots.campaign import figure_files
     from heli_sym.plots.reproduce import reproduce_figures
 
     check_writable(args.out, args.json)
     check_workers(args.workers, "--workers")
-    result = reproduce(space=args.space, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
+    out = Path(args.out)
+    _apart(args, [out / REPRODUCE_JSON], _figures(out, "reproduce_"))  # before the study: it may fly for hours
+    space = load_space(args.space, quick=args.quick)  # once: the pre-flight warning reads its gains
+    warn_space_gains(space)
+    result = reproduce(space=space, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
                        backend=args.backend, cache=not args.no_cache)
     if args.json != "-":
-        print(format_study(result), end="")
-    json_done = False
-    if args.out:
-        out = Path(args.out)
-        figs = reproduce_figures(result)
-        files = {out / f"{stem}.{fmt}": data for stem, fig in figs.items() for fmt, data in figure_files(fig).items()}
-        files[out / "reproduce.json"] = json_text(result).encode("utf-8")
-        json_done = json_with_outputs(result, args.json, files)
-        atomic_write_set(files)  # one set: a kill half-way left new figures beside the old ones and the old JSON
-        if args.json != "-":
-            print(f"wrote reproduce.json and {len(figs)} figures (PNG and SVG) to {out}/")
+        _say_lines(format_study(result), end="")  # it names the space file
+    figs = reproduce_figures(result)
+    files = {out / f"{stem}.{fmt}": data for stem, fig in figs.items() for fmt, data in figure_files(fig).items()}
+    files[out / REPRODUCE_JSON] = json_text(result).encode("utf-8")
+    json_done = json_with_outputs(result, args.json, files)
+    atomic_write_set(files)  # one set: a kill half-way left new figures beside the old ones and the old JSON
+    if args.json != "-":
+        _say(f"wrote {REPRODUCE_JSON} and {len(figs)} figures (PNG and SVG) to {out}/")
     if not json_done:
         _emit_json(result, args.json)
     return 0
 
 
 # -- montecarlo, sweep (heli_sym.campaign) ---------------------------------
-def _number_list(text: str) -> list[float]:
-    """``"1,2,4"`` or ``"start:stop:num"`` (inclusive, linear) as a list of floats."""
-    import numpy as np
-
-    from heli_sym.campaign.parameters import MAX_SWEEP_VALUES
-
-    try:
-        if ":" in text:
-            a, b, n = text.split(":")
-            if not 1 <= int(n) <= MAX_SWEEP_VALUES:  # bound before allocating (300000000 was a MemoryError)
-                raise argparse.ArgumentTypeError(f"start:stop:num needs num in [1, {MAX_SWEEP_VALUES}], got {n}")
-            start, stop = float(a), float(b)
-            if not (np.isfinite(start) and np.isfinite(stop) and np.isfinite(stop - start)):
-                raise argparse.ArgumentTypeError(f"start:stop:num needs finite start, stop and stop - start, got "
-                                                 f"{a.strip()!r} and {b.strip()!r}")
-            return [float(v) for v in np.linspace(start, stop, int(n))]
-        items = text.split(",")
-        if any(not v.strip() for v in items):  # '5,,10' silently swept 5 and 10
-            raise argparse.ArgumentTypeError(f"an empty value in {text!r}; write numbers like 1,2,4 or start:stop:num")
-        return [float(v) for v in items]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers like 1,2,4 or start:stop:num, got {text!r}") from None
-
-
 def _emit_campaign(result: Any, args: argparse.Namespace) -> None:
     if args.json != "-":
         from heli_sym.campaign import format_summary
 
-        print(format_summary(result))
+        _say_lines(format_summary(result))
     _emit_json(result.summary, args.json)  # (an OSError is main()'s one line, exit 1 for a full disk)
 
 
@@ -427,14 +427,22 @@ def _campaign_kwargs(args: argparse.Namespace) -> dict[str, Any]:
             "gains": args.gains, "disturbance": args.disturbance, "backend": args.backend}
 
 
+def _campaign_apart(args: argparse.Namespace, kind: str) -> None:
+    """Before the campaign: ``--json`` writable, none of the campaign's files (data, summary, figures), no input."""
+    from heli_sym.campaign.outputs import is_campaign_file
+
+    check_writable(json_file=args.json)
+    _apart(args, owned=(args.out, lambda name: is_campaign_file(kind, name)))
+
+
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """``heli-sym montecarlo``: exit 1 when a run diverged or failed, else 0."""
     from heli_sym.campaign import montecarlo
 
-    check_writable(json_file=args.json)
+    _campaign_apart(args, "montecarlo")
     res = montecarlo(**_campaign_kwargs(args))
     _emit_campaign(res, args)
-    _warn_failing_gains(args.gains, res.summary["controllers"])  # every run flew the one gain set
+    warn_failing_gains(args.gains, res.summary["controllers"])  # every run flew the one gain set
     return 1 if res.n_diverged or res.n_errors else 0
 
 
@@ -442,7 +450,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``heli-sym sweep``: divergence at grid points is a result (exit 0); exit 1 only for failed runs."""
     from heli_sym.campaign import sweep
 
-    check_writable(json_file=args.json)
+    _campaign_apart(args, "sweep")
     res = sweep(param=args.param, values=args.values, param2=args.param2, values2=args.values2,
                 **_campaign_kwargs(args))
     _emit_campaign(res, args)
@@ -461,8 +469,8 @@ def _common_campaign(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use an existing Dask scheduler (tcp://host:8786) instead of a local cluster")
-    p.add_argument("--out", type=_path, default="reports/campaign", help="output folder (default reports/campaign)")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
+    p.add_argument("--out", type=path_value, default="reports/campaign", help="output folder (default reports/campaign)")
+    p.add_argument("--json", type=path_value, default=None, metavar="PATH|-",
                    help="also write the summary JSON (- for stdout)")
 
 
@@ -475,7 +483,7 @@ def _common_sim(p: argparse.ArgumentParser, scenario_default: str) -> None:
     p.add_argument("--duration", type=float, default=None, help="override the scenario duration [s]")
     p.add_argument("--backend", default="auto", choices=["auto", "c", "casadi"],
                    help="auto compiles to C when a compiler is found (default)")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="write the metrics JSON (- for stdout)")
+    p.add_argument("--json", type=path_value, default=None, metavar="PATH|-", help="write the metrics JSON (- for stdout)")
     p.add_argument("--plot", action="store_true",
                    help="write the figures as <scenario>[_<controller>]_fig<N>_<kind>.png and .svg")
 
@@ -485,32 +493,6 @@ def _quiet(p: argparse.ArgumentParser) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     g.add_argument("--progress", action="store_true",
                    help="progress lines on stderr from the start (by default they start after a few seconds of work)")
-
-
-#: Options whose value is a list of numbers, which may start with a minus sign (``--values -5,-10``).
-_NUMBER_LIST_OPTIONS = ("--values", "--values2")
-_NUMBER_LIST = re.compile(r"^-[0-9.]")
-
-
-def _joined_number_lists(argv: list[str]) -> list[str]:
-    """``--values -5,-10`` as ``--values=-5,-10`` (argparse would take ``-5,-10`` for an option)."""
-    out: list[str] = []
-    i = 0
-    while i < len(argv):
-        if argv[i] in _NUMBER_LIST_OPTIONS and i + 1 < len(argv) and _NUMBER_LIST.match(argv[i + 1]):
-            out.append(f"{argv[i]}={argv[i + 1]}")
-            i += 2
-            continue
-        out.append(argv[i])
-        i += 1
-    return out
-
-
-def _path(text: str) -> str:
-    """An ``--out`` or ``--json`` argument: any path but an empty one (which would mean the current folder)."""
-    if not text.strip():
-        raise argparse.ArgumentTypeError("an empty path; name a file or folder")
-    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -524,15 +506,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     p = sub.add_parser("derive", help="derive eq. (2), (5)-(9), check the printed claims, write derivations/")
-    p.add_argument("--out", type=_path, default="derivations", help="output folder (default derivations)")
+    p.add_argument("--out", type=path_value, default="derivations", help="output folder (default derivations)")
     p.add_argument("--check", action="store_true", help="fail if the committed files are stale")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
+    p.add_argument("--json", type=path_value, default=None, metavar="PATH|-",
                    help="write {claims: [{id, status, ...}]} (paper statuses, as in the report; - for stdout)")
     _quiet(p)
     p.set_defaults(func=cmd_derive)
 
     p = sub.add_parser("docs", help="write docs/CONVENTIONS.md from heli_sym/data/conventions.toml")
-    p.add_argument("--out", type=_path, default="docs/CONVENTIONS.md", help="output file (default docs/CONVENTIONS.md)")
+    p.add_argument("--out", type=path_value, default="docs/CONVENTIONS.md", help="output file (default docs/CONVENTIONS.md)")
     p.add_argument("--check", action="store_true", help="fail if the committed file is stale")
     p.set_defaults(func=cmd_docs)
 
@@ -540,33 +522,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gains", default="default", help=GAINS_HELP)
     p.add_argument("--scenario", action="append", default=None, metavar="FILE",
                    help="also check this scenario's reference (finite, smooth) and first steps; repeatable")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
+    p.add_argument("--json", type=path_value, default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
     _quiet(p)
     p.set_defaults(func=cmd_verify)
 
     p = sub.add_parser("simulate", help="fly one controller on a scenario")
     _common_sim(p, "hover")
     p.add_argument("--controller", default="csmc", help=CONTROLLERS_HELP)
-    p.add_argument("--out", type=_path, default=None, help="folder for the .npz time series, metrics JSON and figures")
+    p.add_argument("--out", type=path_value, default=None, help="folder for the .npz time series, metrics JSON and figures")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("compare", help="all controllers on one scenario: Tables 1 and 2 beside the paper's")
     _common_sim(p, "maneuver")
     p.add_argument("--controller", default="all", help=f"{CONTROLLERS_HELP}, comma-separated, or all (default)")
-    p.add_argument("--out", type=_path, default="reports", help="folder for the figures (default reports)")
+    p.add_argument("--out", type=path_value, default="reports", help="folder for the figures (default reports)")
     _quiet(p)
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("discretization", help="FTDO discretisation study: accuracy orders, chattering, targets")
     p.add_argument("--quick", action="store_true", help="short runs (for tests and a first look)")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
-    p.add_argument("--out", type=_path, default="reports", help="folder for the figure (default reports)")
+    p.add_argument("--json", type=path_value, default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
+    p.add_argument("--out", type=path_value, default="reports", help="folder for the figure (default reports)")
     p.add_argument("--backend", default="auto", choices=("auto", "c", "casadi"), help="simulation backend")
     p.set_defaults(func=cmd_discretization)
 
     p = sub.add_parser("codegen", help="export controllers as standalone C99 (codegen/)")
     p.add_argument("--controller", default="csmc", help=f"{CONTROLLERS_HELP} or all (default csmc)")
-    p.add_argument("--out", type=_path, default="codegen", help="output folder (default codegen)")
+    p.add_argument("--out", type=path_value, default="codegen", help="output folder (default codegen)")
     p.add_argument("--check", action="store_true", help="fail if the committed export is stale")
     p.add_argument("--real", choices=("double", "float"), default="double",
                    help="floating-point type of the controller library (default double; float: single precision, "
@@ -574,7 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_codegen)
 
     p = sub.add_parser("report", help="the verification report (HTML + JSON + figures)")
-    p.add_argument("--out", type=_path, default="reports", help="output folder (default reports)")
+    p.add_argument("--out", type=path_value, default="reports", help="output folder (default reports)")
     p.add_argument("--seed", type=int, default=0, help="disturbance seed (default 0)")
     p.add_argument("--quick", action="store_true", help="short runs (for tests and a first look)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -584,7 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="measured speed of the generated code vs the VM and numpy")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
+    p.add_argument("--json", type=path_value, default=None, metavar="PATH|-",
                    help="also write every measured figure as JSON (- for stdout, then no table)")
     p.add_argument("--strict", action="store_true",
                    help="exit 1 when a speed target is missed (default: report MISS, exit 0)")
@@ -599,9 +581,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="robustness: a grid of one or two gains on Dask")
     _common_campaign(p)
     p.add_argument("--param", required=True, help="gain to sweep: section.field or section.field[i] (csmc.K_P[2])")
-    p.add_argument("--values", required=True, type=_number_list, help="1,2,4 or start:stop:num")
+    p.add_argument("--values", required=True, type=number_list, help="1,2,4 or start:stop:num")
     p.add_argument("--param2", default=None, help="second gain (2-D grid)")
-    p.add_argument("--values2", default=None, type=_number_list, help="values of --param2")
+    p.add_argument("--values2", default=None, type=number_list, help="values of --param2")
     p.add_argument("--runs", type=int, default=1, help="seeds per grid point (default 1)")
     p.set_defaults(func=cmd_sweep)
 
@@ -614,9 +596,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fly on an existing Dask scheduler (tcp://host:8786) instead of a LocalCluster")
     p.add_argument("--backend", default="auto", choices=["auto", "c", "casadi"], help="simulation backend")
     p.add_argument("--no-cache", action="store_true", help="fly everything again (the cache is not read or written)")
-    p.add_argument("--out", type=_path, default="reports/reproduce",
+    p.add_argument("--out", type=path_value, default="reports/reproduce",
                    help="folder for the JSON and figures (default reports/reproduce)")
-    p.add_argument("--json", type=_path, default=None, metavar="PATH|-",
+    p.add_argument("--json", type=path_value, default=None, metavar="PATH|-",
                    help="also write the result JSON (- for stdout)")
     p.set_defaults(func=cmd_reproduce)
     return parser
@@ -631,7 +613,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
-    args, extra = parser.parse_known_args(_joined_number_lists(argv))
+    args, extra = parser.parse_known_args(joined_number_lists(argv))
     if extra:  # named by the parser they were given to, whose --help lists its options
         sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         before = argv[:argv.index(args.command)] if args.command in argv else argv

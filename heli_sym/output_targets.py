@@ -3,7 +3,9 @@
 :func:`check_writable` refuses an output folder or a ``--json`` file that cannot be written
 before any work is done (one line, exit 2); :func:`json_apart` refuses a ``--json`` file
 that is also one of the files the command writes (the figure or the data would be silently
-replaced by the JSON, or the other way round), before anything is written.
+replaced by the JSON, or the other way round), and :func:`inputs_apart` an output that is one of
+the files the command reads (``verify --gains g.toml --json g.toml`` replaced the gain file), both
+before the work and before anything is written.
 """
 
 from __future__ import annotations
@@ -11,14 +13,19 @@ from __future__ import annotations
 import os
 import stat
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable, Tuple
 
 from heli_sym.errors import HeliSymError
 from heli_sym.fileio import folder_problem, write_user_target
 from heli_sym.jsontext import json_text
 from heli_sym.streams import own_stream
 
-__all__ = ["check_writable", "json_apart", "json_with_outputs", "refuse_foreign", "MARKER_BYTES"]
+__all__ = ["check_writable", "json_apart", "inputs_apart", "same_file", "json_with_outputs", "refuse_foreign",
+           "MARKER_BYTES", "Owned"]
+
+#: A folder and the rule of the names a command writes into it (``(out, campaign.outputs.is_campaign_file)``):
+#: for outputs whose names are known only after the work (a campaign's figures), their pattern before it.
+Owned = Tuple["str | os.PathLike[str]", Callable[[str], bool]]
 
 #: Bytes at the start of a file that :func:`refuse_foreign` looks for the generator's marker in.
 MARKER_BYTES = 4096
@@ -60,7 +67,36 @@ def check_writable(folder: str | None = None, json_file: str | None = None) -> N
             raise HeliSymError(f"cannot write {target}: {problem}")
 
 
-def json_apart(json_file: str | None, paths: Iterable[str | os.PathLike[str]]) -> None:
+def same_file(a: str | os.PathLike[str], b: str | os.PathLike[str]) -> bool:
+    """Whether ``a`` and ``b`` name one file: the same path once links are resolved, or the same inode.
+
+    Parameters
+    ----------
+    a, b : path-like
+
+    Returns
+    -------
+    bool
+        True for ``x/../f`` and ``f``, a link and its target, two hard links of one file.
+    """
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samestat(os.stat(a), os.stat(b))
+    except (OSError, ValueError):  # one is missing (a file yet to be made): not the other one
+        return False
+
+
+def _owned_by(path: str | os.PathLike[str], owned: Owned | None) -> str | None:
+    """``path``'s name when it is in ``owned``'s folder (links resolved) and its rule takes the name, else None."""
+    if owned is None:
+        return None
+    real = os.path.realpath(path)
+    name = os.path.basename(real)
+    return name if os.path.dirname(real) == os.path.realpath(owned[0]) and owned[1](name) else None
+
+
+def json_apart(json_file: str | None, paths: Iterable[str | os.PathLike[str]], owned: Owned | None = None) -> None:
     """Refuse a ``--json`` file that is one of ``paths``, the files the command is about to write.
 
     Parameters
@@ -69,6 +105,8 @@ def json_apart(json_file: str | None, paths: Iterable[str | os.PathLike[str]]) -
         The ``--json`` argument (``None`` or ``-``: nothing to compare).
     paths : iterable of path-like
         The command's other outputs.
+    owned : (folder, rule), optional
+        Outputs known by their pattern only (:data:`Owned`): a file of ``folder`` whose name ``rule`` takes.
 
     Raises
     ------
@@ -77,11 +115,45 @@ def json_apart(json_file: str | None, paths: Iterable[str | os.PathLike[str]]) -
     """
     if json_file in (None, "-"):
         return
-    target = os.path.realpath(json_file)
+    name = _owned_by(json_file, owned)
     for p in paths:
-        if os.path.realpath(p) == target:
-            raise HeliSymError(f"--json {json_file} is also an output of this command ({Path(p).name}); "
-                               "name another file for the JSON")
+        if same_file(p, json_file):
+            name = Path(p).name
+            break
+    if name is not None:
+        raise HeliSymError(f"--json {json_file} is also an output of this command ({name}); "
+                           "name another file for the JSON")
+
+
+def inputs_apart(inputs: Iterable[tuple[str, str | os.PathLike[str]]],
+                 outputs: Iterable[tuple[str, str | os.PathLike[str] | None]], owned: Owned | None = None) -> None:
+    """Refuse an output that is one of the files the command reads (it would be replaced by the output).
+
+    Parameters
+    ----------
+    inputs : iterable of (str, path-like)
+        What each input file is (``"the --gains file"``) and its path; a named gain set or a
+        built-in scenario is no file and is left out by the caller.
+    outputs : iterable of (str, path-like or None)
+        The option that names each output (``"--json"``, ``"--out"``) and its path (None, ``-``: none).
+    owned : (folder, rule), optional
+        Outputs known by their pattern only (:data:`Owned`), named by ``--out``.
+
+    Raises
+    ------
+    HeliSymError
+        Naming the output and the input (a usage error, before the work: nothing has been written).
+    """
+    outputs = [(label, p) for label, p in outputs if p not in (None, "-")]
+    for what, inp in inputs:
+        if not os.path.lexists(inp):  # not there: its reader says so, and nothing of the user's is replaced
+            continue
+        hit = next(((label, p) for label, p in outputs if same_file(p, inp)), None)
+        if hit is None and (name := _owned_by(inp, owned)) is not None:
+            hit = ("--out", os.path.join(owned[0], name))
+        if hit is not None:
+            raise HeliSymError(f"{hit[0]} {hit[1]} is {what}, an input of this command: it would be replaced; "
+                               "name another file for the output")
 
 
 def json_with_outputs(data: Any, target: str | None, files: dict[Path, bytes]) -> bool:

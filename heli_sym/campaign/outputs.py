@@ -24,9 +24,54 @@ from heli_sym.campaign.result import ROW_METRICS, CampaignResult
 from heli_sym.jsontext import json_text, jsonable
 from heli_sym.errors import write_error
 from heli_sym.fileio import atomic_write_set
-from heli_sym.plots.campaign import figure_files, montecarlo_figures, sweep_figures
+from heli_sym.plots.campaign import FIGURE_FORMATS, figure_files, montecarlo_figures, sweep_figures
 
-__all__ = ["csv_bytes", "parquet_bytes", "write_outputs", "swap_in", "finish"]
+__all__ = ["csv_bytes", "parquet_bytes", "write_outputs", "swap_in", "finish", "DATA_FILES", "SUMMARY_FILE",
+           "file_name", "is_campaign_file"]
+
+#: The data files of a campaign, ``<kind>_<name>`` each (the Parquet file only with a Parquet writer).
+DATA_FILES = ("runs.csv", "table.csv", "runs.parquet")
+#: The summary JSON of a campaign, ``<kind>_<name>``, the last file of its set.
+SUMMARY_FILE = "summary.json"
+
+
+def file_name(kind: str, part: str) -> str:
+    """The name of a campaign's file: ``<kind>_<part>`` (``montecarlo_runs.csv``).
+
+    Parameters
+    ----------
+    kind : {"montecarlo", "sweep"}
+    part : str
+        One of :data:`DATA_FILES`, :data:`SUMMARY_FILE`, or a figure's name after the kind.
+
+    Returns
+    -------
+    str
+    """
+    return f"{kind}_{part}"
+
+
+def is_campaign_file(kind: str, name: str) -> bool:
+    """Whether a campaign of ``kind`` may write a file of this name into its folder.
+
+    Its data files and summary (known before the campaign), and its figures: every figure of
+    :mod:`heli_sym.plots.campaign` is named ``<kind>_...`` and written in each of
+    :data:`~heli_sym.plots.campaign.FIGURE_FORMATS` (which figures, the swept gains and the
+    controllers decide).
+
+    Parameters
+    ----------
+    kind : {"montecarlo", "sweep"}
+    name : str
+        A file name (no folder).
+
+    Returns
+    -------
+    bool
+    """
+    if name in {file_name(kind, part) for part in (*DATA_FILES, SUMMARY_FILE)}:
+        return True
+    return name.startswith(file_name(kind, "")) and name.rsplit(".", 1)[-1] in FIGURE_FORMATS
 
 
 def csv_bytes(rows: list[dict[str, Any]]) -> bytes:
@@ -100,24 +145,22 @@ def write_outputs(result: CampaignResult, out: Path) -> list[Path]:
         A file cannot be written.
     """
     kind = result.kind
-    blobs: dict[str, bytes] = {
-        f"{kind}_runs.csv": csv_bytes(result.rows),
-        f"{kind}_table.csv": csv_bytes(result.table),
-    }
+    runs, table, parquet = (file_name(kind, part) for part in DATA_FILES)
+    blobs: dict[str, bytes] = {runs: csv_bytes(result.rows), table: csv_bytes(result.table)}
     pq = parquet_bytes(result.rows)
     if pq is not None:
-        blobs[f"{kind}_runs.parquet"] = pq
+        blobs[parquet] = pq
     if kind == "montecarlo":
         figs = montecarlo_figures(result.summary, result.rows, ROW_METRICS)
     else:
         figs = sweep_figures(result.summary, result.table, ROW_METRICS["rms_error"])
     for name, fig in figs.items():  # every figure as PNG and SVG (plots.campaign.FIGURE_FORMATS)
         for fmt, data in figure_files(fig).items():
-            blobs[f"{name}.{fmt}"] = data
-    names = [*blobs, f"{kind}_summary.json"]
+            blobs[f"{name}.{fmt}"] = data  # every name starts with '<kind>_' (is_campaign_file)
+    names = [*blobs, file_name(kind, SUMMARY_FILE)]
     result.summary["files"] = names
     result.summary["parquet"] = pq is not None
-    blobs[f"{kind}_summary.json"] = json_text(result.summary).encode()
+    blobs[names[-1]] = json_text(result.summary).encode()
     return swap_in(out, blobs, names)
 
 
@@ -125,7 +168,7 @@ def _previous_set(out: Path) -> set[str]:
     """Names of the campaign files in ``out`` (listed by its ``*_summary.json``, the summaries included)."""
     names: set[str] = set()
     for kind in ("montecarlo", "sweep"):
-        summary = out / f"{kind}_summary.json"
+        summary = out / file_name(kind, SUMMARY_FILE)
         if not summary.is_file():
             continue
         names.add(summary.name)
@@ -133,7 +176,7 @@ def _previous_set(out: Path) -> set[str]:
             listed = json.loads(summary.read_text(encoding="utf-8")).get("files", [])
         except (OSError, ValueError, AttributeError):
             continue
-        names |= {n for n in listed if isinstance(n, str) and n == Path(n).name and n.startswith(f"{kind}_")}
+        names |= {n for n in listed if isinstance(n, str) and n == Path(n).name and n.startswith(file_name(kind, ""))}
     return names
 
 

@@ -9,7 +9,7 @@ import os
 
 import pytest
 
-from heli_sym import campaign, cli, heap
+from heli_sym import campaign, cli, cli_inputs, heap
 from heli_sym.campaign import (
     CampaignResult, format_summary, montecarlo, parse_parameter, sweep, valid_parameters,
 )
@@ -336,7 +336,7 @@ def test_cli_sweep_values_syntax(campaign_cli, capsys):
         campaign_cli(["sweep", "--param", "csmc.K_psi", "--values", "a,b"])
     assert info.value.code == 2
     assert capsys.readouterr().err.count("\n") == 1
-    assert cli._number_list("1:3:3") == [1.0, 2.0, 3.0]
+    assert cli_inputs.number_list("1:3:3") == [1.0, 2.0, 3.0]
 
 
 def test_default_campaign_for_the_report_is_reproducible(scheduler):

@@ -11,6 +11,8 @@ import pytest
 PKG = Path(__file__).resolve().parents[2] / "heli_sym"
 LAYERS = ["core", "model", "control", "sim", "codegen", "verify", "plots", "campaign", "analysis", "report", "cli"]
 MAX_LINES = 700
+#: Top-level modules of the executable's layer beside cli.py: above every stage.
+CLI_MODULES = ("__main__", "entry", "cli_inputs")
 
 
 def _modules() -> dict[str, Path]:
@@ -28,8 +30,8 @@ MODULES = _modules()
 
 def _layer(mod: str) -> int:
     parts = mod.split(".")
-    if len(parts) == 1 or parts[1] in ("__main__", "entry"):
-        return LAYERS.index("cli") if mod in ("heli_sym.__main__", "heli_sym.entry") else 0
+    if len(parts) == 1 or parts[1] in CLI_MODULES:
+        return LAYERS.index("cli") if len(parts) == 2 else 0
     head = parts[1]
     return LAYERS.index(head) if head in LAYERS else 0
 
@@ -149,7 +151,7 @@ def test_architecture_doc_names_every_module_in_its_room():
             continue
         room = "core" if len(rel.parts) == 1 else rel.parts[0]
         name = "cli.py" if rel.as_posix() == "cli.py" else path.stem
-        if room == "core" and path.stem in ("cli", "entry"):  # the executable's layer, above every stage
+        if room == "core" and path.stem in ("cli", *CLI_MODULES):  # the executable's layer, above every stage
             room = "cli.py"
         if f"`{name}`" not in rooms.get(room, "") and not (name == "cli.py" and room in rooms):
             missing.append(f"{rel} (room {room})")

@@ -120,3 +120,77 @@ def test_derive_shows_its_stages_and_quiet_silences_them(capsys):
     claims._DERIVED.clear()
     assert cli.main(["derive", "--check", "--quiet"]) == 0
     assert "heli-sym derive: [" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [
+    ["verify", "--bogus\x1b[2J\tx"],
+    ["verify", "x" * 2000],
+    ["simulate", "--seed", "1\x1b" + "9" * 2000],
+    ["simulate", "--backend", "c\x1b" * 700],
+    ["sweep", "--param", "csmc.K_psi", "--values", "1,\x1b" * 400],
+    ["verify", "--json"],
+    ["bogus\t\x1b" * 300],
+])
+def test_usage_errors_are_one_escaped_line_of_bounded_length(argv, capsys):
+    """An unknown argument's ESC and TAB reached the terminal raw, and 2000 characters made a 2073-character line."""
+    from heli_sym.errors import LONGEST_LINE
+
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1 and err.startswith("heli-sym: error: ")
+    assert "\x1b" not in err and "\t" not in err and len(err) - 1 <= LONGEST_LINE
+    assert err.rstrip("\n").endswith("--help')")  # the advice is kept whole
+
+
+def test_stdout_lines_that_quote_a_path_escape_its_control_characters(tmp_path, capsys):
+    """'wrote 15 files to /tmp/cg<NL>nl<ESC>/csmc/' split the line and sent the ESC to the terminal."""
+    from heli_sym.params import default_gains, save_gains
+
+    odd = tmp_path / "a\tb\x1bc\nd"
+    odd.mkdir()
+    save_gains(default_gains(), odd / "g.toml")
+    assert cli.main(["docs", "--out", str(odd / "c.md")]) == 0
+    assert cli.main(["docs", "--check", "--out", str(odd / "c.md")]) == 0
+    assert cli.main(["codegen", "--out", str(odd)]) == 0
+    assert cli.main(["verify", "--quiet", "--gains", str(odd / "g.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\t" not in out
+    shown = str(odd).replace("\t", "\\t").replace("\x1b", "\\x1b").replace("\n", "\\n")
+    for line in (f"wrote {shown}/c.md", f"{shown}/c.md is up to date", f"to {shown}/csmc/"):
+        assert line in out, out
+    assert "b\\x1bc d/g.toml: " in out  # verify's table wraps its lines (a tab or newline is a space)
+
+
+SPACE = """
+[settings]
+duration = 0.3
+seeds = [0]
+[[assumption]]
+name = "lam"
+justification = "the surface gains"
+default = "{default}"
+[assumption.options]
+printed = {{}}
+zero = {{ gains = {{ surface = {{ Lambda1 = [0.0, 0.0, 0.0] }} }} }}
+also_zero = {{ gains = {{ surface = {{ Lambda1 = [0.0, 0.0, 0.0] }} }} }}
+"""
+
+
+@pytest.mark.parametrize("default", ["printed", "zero"])
+def test_reproduce_names_the_hypotheses_whose_gains_fail_in_one_line_before_flying(default, tmp_path, capsys,
+                                                                                   monkeypatch):
+    """A space option of Lambda1 = [0, 0, 0] flew without the pre-flight warning simulate and compare give."""
+    from heli_sym.analysis import reproduce
+
+    monkeypatch.setattr(reproduce, "reproduce", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
+    (tmp_path / "s.toml").write_text(SPACE.format(default=default))
+    assert cli.main(["reproduce", "--space", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")]) == 130
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and err[0].startswith("heli-sym: warning: the gains of ") and "hurwitz.position.x" in err[0]
+    named = "the default hypothesis" if default == "zero" else "lam = zero"
+    assert named in err[0] and "also_zero" not in err[0]  # the same gains are named once
+    assert "lam = printed" not in err[0]
+    (tmp_path / "s.toml").write_text(SPACE.format(default="printed").replace("0.0, 0.0, 0.0", "9.0, 9.0, 9.0"))
+    assert cli.main(["reproduce", "--space", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")]) == 130
+    assert "warning" not in capsys.readouterr().err

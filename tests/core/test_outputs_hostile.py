@@ -403,3 +403,111 @@ def test_an_error_line_whose_reader_left_keeps_its_exit_code(tmp_path):
     finally:
         os.close(write)
     assert proc.returncode == 2
+
+
+@pytest.mark.parametrize("argv,name", [
+    (["montecarlo", "--runs", "2", "--duration", "0.5", "--workers", "1"], "montecarlo_runs.csv"),
+    (["montecarlo", "--runs", "2", "--duration", "0.5", "--workers", "1"], "montecarlo_summary.json"),
+    (["montecarlo", "--runs", "2", "--duration", "0.5", "--workers", "1"], "montecarlo_rms_error_box.svg"),
+    (["sweep", "--param", "csmc.K_psi", "--values", "1,2", "--duration", "0.5", "--workers", "1"], "sweep_runs.csv"),
+    (["sweep", "--param", "csmc.K_psi", "--values", "1,2", "--duration", "0.5", "--workers", "1"],
+     "sweep_csmc_K_psi.png"),
+    (["reproduce", "--no-cache", "--workers", "1"], "reproduce.json"),
+    (["reproduce", "--no-cache", "--workers", "1"], "reproduce_ratios.svg"),
+    (["discretization", "--quick"], "discretization.png"),
+])
+def test_a_json_that_is_one_of_the_outputs_is_refused_before_the_work(argv, name, tmp_path, capsys, monkeypatch):
+    """montecarlo/sweep wrote their summary JSON over their own CSV, exit 0; reproduce and discretization
+    refused it only after the whole study (fault sweep 8)."""
+    from heli_sym import cli
+    from heli_sym.analysis import discretization, reproduce
+    from heli_sym.campaign import gain_sweep, monte_carlo
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work started")
+
+    for module, function in ((monte_carlo, "montecarlo"), (gain_sweep, "sweep"), (reproduce, "reproduce"),
+                             (discretization, "discretization_study")):
+        monkeypatch.setattr(module, function, no_work)
+    out = tmp_path / "D"
+    assert cli.main([*argv, "--out", str(out), "--json", str(out / name)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"is also an output of this command ({name})" in err
+    assert not out.exists()
+    # a JSON of another name beside them is no output of theirs
+    from heli_sym.campaign.outputs import is_campaign_file
+
+    assert not is_campaign_file("montecarlo", "montecarlo_mine.json") and not is_campaign_file("sweep", "x.png")
+
+
+def _gain_file(path: Path) -> Path:
+    from heli_sym.params import default_gains, save_gains
+
+    save_gains(default_gains(), path)
+    return path
+
+
+@pytest.mark.parametrize("how", ["same", "link", "hard link", "dot-dot"])
+def test_a_json_that_is_the_command_s_input_file_is_refused(how, tmp_path, capsys):
+    """'verify --gains g.toml --json g.toml' replaced the gain file with the result JSON, exit 0 (fault sweep 8)."""
+    from heli_sym import cli
+
+    gains = _gain_file(tmp_path / "g.toml")
+    kept = gains.read_bytes()
+    (tmp_path / "sub").mkdir()
+    target = {"same": gains, "dot-dot": tmp_path / "sub" / ".." / "g.toml"}.get(how, tmp_path / "j.json")
+    if how == "link":
+        target.symlink_to(gains)
+    elif how == "hard link":
+        os.link(gains, target)
+    assert cli.main(["verify", "--quiet", "--gains", str(gains), "--json", str(target)]) == 2
+    err = _one_line(subprocess.CompletedProcess([], 2, "", capsys.readouterr().err))
+    assert f"--json {target} is the --gains file, an input of this command" in err
+    assert gains.read_bytes() == kept
+
+
+@pytest.mark.parametrize("argv,name,option", [
+    (["verify", "--quiet", "--scenario", "{f}", "--json", "{f}"], "s.toml", "--scenario"),
+    (["simulate", "--duration", "0.05", "--gains", "{f}", "--out", "{d}"], "hover_csmc.json", "--gains"),
+    (["simulate", "--duration", "0.05", "--plot", "--gains", "{f}"], "hover_csmc_fig4_positions.png", "--gains"),
+    (["compare", "--quiet", "--duration", "0.05", "--gains", "{f}", "--json", "{f}"], "g.toml", "--gains"),
+    (["montecarlo", "--runs", "2", "--gains", "{f}", "--out", "{d}"], "montecarlo_table.csv", "--gains"),
+    (["reproduce", "--space", "{f}", "--json", "{f}"], "space.toml", "--space"),
+])
+def test_no_output_of_a_command_replaces_one_of_its_input_files(argv, name, option, tmp_path, capsys, monkeypatch):
+    """'reproduce --space s.toml --json s.toml' replaced the space file; an input inside --out, named as one of
+    the outputs, was replaced by it (fault sweep 8): refused before the work, the input left as it was."""
+    from heli_sym import cli
+
+    monkeypatch.chdir(tmp_path)  # simulate --plot alone writes reports/
+    d = tmp_path / ("reports" if "--out" not in argv else "D")
+    d.mkdir()
+    f = d / name
+    if option == "--scenario":
+        f.write_text('duration = 1.0\nreference = "hover"\n')
+    elif option == "--space":
+        f.write_text((Path(cli.__file__).parent / "data" / "reproduce.toml").read_text())
+    else:
+        _gain_file(f)
+    kept = f.read_bytes()
+    assert cli.main([a.format(f=f, d=d) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"is the {option} file, an input of this command" in err, err
+    assert f.read_bytes() == kept and sorted(p.name for p in d.iterdir()) == [name]
+
+
+def test_derive_check_writes_none_of_the_files_it_compares(tmp_path, capsys):
+    """'derive --check --json derivations/01_model.md' wrote the JSON over the page, then called it stale."""
+    from heli_sym import cli
+
+    d = tmp_path / "d"
+    assert cli.main(["derive", "--quiet", "--out", str(d)]) == 0
+    (d / "07_mine.md").write_text("# not generated\n")  # compared too ('not generated')
+    before = {p.name: p.read_bytes() for p in d.iterdir()}
+    for name in ("01_model.md", "README.md", "07_mine.md"):
+        assert cli.main(["derive", "--check", "--quiet", "--out", str(d), "--json", str(d / name)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "is a file --check compares" in err
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == before
+    assert cli.main(["derive", "--check", "--quiet", "--out", str(d), "--json", str(tmp_path / "j.json")]) == 1
+    assert (tmp_path / "j.json").is_file()  # elsewhere it is written (07_mine.md is not generated: exit 1)
