@@ -384,9 +384,12 @@ def family_check(
     for fg in known_families(n):
         F = fg.gains
         exact = all(abs(a - b) <= 1e-12 for a, b in zip(lam, F))
-        mus = [(lam[i] / F[i]) ** (n - i + 1) for i in range(n + 1)]
-        mu = float(np.exp(np.mean(np.log(mus))))
-        spread = max(abs(m / mu - 1.0) for m in mus)
+        # in logarithms: the powers over- or underflow for gains far from the family's (1e80, 5e-324)
+        log_mus = [(n - i + 1) * (math.log(lam[i]) - math.log(F[i])) for i in range(n + 1)]
+        log_mu = float(np.mean(log_mus))
+        mus = [_exp(x) for x in log_mus]
+        mu = _exp(log_mu)
+        spread = max(abs(_exp(x - log_mu) - 1.0) for x in log_mus)
         equiv = exact or spread <= rel_tol
         if exact:
             mu = 1.0
@@ -511,6 +514,15 @@ def supertwisting_check(
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _exp(x: float) -> float:
+    """``e^x``, ``inf`` beyond the float range (where :func:`math.exp` raises ``OverflowError``)."""
+    return math.exp(x) if x < _LOG_MAX else math.inf
+
+
+#: ``log`` of the largest float: :func:`math.exp` of more overflows.
+_LOG_MAX = math.log(np.finfo(float).max)
 
 
 def check_order(order: int) -> int:

@@ -257,6 +257,27 @@ def test_family_check_rescaled_family_word_for_word():
     assert c.data["families"][1]["mu_per_entry"] == pytest.approx([2.0] * 4, rel=1e-14)
 
 
+
+@pytest.mark.parametrize("lam", [(1e80, 1.0, 1.0, 1.0), (1e300, 3.0, 3.0, 4.0), (5e-324, 3.0, 3.0, 4.0),
+                                 (4.0, 1e-300, 3.0, 4.0), (4.0, 3.0, 3.0, 1e308)])
+def test_family_check_of_gains_far_from_every_family_is_computed_in_logs(lam):
+    """(lambda_0 / F_0)^4 overflowed at 1e80 (OverflowError), and underflowed to 0 at 1e-300 (ZeroDivisionError)."""
+    c = M.family_check(lam, 3, 10.0)
+    assert c.status == "warn" and c.detail.startswith("outside known families (per-entry mu disagree: levant2003: ")
+    F = M.LEVANT_2003.gains(3)
+    for i, got in enumerate(c.data["families"][0]["mu_per_entry"]):
+        try:
+            want = (lam[i] / F[i]) ** (4 - i)
+        except OverflowError:
+            want = math.inf
+        assert got == pytest.approx(want, rel=1e-12)
+    # a family rescaled by a mu whose powers leave the floats still matches it
+    F = M.LEVANT_2003.gains(1)
+    c = M.family_check((F[0] * 1e150, F[1] * 1e300), 1, 1.0)
+    assert c.status == "pass" and c.detail.startswith("equivalent to family levant2003 with mu = 1e+300")
+    assert c.data["mu"] == pytest.approx(1e300, rel=1e-12)
+
+
 def test_family_check_rescaled_below_one_warns_word_for_word():
     lam = [2.0 * 0.5 ** (1 / 3), 1.5 * 0.5 ** 0.5, 1.1 * 0.5]
     c = M.family_check(lam, 2, 3.0)
