@@ -107,9 +107,10 @@ from heli_sym.verify.ftdo_families import (LEVANT_2003, LEVANT_2005, LEVANT_2018
                                          family_check, known_families, levant_families, nonrecursive_to_recursive,
                                          positivity_check, recursive_to_nonrecursive, supertwisting_check,
                                          supertwisting_condition)
-from heli_sym.verify.ftdo_simulation import SimResult, default_tolerances, lipschitz_margin, simulate_error
+from heli_sym.verify.ftdo_simulation import (MAX_SIM_STEPS, SimResult, default_tolerances, lipschitz_margin,
+                                            simulate_error, simulation_fault)
 
-__all__ = ["GainFamily", "FamilyGains", "LEVANT_2003", "LEVANT_2005", "LEVANT_2018", "NONRECURSIVE_TABLE", "PRINTED_GAINS", "OBSERVER_ORDERS", "levant_families", "known_families", "recursive_to_nonrecursive", "nonrecursive_to_recursive", "family_check", "positivity_check", "supertwisting_condition", "supertwisting_check", "SimResult", "default_tolerances", "simulate_error", "lipschitz_margin", "ftdo_checks", "ftdo_static_checks",
+__all__ = ["GainFamily", "FamilyGains", "LEVANT_2003", "LEVANT_2005", "LEVANT_2018", "NONRECURSIVE_TABLE", "PRINTED_GAINS", "OBSERVER_ORDERS", "levant_families", "known_families", "recursive_to_nonrecursive", "nonrecursive_to_recursive", "family_check", "positivity_check", "supertwisting_condition", "supertwisting_check", "MAX_SIM_STEPS", "SimResult", "default_tolerances", "simulation_fault", "simulate_error", "lipschitz_margin", "ftdo_checks", "ftdo_static_checks",
            "observer_gains_text", "assumption_checks"]
 
 
@@ -140,7 +141,8 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = H) -
     Per observer ``d1``/``d2``/``d3``: ``positive``, ``family``,
     ``supertwisting`` (first-order ones) and ``convergence`` (simulated on the
     periodic bang-bang and the adversarial class with ``|d^(n)| = L``; pass
-    iff both converge; the detail states both convergence times).
+    iff both converge; the detail states both convergence times; ``warn``,
+    not simulated, when the runs would take more than :data:`MAX_SIM_STEPS` steps of ``h``).
 
     Parameters
     ----------
@@ -172,6 +174,10 @@ def ftdo_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float = H) -
         if pos.status == "fail":
             out.append(Check(cid, title, "fail", "not simulated: gains or L not finite and > 0",
                              {"assumption": _ASSUMPTION_NOTE[name]}))
+            continue
+        fault = simulation_fault(order, h)  # both classes fly the same length
+        if fault is not None:
+            out.append(Check(cid, title, "warn", f"not simulated: {fault}", {"assumption": _ASSUMPTION_NOTE[name]}))
             continue
         runs = {m: simulate_error(order, lam, L, h=h, disturbance=m) for m in ("worst", "adversarial")}
         ok = all(r.converged for r in runs.values())
@@ -281,7 +287,10 @@ def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float 
     *not* converge although the printed assumption holds (the finding), and
     ``pass`` if it converges anyway (finding not reproduced -- the detail says
     so).  ``ftdo.<obs>.assumption.as_needed`` is ``pass`` when it converges.
-    The measured signal bounds are in ``data``.
+    The measured signal bounds are in ``data``.  A run :func:`simulation_fault`
+    refuses (two periods of a slow sine, a large ``lambda_n``: more than
+    :data:`MAX_SIM_STEPS` steps; a sine too fast for ``h``, a tiny one) is not
+    flown: its check is ``warn``, the detail saying what the run would need.
 
     Parameters
     ----------
@@ -315,8 +324,9 @@ def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float 
             continue
         w = 1.0 / (2.0 * float(lam[-1]))
         w_needed = 1.0
-        printed = simulate_error(order, lam, L, h=h, disturbance="sine", sine_omega=w, lipschitz_factor=1.0 / w)
-        needed = simulate_error(order, lam, L, h=h, disturbance="sine", sine_omega=w_needed, lipschitz_factor=1.0)
+        note = _ASSUMPTION_NOTE[name]
+        kp = f"max|d^({order})|"
+        kq = f"max|d^({order + 1})|"
 
         # analytic bounds of a sine: max|d^(j)| = A w^j with A = factor L / w^n
         def bounds(factor: float, om: float) -> dict[str, float]:
@@ -327,30 +337,41 @@ def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float 
                 f"max|d^({order + 1})|": A * om ** (order + 1),
             }
 
-        bp, bn = bounds(1.0 / w, w), bounds(1.0, w_needed)
-        note = _ASSUMPTION_NOTE[name]
-        kp = f"max|d^({order})|"
-        kq = f"max|d^({order + 1})|"
-        top_ratio = printed.tail_max_errors[-1] / printed.tolerances[-1]
-        if printed.converged:
-            det = (f"finding NOT reproduced: with {kq} = {bp[kq]:.3g} <= L = {L:g} (as printed) and "
-                   f"{kp} = {bp[kp]:.3g} the observer still converged (t = {printed.t_conv:.3f} s)")
+        cid, title = f"ftdo.{name}.assumption.as_printed", f"FTDO {name} under Assumption 1 as printed"
+        fault = simulation_fault(order, h, "sine", sine_omega=w)
+        if fault is not None:
+            out.append(Check(cid, title, "warn",
+                             f"not simulated: {fault} (the printed assumption's sine, w = 1/(2 lambda_{order}), "
+                             "two periods)", {"assumption": note, "sine_omega": w}))
         else:
-            det = (f"{kq} = {bp[kq]:.3g} <= L = {L:g} satisfies the printed assumption, but {kp} = "
-                   f"{bp[kp]:.3g} > lambda_{order} L = {float(lam[-1]) * L:.3g}: not converged within "
-                   f"T = {printed.T:.3g} s (estimate of d^({order - 1}): tail error "
-                   f"{printed.tail_max_errors[-1]:.3g} = {top_ratio:.3g} x its tolerance)")
-        out.append(Check(f"ftdo.{name}.assumption.as_printed",
-                         f"FTDO {name} under Assumption 1 as printed",
-                         "pass" if printed.converged else "fail", det,
-                         {"assumption": note, "sine_omega": w, "signal_bounds": bp, "run": printed.to_dict()}))
+            printed = simulate_error(order, lam, L, h=h, disturbance="sine", sine_omega=w, lipschitz_factor=1.0 / w)
+            bp = bounds(1.0 / w, w)
+            if printed.converged:
+                det = (f"finding NOT reproduced: with {kq} = {bp[kq]:.3g} <= L = {L:g} (as printed) and "
+                       f"{kp} = {bp[kp]:.3g} the observer still converged (t = {printed.t_conv:.3f} s)")
+            else:
+                tol = printed.tolerances[-1]
+                ratio = (f" = {printed.tail_max_errors[-1] / tol:.3g} x its tolerance" if tol > 0 else
+                         ", its tolerance L h^(1/(n+1)) underflowing to 0")
+                det = (f"{kq} = {bp[kq]:.3g} <= L = {L:g} satisfies the printed assumption, but {kp} = "
+                       f"{bp[kp]:.3g} > lambda_{order} L = {float(lam[-1]) * L:.3g}: not converged within "
+                       f"T = {printed.T:.3g} s (estimate of d^({order - 1}): tail error "
+                       f"{printed.tail_max_errors[-1]:.3g}{ratio})")
+            out.append(Check(cid, title, "pass" if printed.converged else "fail", det,
+                             {"assumption": note, "sine_omega": w, "signal_bounds": bp, "run": printed.to_dict()}))
+        cid, title = f"ftdo.{name}.assumption.as_needed", f"FTDO {name} under the corrected assumption"
+        fault = simulation_fault(order, h, "sine", sine_omega=w_needed)
+        if fault is not None:
+            out.append(Check(cid, title, "warn", f"not simulated: {fault} (the corrected assumption's sine, "
+                             "w = 1 rad/s, two periods)", {"assumption": note, "sine_omega": w_needed}))
+            continue
+        needed = simulate_error(order, lam, L, h=h, disturbance="sine", sine_omega=w_needed, lipschitz_factor=1.0)
+        bn = bounds(1.0, w_needed)
         if needed.converged:
             det = (f"{kp} = {bn[kp]:.3g} <= L = {L:g} (needed form): converged in {needed.t_conv:.3f} s")
         else:
             det = f"{kp} = {bn[kp]:.3g} <= L = {L:g} (needed form): not converged within T = {needed.T:.3g} s"
-        out.append(Check(f"ftdo.{name}.assumption.as_needed",
-                         f"FTDO {name} under the corrected assumption",
-                         "pass" if needed.converged else "fail", det,
+        out.append(Check(cid, title, "pass" if needed.converged else "fail", det,
                          {"assumption": note, "sine_omega": w_needed, "signal_bounds": bn, "run": needed.to_dict()}))
     return out
 

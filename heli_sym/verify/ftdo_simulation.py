@@ -16,7 +16,13 @@ from heli_sym.errors import ParameterError
 
 from heli_sym.verify.ftdo_families import as_gains, check_order
 
-__all__ = ["SimResult", "default_tolerances", "simulate_error", "lipschitz_margin"]
+__all__ = ["MAX_SIM_STEPS", "SimResult", "default_tolerances", "simulation_fault", "simulate_error", "lipschitz_margin"]
+
+#: Most explicit-Euler steps one simulation of the error dynamics takes (conventions, "Observer simulations"):
+#: 1000 s at h = 1 ms, 32 MB of error history for the third-order observer, about 5 s.  The checks' default runs
+#: take 20 000 to 100 500 steps; Assumption 1's sine ``w = 1/(2 lambda_n)`` flies two periods, ``8 pi lambda_n``
+#: s, so a sign gain ``lambda_n = 1000`` asked for 25 million steps (111 s, 1.9 GB) and 1e6 for 749 GiB.
+MAX_SIM_STEPS = 1_000_000
 
 
 # --------------------------------------------------------------------------- simulation
@@ -116,6 +122,58 @@ def default_tolerances(order: int, L: float, h: float, tol_scale: float = 1.0) -
     """
     n = check_order(order)
     return tuple(float(tol_scale) * float(L) * float(h) ** ((n + 1 - i) / (n + 1)) for i in range(n + 1))
+
+
+def _run_length(disturbance: str, T: float | None, hold: float | None, switch_period: float,
+                sine_omega: float) -> tuple[float, float]:
+    """``(T, hold)`` of a run of :func:`simulate_error` (its docstring gives the defaults)."""
+    if disturbance == "sine":
+        per = 2.0 * math.pi / sine_omega
+        hold_v = per if hold is None else float(hold)
+        return (max(20.0, 2.0 * per) if T is None else float(T)), hold_v
+    hold_v = max(5.0, 2.0 * switch_period) if hold is None else float(hold)
+    return (max(20.0, hold_v + 10.0) if T is None else float(T)), hold_v
+
+
+def simulation_fault(order: int, h: float, disturbance: str = "worst", *, T: float | None = None,
+                     hold: float | None = None, switch_period: float = 1.0, sine_omega: float = 1.0) -> str | None:
+    """Why :func:`simulate_error` would not fly this run, or None: what it would need, in one phrase.
+
+    A run of more than :data:`MAX_SIM_STEPS` steps of ``h`` (its error history alone
+    ``8 (order + 1)`` bytes a step), or a ``"sine"`` whose ``sine_omega`` is not finite and > 0
+    or not below the step's Nyquist frequency ``pi / h`` (the samples of ``h`` cannot carry it).
+
+    Parameters
+    ----------
+    order : int
+        Differentiator order ``n`` (>= 1).
+    h : float
+        Euler step [s] (finite, > 0).
+    disturbance, T, hold, switch_period, sine_omega
+        As for :func:`simulate_error`.
+
+    Returns
+    -------
+    str or None
+        E.g. ``"T = 2.51e+04 s at h = 0.001 s is 2.51e+07 steps and 804 MB of error history, more than
+        the 1e+06 steps a simulation may take"``.
+    """
+    n = check_order(order)
+    h = float(h)
+    omega = float(sine_omega)
+    if disturbance == "sine":
+        if not (math.isfinite(omega) and omega > 0):
+            return f"w = {omega:g} rad/s is not finite and > 0"
+        if omega * h >= math.pi:
+            return (f"w = {omega:.3g} rad/s is not below the Nyquist frequency pi/h = {math.pi / h:.4g} rad/s "
+                    f"of the step h = {h:g} s: its samples cannot carry the sine")
+    T_v, _ = _run_length(disturbance, T, hold, float(switch_period), omega)
+    steps = T_v / h
+    if not steps <= MAX_SIM_STEPS:
+        mb = (steps + 1) * (n + 1) * 8 / 1e6
+        return (f"T = {T_v:.3g} s at h = {h:g} s is {steps:.3g} steps and {mb:.3g} MB of error history, more than "
+                f"the {MAX_SIM_STEPS:g} steps a simulation may take")
+    return None
 
 
 def simulate_error(
@@ -224,7 +282,8 @@ def simulate_error(
     ------
     ParameterError
         Bad ``order``, wrong number of gains, tolerances or ``d_init`` values, ``L`` or ``h`` not finite
-        and > 0, or an unknown ``disturbance``.
+        and > 0, an unknown ``disturbance``, or a run :func:`simulation_fault` refuses (more than
+        :data:`MAX_SIM_STEPS` steps, a sine the step cannot sample).
     """
     n = check_order(order)
     lam = as_gains(lambdas, allow_nonpositive=True)
@@ -241,13 +300,10 @@ def simulate_error(
     factor = float(lipschitz_factor)
     Tsw = float(switch_period)
     omega = float(sine_omega)
-    if disturbance == "sine":
-        per = 2.0 * math.pi / omega
-        hold_v = per if hold is None else float(hold)
-        T_v = max(20.0, 2.0 * per) if T is None else float(T)
-    else:
-        hold_v = max(5.0, 2.0 * Tsw) if hold is None else float(hold)
-        T_v = max(20.0, hold_v + 10.0) if T is None else float(T)
+    fault = simulation_fault(n, h, disturbance, T=T, hold=hold, switch_period=Tsw, sine_omega=omega)
+    if fault is not None:
+        raise ParameterError(f"not simulated: {fault}")
+    T_v, hold_v = _run_length(disturbance, T, hold, Tsw, omega)
     N = int(round(T_v / h))
     tol = tuple(float(x) for x in tolerances) if tolerances is not None else default_tolerances(n, L, h, tol_scale)
     if len(tol) != n + 1:

@@ -226,6 +226,50 @@ def test_simulation_rejects_bad_arguments():
         F.simulate_error(1, (1.0, 2.0), 1.0, disturbance="nope")
 
 
+
+def test_a_run_beyond_the_step_limit_is_refused_before_anything_is_allocated():
+    """lambda_3 = 1e6 made the as-printed sine 8 pi 1e6 s long: np.empty of 749 GiB (a traceback)."""
+    limit_T = F.MAX_SIM_STEPS * 1e-3
+    assert F.simulation_fault(3, 1e-3, T=limit_T) is None
+    assert F.simulation_fault(3, 1e-3) is None and F.simulation_fault(1, 1e-3, "sine", sine_omega=1 / 8) is None
+    msg = F.simulation_fault(3, 1e-3, "sine", sine_omega=5e-7)
+    assert msg == ("T = 2.51e+07 s at h = 0.001 s is 2.51e+10 steps and 8.04e+05 MB of error history, more than the "
+                   "1e+06 steps a simulation may take")
+    with pytest.raises(ParameterError, match=r"^not simulated: T = 2\.51e\+07 s at h = 0\.001 s is 2\.51e\+10 steps"):
+        F.simulate_error(3, (1.0, 1.0, 1.0, 1e6), 10.0, disturbance="sine", sine_omega=5e-7, lipschitz_factor=2e6)
+    with pytest.raises(ParameterError, match=r"more than the 1e\+06 steps"):
+        F.simulate_error(1, (4.0, 4.0), 10.0, T=limit_T + 1.0)
+    assert F.simulation_fault(1, 1e-3, T=math.inf) is not None and F.simulation_fault(1, 1e-3, T=math.nan) is not None
+    # a sine the step cannot sample, or no frequency at all
+    assert F.simulation_fault(1, 1e-3, "sine", sine_omega=math.pi / 1e-3).startswith(
+        "w = 3.14e+03 rad/s is not below the Nyquist frequency pi/h = 3142 rad/s of the step h = 0.001 s")
+    assert F.simulation_fault(1, 1e-3, "sine", sine_omega=0.0) == "w = 0 rad/s is not finite and > 0"
+    with pytest.raises(ParameterError, match=r"^not simulated: w = 5e\+299 rad/s is not below the Nyquist"):
+        F.simulate_error(3, (1.0, 1.0, 1.0, 1e-300), 10.0, disturbance="sine", sine_omega=5e299)
+
+
+def test_the_conventions_state_the_simulation_limit():
+    from heli_sym.conventions import CONVENTIONS
+
+    text = next(t for _, topic, t in CONVENTIONS if topic == "Observer simulations")
+    assert f"at most {F.MAX_SIM_STEPS:g} explicit-Euler steps" in text
+    assert f"lambda_n above {F.MAX_SIM_STEPS * 1e-3 / (8 * math.pi):.1f}" in text  # two periods of w = 1/(2 lambda_n)
+    assert "`MAX_SIM_STEPS`" in text and "pi/h" in text
+
+
+def test_extreme_gains_are_verdicts_not_tracebacks():
+    """lambda = 1e80 / 1e300 overflowed, L = 5e-324 divided by a zero tolerance, lambda_n = 1e6 needed 749 GiB."""
+    from heli_sym.params import FTDOGains
+
+    g = FTDOGains(lambda1=(1e80, 1.0, 1.0, 1e6), lambda2=(1e300, 1.0), lambda3=(5e-324, 1.0), L3=5e-324).to_dict()
+    static = F.ftdo_static_checks(g)  # what simulate checks before a flight
+    assert [c.status for c in static if c.id.endswith(".family")] == ["warn", "warn", "warn"]
+    checks = _by_id(F.ftdo_checks(g) + F.assumption_checks(g))
+    assert checks["ftdo.d1.assumption.as_printed"].status == "warn"
+    assert checks["ftdo.d1.assumption.as_printed"].detail.startswith("not simulated: T = 2.51e+07 s")
+    assert {c.status for c in checks.values()} <= {"pass", "warn", "fail"}
+
+
 # --------------------------------------------------------------------------- bundles
 
 

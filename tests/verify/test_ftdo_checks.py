@@ -8,6 +8,7 @@ are tested in test_conditions_ftdo.py).  Used by the mutation run of ``ftdo.py``
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 
 import pytest
@@ -21,14 +22,14 @@ GOOD = {"lambda1": (4.0, 3.0, 3.0, 5.0), "L1": 10.0, "lambda2": (4.0, 4.0), "L2"
 
 @pytest.fixture
 def sim(monkeypatch):
-    rec = SimpleNamespace(calls=[], converge=lambda kw: True)
+    rec = SimpleNamespace(calls=[], converge=lambda kw: True, tol=lambda order: tuple(0.5 * (i + 1) for i in range(order + 1)))
 
     def fake(order, lam, L, h=1e-3, disturbance="worst", sine_omega=None, lipschitz_factor=1.0):
         kw = {"order": order, "lam": tuple(lam), "L": L, "h": h, "disturbance": disturbance,
               "sine_omega": sine_omega, "lipschitz_factor": lipschitz_factor}
         rec.calls.append(kw)
         ok = rec.converge(kw)
-        tol = tuple(0.5 * (i + 1) for i in range(order + 1))
+        tol = rec.tol(order)
         return SimpleNamespace(converged=ok, t_conv=0.25 * order if ok else None, T=12.5, tolerances=tol,
                                tail_max_errors=tuple(3.0 * t for t in tol), to_dict=lambda: {"kw": kw})
     monkeypatch.setattr(F, "simulate_error", fake)
@@ -166,3 +167,42 @@ def test_observer_gains_text_names_the_gain_file_fields():
     assert F.observer_gains_text("ftdo.d3.supertwisting", GOOD) == "ftdo.lambda3 = [3, 2.5], ftdo.L3 = 8"
     for other in ("csmc.alpha1", "ftdo.d4.positive", "ftdo.d1", "hurwitz.position.x"):
         assert F.observer_gains_text(other, GOOD) == ""
+
+
+def test_runs_beyond_the_step_limit_or_the_nyquist_frequency_are_warnings_not_flown(sim):
+    """lambda_3 = 1000 flew 25 million steps (111 s, 1.9 GB) and 1e6 asked for 749 GiB; 1e-300 overflowed."""
+    huge = {**GOOD, "lambda1": (1.0, 1.0, 1.0, 1e6), "lambda2": (4.0, 1000.0), "lambda3": (3.0, 1e-300)}
+    cs = {c.id: c for c in F.assumption_checks(huge)}
+    flown = [(k["order"], k["sine_omega"]) for k in sim.calls]
+    assert flown == [(3, 1.0), (1, 1.0), (1, 1.0)]  # only the corrected assumption's w = 1 rad/s
+    p = cs["ftdo.d1.assumption.as_printed"]
+    assert (p.title, p.status) == ("FTDO d1 under Assumption 1 as printed", "warn")
+    assert p.detail == ("not simulated: T = 2.51e+07 s at h = 0.001 s is 2.51e+10 steps and 8.04e+05 MB of error "
+                        "history, more than the 1e+06 steps a simulation may take (the printed assumption's sine, "
+                        "w = 1/(2 lambda_3), two periods)")
+    assert p.data == {"assumption": F._ASSUMPTION_NOTE["d1"], "sine_omega": 5e-7}
+    assert cs["ftdo.d2.assumption.as_printed"].status == "warn"  # 8 pi 1000 s: 2.5e7 steps
+    q = cs["ftdo.d3.assumption.as_printed"]
+    assert q.status == "warn" and q.detail.startswith(
+        "not simulated: w = 5e+299 rad/s is not below the Nyquist frequency pi/h = 3142 rad/s of the step h = 0.001 s")
+    assert all(cs[f"ftdo.d{i}.assumption.as_needed"].status == "pass" for i in (1, 2, 3))
+    # the limit itself: 8 pi lambda_n s at h fit in MAX_SIM_STEPS steps
+    limit = F.MAX_SIM_STEPS * 1e-3 / (8 * math.pi)
+    sim.calls.clear()
+    ok = {c.id: c for c in F.assumption_checks({**GOOD, "lambda1": (4.0, 3.0, 3.0, 0.999 * limit)})}
+    assert ok["ftdo.d1.assumption.as_printed"].status == "pass" and len(sim.calls) == 6  # flown
+    # a step too fine for the convergence runs' 20 s: the same warning, nothing flown
+    sim.calls.clear()
+    c = {c.id: c for c in F.ftdo_checks(GOOD, h=1e-5)}["ftdo.d2.convergence"]
+    assert (c.status, c.detail) == ("warn", "not simulated: T = 20 s at h = 1e-05 s is 2e+06 steps and 32 MB of "
+                                    "error history, more than the 1e+06 steps a simulation may take")
+    assert sim.calls == []
+
+
+def test_a_tolerance_that_underflows_to_zero_is_named_not_divided_by(sim):
+    """L = 5e-324 made the band L h^(1/(n+1)) 0: a ZeroDivisionError in the as-printed detail."""
+    sim.converge = lambda kw: False
+    sim.tol = lambda order: (0.0,) * (order + 1)
+    p = {c.id: c for c in F.assumption_checks({**GOOD, "L2": 5e-324})}["ftdo.d2.assumption.as_printed"]
+    assert p.status == "fail" and p.detail.endswith(
+        "(estimate of d^(0): tail error 0, its tolerance L h^(1/(n+1)) underflowing to 0)")
