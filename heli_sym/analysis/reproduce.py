@@ -10,8 +10,11 @@ Distance
     input columns) = 24 cells.  The reproduced value of a cell is the mean over
     the seeds of the RMS; the distance of a hypothesis is the mean over the 24
     cells of ``|log10(reproduced / printed)|`` (0: every cell exact; 0.301: every
-    cell off by a factor 2).  A cell whose flight diverged for any seed counts
-    :data:`DIVERGED_PENALTY` (a factor 1000).
+    cell off by a factor 2), each at most :data:`DIVERGED_PENALTY` (a factor 1000).
+    A cell whose flight diverged for any seed counts :data:`DIVERGED_PENALTY`, and so
+    does a reproduced value of exactly 0 (a signal the flights never excite, e.g. with
+    no disturbance): infinitely far in log terms, it is as far as a diverged cell, in
+    the distance and in the conclusions alike.
 
 Search
     Full factorial when the space has at most ``settings.max_factorial``
@@ -117,12 +120,13 @@ def cells_distance(cells: list[dict[str, Any]]) -> tuple[float, dict[str, float]
     Returns
     -------
     distance : float
-        Mean ``|log10 ratio|`` (:data:`DIVERGED_PENALTY` for a diverged cell).
+        Mean ``|log10 ratio|``, each at most :data:`DIVERGED_PENALTY` (a diverged cell's, and a zero
+        reproduced value's).
     columns : dict
         The same mean per column.
     """
     def err(c: dict[str, Any]) -> float:
-        return DIVERGED_PENALTY if c["ratio"] is None else min(abs(math.log10(c["ratio"])), DIVERGED_PENALTY)
+        return min(_err(c), DIVERGED_PENALTY)
 
     cols: dict[str, list[float]] = {}
     for c in cells:
@@ -257,7 +261,8 @@ def _cell_name(c: Mapping[str, Any]) -> str:
 
 
 def _err(c: Mapping[str, Any]) -> float:
-    return DIVERGED_PENALTY if c["ratio"] is None else abs(math.log10(c["ratio"]))
+    """``|log10 ratio|`` of a cell; :data:`DIVERGED_PENALTY` for a diverged one and for a reproduced 0 (no logarithm)."""
+    return DIVERGED_PENALTY if c["ratio"] is None or c["ratio"] <= 0 else abs(math.log10(c["ratio"]))
 
 
 def _conclusions(study: _Study, hoods: dict[str, dict[str, dict[str, dict[str, Any]]]]) -> dict[str, Any]:

@@ -4,7 +4,7 @@
   the default and the best marked;
 * :func:`ratio_heatmap`: per cell log10(reproduced / printed) for the default and
   the best hypothesis (rows: controllers, columns: the 8 columns of Tables 1-2;
-  grey: diverged);
+  grey: diverged; a reproduced 0 at the scale's end, written 0);
 * :func:`reproduce_figures`: both, by file stem.
 
 Built on the Agg canvas (no pyplot); PNG bytes via :func:`heli_sym.plots.campaign.figure_png`.
@@ -102,9 +102,10 @@ def ratio_heatmap(result: Mapping[str, Any]) -> Any:
         cols = list(dict.fromkeys(c["column"] for c in cells))
         grid = np.full((len(ctrls), len(cols)), np.nan)
         for c in cells:
-            if c["ratio"] is not None:
-                grid[ctrls.index(c["controller"]), cols.index(c["column"])] = math.log10(c["ratio"])
-        masked = np.ma.masked_invalid(grid)
+            if c["ratio"] is not None:  # a reproduced 0 is -inf: drawn at the scale's end, written 0
+                grid[ctrls.index(c["controller"]), cols.index(c["column"])] = (
+                    math.log10(c["ratio"]) if c["ratio"] > 0 else -math.inf)
+        masked = np.ma.masked_invalid(np.clip(grid, -2, 2))  # grey: diverged (NaN)
         im = ax.imshow(masked, cmap="RdBu_r", vmin=-2, vmax=2, aspect="auto")
         ax.set_facecolor("0.7")
         for i in range(len(ctrls)):

@@ -474,3 +474,41 @@ def test_a_scenario_file_named_in_a_space_is_found_beside_the_space(tmp_path, mo
     assert load_space(d / "space.toml").scenario.name == "beside"
     (d / "space.toml").write_text((d / "space.toml").read_text().replace('"s.toml"', f'"{d / "s.toml"}"'))
     assert load_space(d / "space.toml").scenario.name == "beside"  # an absolute path is itself
+
+
+def test_a_reproduced_zero_counts_as_far_as_a_diverged_cell():
+    """A cell whose RMS is exactly 0 (no disturbance: no y or psi error) was math.log10(0): a ValueError."""
+    from types import SimpleNamespace
+
+    def cell(column, reproduced):
+        return {"table": "table1", "controller": "csmc", "column": column, "printed": 0.5,
+                "reproduced": reproduced, "ratio": None if reproduced is None else reproduced / 0.5}
+
+    zero, diverged, exact = cell("y", 0.0), cell("psi", None), cell("x", 0.5)
+    d, cols = rp.cells_distance([zero, diverged, exact])
+    assert cols == {"table1.y": rp.DIVERGED_PENALTY, "table1.psi": rp.DIVERGED_PENALTY, "table1.x": 0.0}
+    assert d == pytest.approx(2 * rp.DIVERGED_PENALTY / 3)
+    a = {"assumptions": {"dist": "off"}, "cells": [zero, exact]}
+    b = {"assumptions": {"dist": "on"}, "cells": [cell("y", 0.5), cell("x", 0.0)]}
+    concl = rp._conclusions(SimpleNamespace(order=[a, b]), {"best": {"dist": {"off": a, "on": b}}})
+    assert concl["unreproduced"] == []  # each cell is exact under one option
+    (contra,) = concl["contradictions"]
+    assert {o: [c["cell"] for c in g] for o, g in contra["options"].items()} == {
+        "on": ["table1 csmc y"], "off": ["table1 csmc x"]}
+
+
+@pytest.mark.needs_cc
+def test_a_study_whose_cells_are_zero_ends_with_its_results_and_figures(tmp_path, monkeypatch, capsys):
+    """No disturbance: the y, psi and lat cells' RMS is exactly 0; reproduce ended in 'math domain error'."""
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: tmp_path / "cache")
+    space = tmp_path / "space.toml"
+    space.write_text('[settings]\nscenario = "maneuver"\nduration = 1.0\nseeds = [0]\n[[assumption]]\nname = "dist"\n'
+                     'justification = "no disturbance"\ndefault = "off"\n[assumption.options]\n'
+                     'off = { disturbance = { kind = "none" } }\n')
+    out = tmp_path / "out"
+    assert main(["reproduce", "--space", str(space), "--workers", "1", "--out", str(out)]) == 0
+    res = json.loads((out / "reproduce.json").read_text())
+    zeros = [c for c in res["default"]["cells"] if c["reproduced"] == 0.0]
+    assert zeros and all(c["ratio"] == 0.0 for c in zeros)
+    assert res["default"]["columns"]["table1.y"] == rp.DIVERGED_PENALTY
+    assert (out / "reproduce_ratios.png").exists() and "Traceback" not in capsys.readouterr().err
