@@ -83,7 +83,7 @@ import numpy as np
 
 from heli_sym._validate import workers as check_workers
 from heli_sym.analysis.reproduce_flights import Flights
-from heli_sym.analysis.reproduce_space import BIN_S, Space, flight_plan, load_space
+from heli_sym.analysis.reproduce_space import Space, flight_plan, load_space, window_bin
 from heli_sym.conventions import PAPER_CONTROLLERS, PAPER_TABLE1, PAPER_TABLE2
 from heli_sym.errors import ConfigError
 from heli_sym.wording import counted
@@ -173,7 +173,7 @@ class _Study:
         return [self.done[self._key(h)] for h in hyps]
 
     def _cells(self, plan: Mapping[str, Any], keys: Mapping[tuple[str, int], str]) -> list[dict[str, Any]]:
-        i0 = int(round(plan["settle_s"] / BIN_S))
+        i0 = window_bin(plan["settle_s"])  # the rule the space's settle_s was validated by
         out = []
         for c in PAPER_CONTROLLERS:
             recs = [self.flights.record(keys[(c, s)]) for s in self.space.seeds]

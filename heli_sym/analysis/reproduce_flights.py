@@ -23,7 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from heli_sym import __version__, disk_cache, jit
-from heli_sym.analysis.reproduce_space import BIN_S, Space
+from heli_sym.analysis.reproduce_space import Space, bin_index
 from heli_sym.conventions import PAPER_CONTROLLERS
 from heli_sym.errors import ClusterLostError, SimulationError, one_line
 from heli_sym.progress import Ticker, note
@@ -67,7 +67,7 @@ def fly(spec: Mapping[str, Any]) -> dict[str, Any]:
     except SimulationError as exc:
         return {"status": "diverged", "message": str(exc)}
     sig = np.column_stack([r.x[:, 0:3] - r.P_r, r.x[:, 8] - r.psi_r, r.u])
-    idx = np.floor(r.t / BIN_S + 1e-9).astype(int)
+    idx = bin_index(r.t)
     nb = int(idx[-1]) + 1
     sums = np.stack([np.bincount(idx, weights=sig[:, j] ** 2, minlength=nb) for j in range(sig.shape[1])], axis=1)
     return {"status": "ok", "sums": sums.tolist(), "counts": np.bincount(idx, minlength=nb).tolist()}

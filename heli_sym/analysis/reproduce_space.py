@@ -13,7 +13,8 @@ effects of an option (all optional):
 * ``disturbance = {...}`` -- merged over the scenario's disturbance table
   (``gust`` merged key by key);
 * ``settle_s`` -- the RMS is taken over ``t >= settle_s`` only (a multiple of
-  :data:`BIN_S`, shorter than the run).
+  :data:`BIN_S` whose window holds samples of the run: :func:`window_bin` below
+  :func:`flight_bins`).
 
 A hypothesis is one option per assumption; :func:`flight_plan` merges their
 effects into what a flight needs.  Every value is validated when the space is
@@ -35,9 +36,11 @@ from os import PathLike
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from heli_sym._validate import check_keys, integer, label, number
 from heli_sym.campaign.arguments import MAX_FLIGHT_S
-from heli_sym.conventions import PAPER_CONTROLLERS
+from heli_sym.conventions import H, PAPER_CONTROLLERS
 from heli_sym.fileio import load_user_toml
 from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.params import gains_from_dict
@@ -49,11 +52,64 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["BIN_S", "EFFECT_KEYS", "MAX_SEEDS", "MAX_FACTORIAL", "MAX_ASSUMPTIONS", "MAX_OPTIONS", "Assumption", "Space", "load_space", "space_from_dict", "flight_plan",
+__all__ = ["BIN_S", "bin_index", "flight_bins", "window_bin", "EFFECT_KEYS", "MAX_SEEDS", "MAX_FACTORIAL", "MAX_ASSUMPTIONS", "MAX_OPTIONS", "Assumption", "Space", "load_space", "space_from_dict", "flight_plan",
            "merge_effects"]
 
 #: Width (s) of the bins in which a flight's squared signals are summed; settle times are multiples of it.
 BIN_S = 0.5
+
+
+def bin_index(t: Any) -> Any:
+    """The :data:`BIN_S` bin of each sample time ``t`` [s] (what a flight's squared signals are summed in).
+
+    Parameters
+    ----------
+    t : float or array
+        Sample times ``k h``.
+
+    Returns
+    -------
+    int or array of int
+        ``floor(t / BIN_S)``, a sample on a bin's edge in the later bin despite its rounding.
+    """
+    return np.floor(np.asarray(t) / BIN_S + 1e-9).astype(int)
+
+
+def flight_bins(scenario: Scenario) -> int:
+    """How many :data:`BIN_S` bins a flight of ``scenario`` fills: its samples ``t = k h``, ``k < n_steps``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    int
+        One more than the bin (:func:`bin_index`) of the last sample; a 2 s flight fills 4, and so does one of
+        2.0004 s (its 2000 samples end at 1.999 s).
+    """
+    return int(bin_index((scenario.n_steps - 1) * H)) + 1
+
+
+def window_bin(settle_s: float) -> int:
+    """The first bin of the evaluation window ``t >= settle_s`` (a multiple of :data:`BIN_S`).
+
+    The study's cells sum the bins from it on; a space's ``settle_s`` is valid only when it is below
+    :func:`flight_bins` (the window holds samples), so validation and evaluation use this one rule.
+
+    Parameters
+    ----------
+    settle_s : float
+        Start of the window [s].
+
+    Returns
+    -------
+    int
+        ``round(settle_s / BIN_S)``.
+    """
+    return int(round(settle_s / BIN_S))
+
+
 #: Keys an option's effects may have.
 EFFECT_KEYS = ("gains", "initial", "disturbance", "settle_s")
 #: Sizes a space may have at most (a study flies every hypothesis it tries for every seed and controller):
@@ -316,9 +372,10 @@ def _effects(v: Any, where: str, scenario: Scenario) -> dict[str, Any]:
             raise ConfigError(f"{where}: {exc}") from None
     if "settle_s" in v:
         s = number(v["settle_s"], f"{where}.settle_s", minimum=0.0)
-        if s >= scenario.duration or abs(s / BIN_S - round(s / BIN_S)) > 1e-9:
-            raise ConfigError(f"{where}.settle_s: must be a multiple of {BIN_S:g} s below the run's "
-                              f"{scenario.duration:g} s, got {s:g}")
+        last = (flight_bins(scenario) - 1) * BIN_S  # the latest window that still holds samples starts here
+        if abs(s / BIN_S - round(s / BIN_S)) > 1e-9 or window_bin(s) >= flight_bins(scenario):
+            raise ConfigError(f"{where}.settle_s: must be a multiple of {BIN_S:g} s whose window holds samples of "
+                              f"the run's {scenario.flown_duration:g} s (at most {last:g} s), got {s:.12g}")
         v["settle_s"] = s
     return v
 

@@ -316,6 +316,14 @@ BAD = {
                            "assumption 'a'.options.x.gains: unknown table [nosuch]"),
     "settle too long": ('[settings]\nduration = 2.0\n[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
                         '[assumption.options]\nx = { settle_s = 5.0 }\n', "settle_s"),
+    # the window starts at round(settle_s / 0.5 s): 3.9999999998 bins rounded to 4, the end of a 2 s run's samples
+    "settle rounded past the samples": ('[settings]\nduration = 2.0\n[[assumption]]\nname="a"\njustification="j"\n'
+                                        'default="x"\n[assumption.options]\nx = { settle_s = 1.9999999999 }\n',
+                                        "options.x.settle_s: must be a multiple of 0.5 s whose window holds samples of "
+                                        "the run's 2 s (at most 1.5 s), got 1.9999999999"),
+    "settle below a duration that flies no later sample": (
+        '[settings]\nduration = 2.0004\n[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+        '[assumption.options]\nx = { settle_s = 2.0 }\n', "(at most 1.5 s), got 2"),  # 2000 samples, the last at 1.999 s
     "bad delta": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
                   '[assumption.options]\nx = { disturbance = { delta_scale = -1 } }\n', "delta_scale"),
     "no assumptions": ("[settings]\nseeds = [0]\n", "at least one [[assumption]]"),
@@ -474,6 +482,20 @@ def test_a_scenario_file_named_in_a_space_is_found_beside_the_space(tmp_path, mo
     assert load_space(d / "space.toml").scenario.name == "beside"
     (d / "space.toml").write_text((d / "space.toml").read_text().replace('"s.toml"', f'"{d / "s.toml"}"'))
     assert load_space(d / "space.toml").scenario.name == "beside"  # an absolute path is itself
+
+
+def test_the_settle_rule_is_the_flights_bins():
+    """A space's settle_s is valid where its window holds samples of the flight: the bins fly() sums in."""
+    from heli_sym.analysis.reproduce_space import BIN_S, bin_index, flight_bins, window_bin
+    from heli_sym.conventions import H
+
+    for duration in (0.5, 1.999, 2.0, 2.0004, 2.0006, 60.0):
+        sc = load_scenario("maneuver").with_duration(duration)
+        t = np.arange(sc.n_steps) * H  # a flight's sample times (SimulationResult.t)
+        counts = np.bincount(bin_index(t))
+        assert len(counts) == flight_bins(sc) and counts.min() >= 1, duration
+    assert flight_bins(load_scenario("maneuver").with_duration(2.0006)) == 5  # its sample at t = 2 s opens a bin
+    assert [window_bin(s) for s in (0.0, 0.5, 1.9999999999, 2.0)] == [0, 1, 4, 4] and BIN_S == 0.5
 
 
 def test_a_reproduced_zero_counts_as_far_as_a_diverged_cell():
