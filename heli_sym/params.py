@@ -34,7 +34,7 @@ from heli_sym.fileio import load_user_toml
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
 __all__ = ["FTDO_DISCRETIZATIONS", "HelicopterParams", "SurfaceGains", "FTDOGains", "CSMCGains", "SMCGains", "ENDOGains", "MPCGains",
-           "GainSet", "CORRECTIONS", "NAMED_SETS", "MAX_MPC_INTERVALS", "MAX_B_ENTRY", "MAX_B_CONDITION", "HELICOPTER_RANGES", "mpc_rules",
+           "GainSet", "CORRECTIONS", "NAMED_SETS", "MAX_MPC_INTERVALS", "MAX_SURFACE_COEFFICIENT", "MAX_B_ENTRY", "MAX_B_CONDITION", "HELICOPTER_RANGES", "mpc_rules",
            "paper_printed", "default_gains", "gains_from_dict", "load_gains", "dump_gains", "save_gains"]
 
 Vec2 = tuple[float, float]
@@ -246,6 +246,11 @@ class SurfaceGains(_Validated):
         Diagonals of Lambda_1..3 (x, y, z); paper: 27, 9, 1 on every axis.
     lambda4 : float
         Yaw surface coefficient of eq. (33); paper: 1.
+
+    Notes
+    -----
+    Each coefficient is at most :data:`MAX_SURFACE_COEFFICIENT` in magnitude; any sign, 0 included, is
+    ``heli-sym verify``'s to judge (:func:`heli_sym.verify.surface.surface_checks`).
     """
 
     _section = "surface"
@@ -254,6 +259,22 @@ class SurfaceGains(_Validated):
     Lambda2: Vec3 = (9.0, 9.0, 9.0)
     Lambda3: Vec3 = (1.0, 1.0, 1.0)
     lambda4: float = 1.0
+
+    def _check(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            for i, v in (enumerate(value) if isinstance(value, tuple) else [(None, value)]):
+                if abs(v) > MAX_SURFACE_COEFFICIENT:
+                    where = f"surface.{f.name}" + ("" if i is None else f"[{i}]")
+                    raise ParameterError(f"{where}: magnitude at most {MAX_SURFACE_COEFFICIENT:g}, got {v:g} (the "
+                                         f"paper's coefficients are 27, 9 and 1; the checks of the surface cannot "
+                                         f"judge larger ones)")
+
+
+#: Largest magnitude of a sliding-surface coefficient (conventions, "Sliding-surface coefficients"), as of a swept
+#: gain: eq. (47)'s check of a surface with Lambda_1 = 1e300 ended in numpy's "Eigenvalues did not converge".
+#: The other gains are not bounded: their checks judge any finite value (K_psi = 1e308 fails the first steps).
+MAX_SURFACE_COEFFICIENT = 1e100
 
 
 @dataclass(frozen=True)

@@ -289,7 +289,7 @@ def assumption_checks(gains: Mapping[str, Any] | Any | None = None, *, h: float 
     so).  ``ftdo.<obs>.assumption.as_needed`` is ``pass`` when it converges.
     The measured signal bounds are in ``data``.  A run :func:`simulation_fault`
     refuses (two periods of a slow sine, a large ``lambda_n``: more than
-    :data:`MAX_SIM_STEPS` steps; a sine too fast for ``h``, a tiny one) is not
+    :data:`MAX_SIM_STEPS` steps; a sine too fast for ``h``, a tiny ``lambda_n``) is not
     flown: its check is ``warn``, the detail saying what the run would need.
 
     Parameters

@@ -15,6 +15,7 @@ from heli_sym.params import (
     CORRECTIONS,
     MAX_B_CONDITION,
     MAX_B_ENTRY,
+    MAX_SURFACE_COEFFICIENT,
     GainSet,
     HelicopterParams,
     default_gains,
@@ -197,3 +198,19 @@ def test_a_tiny_mpc_step_is_named_with_a_short_count():
         dataclasses.replace(load_gains("default").mpc, dt=1e-300)
     msg = str(err.value)
     assert "1.5e+300 intervals, more than the 200 allowed" in msg and len(msg) < 160, msg
+
+
+@pytest.mark.parametrize("field,value,where", [("Lambda1", [27.0, 27.0, 1e300], "Lambda1[2]"),
+                                               ("Lambda3", [-1e101, 9.0, 9.0], "Lambda3[0]"), ("lambda4", 1e300, "lambda4")])
+def test_surface_coefficients_beyond_their_bound_are_one_line_naming_the_entry(field, value, where):
+    """Lambda_1 = 1e300 made verify's eq. (47) check end in numpy's 'Eigenvalues did not converge' (a traceback)."""
+    with pytest.raises(ParameterError) as err:
+        gains_from_dict({"surface": {field: value}})
+    msg = str(err.value)
+    assert msg.startswith(f"surface.{where}: magnitude at most 1e+100, got ") and "\n" not in msg
+    # the bound itself, any sign and 0 stay verify's to judge; other gains are not bounded
+    edge = gains_from_dict({"surface": {"Lambda1": [MAX_SURFACE_COEFFICIENT, 0.0, -MAX_SURFACE_COEFFICIENT]}})
+    assert edge.surface.Lambda1 == (1e100, 0.0, -1e100)
+    assert gains_from_dict({"csmc": {"K_psi": 1e308}, "ftdo": {"lambda1": [1e300, 3, 3, 4]}}).csmc.K_psi == 1e308
+    text = next(t for _, topic, t in conventions.CONVENTIONS if topic == "Sliding-surface coefficients")
+    assert f"at most {MAX_SURFACE_COEFFICIENT:g} in magnitude" in text and "`MAX_SURFACE_COEFFICIENT`" in text
