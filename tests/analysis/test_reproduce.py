@@ -316,6 +316,14 @@ BAD = {
                            "assumption 'a'.options.x.gains: unknown table [nosuch]"),
     "settle too long": ('[settings]\nduration = 2.0\n[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
                         '[assumption.options]\nx = { settle_s = 5.0 }\n', "settle_s"),
+    # the window starts at round(settle_s / 0.5 s): 3.9999999998 bins rounded to 4, the end of a 2 s run's samples
+    "settle rounded past the samples": ('[settings]\nduration = 2.0\n[[assumption]]\nname="a"\njustification="j"\n'
+                                        'default="x"\n[assumption.options]\nx = { settle_s = 1.9999999999 }\n',
+                                        "options.x.settle_s: must be a multiple of 0.5 s whose window holds samples of "
+                                        "the run's 2 s (at most 1.5 s), got 1.9999999999"),
+    "settle below a duration that flies no later sample": (
+        '[settings]\nduration = 2.0004\n[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
+        '[assumption.options]\nx = { settle_s = 2.0 }\n', "(at most 1.5 s), got 2"),  # 2000 samples, the last at 1.999 s
     "bad delta": ('[[assumption]]\nname="a"\njustification="j"\ndefault="x"\n'
                   '[assumption.options]\nx = { disturbance = { delta_scale = -1 } }\n', "delta_scale"),
     "no assumptions": ("[settings]\nseeds = [0]\n", "at least one [[assumption]]"),
@@ -474,3 +482,55 @@ def test_a_scenario_file_named_in_a_space_is_found_beside_the_space(tmp_path, mo
     assert load_space(d / "space.toml").scenario.name == "beside"
     (d / "space.toml").write_text((d / "space.toml").read_text().replace('"s.toml"', f'"{d / "s.toml"}"'))
     assert load_space(d / "space.toml").scenario.name == "beside"  # an absolute path is itself
+
+
+def test_the_settle_rule_is_the_flights_bins():
+    """A space's settle_s is valid where its window holds samples of the flight: the bins fly() sums in."""
+    from heli_sym.analysis.reproduce_space import BIN_S, bin_index, flight_bins, window_bin
+    from heli_sym.conventions import H
+
+    for duration in (0.5, 1.999, 2.0, 2.0004, 2.0006, 60.0):
+        sc = load_scenario("maneuver").with_duration(duration)
+        t = np.arange(sc.n_steps) * H  # a flight's sample times (SimulationResult.t)
+        counts = np.bincount(bin_index(t))
+        assert len(counts) == flight_bins(sc) and counts.min() >= 1, duration
+    assert flight_bins(load_scenario("maneuver").with_duration(2.0006)) == 5  # its sample at t = 2 s opens a bin
+    assert [window_bin(s) for s in (0.0, 0.5, 1.9999999999, 2.0)] == [0, 1, 4, 4] and BIN_S == 0.5
+
+
+def test_a_reproduced_zero_counts_as_far_as_a_diverged_cell():
+    """A cell whose RMS is exactly 0 (no disturbance: no y or psi error) was math.log10(0): a ValueError."""
+    from types import SimpleNamespace
+
+    def cell(column, reproduced):
+        return {"table": "table1", "controller": "csmc", "column": column, "printed": 0.5,
+                "reproduced": reproduced, "ratio": None if reproduced is None else reproduced / 0.5}
+
+    zero, diverged, exact = cell("y", 0.0), cell("psi", None), cell("x", 0.5)
+    d, cols = rp.cells_distance([zero, diverged, exact])
+    assert cols == {"table1.y": rp.DIVERGED_PENALTY, "table1.psi": rp.DIVERGED_PENALTY, "table1.x": 0.0}
+    assert d == pytest.approx(2 * rp.DIVERGED_PENALTY / 3)
+    a = {"assumptions": {"dist": "off"}, "cells": [zero, exact]}
+    b = {"assumptions": {"dist": "on"}, "cells": [cell("y", 0.5), cell("x", 0.0)]}
+    concl = rp._conclusions(SimpleNamespace(order=[a, b]), {"best": {"dist": {"off": a, "on": b}}})
+    assert concl["unreproduced"] == []  # each cell is exact under one option
+    (contra,) = concl["contradictions"]
+    assert {o: [c["cell"] for c in g] for o, g in contra["options"].items()} == {
+        "on": ["table1 csmc y"], "off": ["table1 csmc x"]}
+
+
+@pytest.mark.needs_cc
+def test_a_study_whose_cells_are_zero_ends_with_its_results_and_figures(tmp_path, monkeypatch, capsys):
+    """No disturbance: the y, psi and lat cells' RMS is exactly 0; reproduce ended in 'math domain error'."""
+    monkeypatch.setattr(rf, "flight_cache_dir", lambda: tmp_path / "cache")
+    space = tmp_path / "space.toml"
+    space.write_text('[settings]\nscenario = "maneuver"\nduration = 1.0\nseeds = [0]\n[[assumption]]\nname = "dist"\n'
+                     'justification = "no disturbance"\ndefault = "off"\n[assumption.options]\n'
+                     'off = { disturbance = { kind = "none" } }\n')
+    out = tmp_path / "out"
+    assert main(["reproduce", "--space", str(space), "--workers", "1", "--out", str(out)]) == 0
+    res = json.loads((out / "reproduce.json").read_text())
+    zeros = [c for c in res["default"]["cells"] if c["reproduced"] == 0.0]
+    assert zeros and all(c["ratio"] == 0.0 for c in zeros)
+    assert res["default"]["columns"]["table1.y"] == rp.DIVERGED_PENALTY
+    assert (out / "reproduce_ratios.png").exists() and "Traceback" not in capsys.readouterr().err
