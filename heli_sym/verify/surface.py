@@ -393,7 +393,9 @@ def hurwitz_check(system: ErrorSystem, values: Sequence[float], *, check_id: str
     Check
         ``pass`` iff the Routh conditions hold *and* every eigenvalue of the
         numeric ``A`` has negative real part; ``fail`` if not Hurwitz, and
-        also ``fail`` (detail starting "BUG") if Routh and the eigenvalues
+        ``fail`` too when Routh holds but a root is marginal (within
+        :data:`MARGINAL_RTOL` of the axis, relative to the largest root), and
+        ``fail`` (detail starting "BUG") if Routh and the eigenvalues otherwise
         disagree.  ``data``: ``polynomial`` (symbolic), ``polynomial_numeric``,
         ``conditions`` (symbolic first-column entries > 0, str),
         ``conditions_cleared`` (same with known-positive denominators
@@ -443,6 +445,11 @@ def hurwitz_check(system: ErrorSystem, values: Sequence[float], *, check_id: str
     }
     root_txt = ", ".join(_fmt_root(z) for z in roots)
     col = ", ".join(_fmt(x) for x in first_col)
+    if routh_ok and marginal:  # exact: Hurwitz; a root as good as on the axis converges in no useful time
+        detail = (f"{poly_txt}: Routh column {col} all > 0, but a root lies within {MARGINAL_RTOL:g} x "
+                  f"{scale:.3g} of the imaginary axis (max Re = {max_re:.3g}): marginal, not a usable surface; "
+                  f"roots {root_txt}")
+        return Check(cid, ttl, "fail", detail, data)
     if routh_ok != eig_ok:
         detail = (f"BUG: Routh says {'Hurwitz' if routh_ok else 'not Hurwitz'} but the eigenvalues of A say "
                   f"{'Hurwitz' if eig_ok else 'not Hurwitz'} (max Re = {max_re:.3g}) for {poly_txt}")

@@ -477,3 +477,11 @@ def test_preflight_failures_name_the_check_and_for_an_observer_its_gains():
 def test_condition_checks_rejects_what_is_not_a_gain_set():
     with pytest.raises(TypeError, match=r"^expected GainSet, got dict$"):
         condition_checks({"csmc": {}})
+
+
+def test_a_root_as_good_as_on_the_axis_is_a_marginal_surface_not_a_bug():
+    """Lambda_1 = 1e-300: Hurwitz in exact arithmetic, its root ~ -4e-302; the detail said 'BUG: Routh says ...'."""
+    c = SF.hurwitz_check(SF.position_error_system("x"), [1e-300, 27.0, 9.0])
+    assert c.status == "fail" and not c.detail.startswith("BUG") and "marginal" in c.detail, c.detail
+    assert c.data["routh_hurwitz"] is True and c.data["eig_hurwitz"] is False
+    assert SF.hurwitz_check(SF.position_error_system("x"), [27.0, 27.0, 9.0]).status == "pass"
