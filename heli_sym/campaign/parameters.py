@@ -18,7 +18,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from heli_sym.errors import ConfigError
-from heli_sym.params import GainSet
+from heli_sym.params import MAX_SURFACE_COEFFICIENT, GainSet
 
 __all__ = ["MAX_SWEEP_MAGNITUDE", "SWEEP_SECTIONS", "GainParameter", "valid_parameters", "parse_parameter", "sweep_values",
            "MAX_SWEEP_VALUES"]
@@ -26,8 +26,9 @@ __all__ = ["MAX_SWEEP_MAGNITUDE", "SWEEP_SECTIONS", "GainParameter", "valid_para
 #: Most values of one swept gain (a campaign has at most ``MAX_TASKS`` runs anyway).
 MAX_SWEEP_VALUES = 100_000
 #: Largest magnitude of a swept value: a gain beyond it is no design, and an axis near the float limit
-#: cannot be drawn (matplotlib's ticks overflow: a traceback after the flights, fault sweep 7a).
-MAX_SWEEP_MAGNITUDE = 1e100
+#: cannot be drawn (matplotlib's ticks overflow: a traceback after the flights, fault sweep 7a).  The
+#: validator's bound of a surface coefficient, so that a swept coefficient is one the validator accepts.
+MAX_SWEEP_MAGNITUDE = MAX_SURFACE_COEFFICIENT
 
 #: Sections a sweep may vary (``helicopter`` changes the compiled model: one build per value).
 SWEEP_SECTIONS = ("surface", "ftdo", "csmc", "smc", "endo", "helicopter")
