@@ -208,7 +208,8 @@ def _report_json(json_file: Path) -> dict[str, Any] | None:
         data = json.loads(json_file.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    ours = isinstance(data, dict) and str(data.get("schema", "")).startswith(SCHEMA.split("/")[0] + "/")
+    ours = isinstance(data, dict) and (data.get("about") == REPORT_MARKER  # the marker, or an earlier report's schema
+                                       or str(data.get("schema", "")).startswith(SCHEMA.split("/")[0] + "/"))
     return data if ours else None
 
 
