@@ -6,7 +6,7 @@
   disturbance, through :func:`heli_sym.sim.loop.simulate` with
   ``backend="c"`` and ``backend="casadi"`` (after a warm-up, so neither
   includes compiling or building), and the plain numpy for-loop of
-  ``heli_sym.analysis.numpy_loop`` (timed on a short run and scaled to 60 s,
+  ``heli_sym.analysis.numpy_loop`` (the best of as many short runs as the C backend's, scaled to 60 s,
   after checking that it agrees with the CasADi simulation); also the
   compiled chunk alone ("C kernel": no per-chunk Python work);
 * **one controller step**: the compiled ``csmc_step`` against the VM, as a
@@ -185,13 +185,16 @@ def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
     agree_T = 0.2 if quick else 0.5
     out["numpy_agreement"] = {"duration_s": agree_T, **nl.agreement(duration=agree_T)}
     T = 1.0 if quick else 2.0
-    c0 = time.process_time()
-    res = nl.closed_loop("maneuver", duration=T)
-    cpu = time.process_time() - c0
+    walls, cpus = [], []
+    for _ in range(repeats):  # best of as many runs as the C backend had: a noisy machine favours neither side
+        c0 = time.process_time()
+        walls.append(nl.closed_loop("maneuver", duration=T)["wall_s"])
+        cpus.append(time.process_time() - c0)
     out["numpy_measured_duration_s"] = T
-    out["numpy_measured_s"] = res["wall_s"]
-    out["numpy_s"] = res["wall_s"] * duration / T
-    out["numpy_cpu_s"] = cpu * duration / T
+    out["numpy_measured_s"] = min(walls)
+    out["numpy_runs_s"] = walls
+    out["numpy_s"] = min(walls) * duration / T
+    out["numpy_cpu_s"] = min(cpus) * duration / T
     return out
 
 
@@ -572,7 +575,7 @@ def format_report(res: dict[str, Any]) -> str:
     c_s = cl.get("c_s")
     rows = [("C backend", c_s), ("CasADi VM", cl.get("casadi_s"))]
     if "numpy_s" in cl:
-        rows.append((f"numpy loop (measured {_fmt(cl['numpy_measured_s'], ' s')} on "
+        rows.append((f"numpy loop (best {_fmt(cl['numpy_measured_s'], ' s')} on "
                      f"{cl['numpy_measured_duration_s']:g} s, scaled)", cl["numpy_s"]))
     for label, v in rows:
         ratio = ""
