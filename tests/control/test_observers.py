@@ -313,7 +313,7 @@ def test_implicit_step_tiny_band_values():
 
 
 def test_implicit_residual_values():
-    n, h = 3, 0.05
+    h = 0.05
     z, zn, f, d, s = ca.SX.sym("z", 4), ca.SX.sym("zn", 4), ca.SX.sym("f"), ca.SX.sym("d"), ca.SX.sym("s")
     res, viol = implicit_residual([z[i] for i in range(4)], f, d, list(LAM3), L3, h, [zn[i] for i in range(4)], s)
     fn = ca.Function("r", [z, f, d, zn, s], [ca.vertcat(*res), viol])
@@ -329,7 +329,7 @@ def test_implicit_residual_values():
 
 
 def test_implicit_step_solves_its_residual():
-    n, h = 3, 0.01
+    h = 0.01
     z, f, d = ca.SX.sym("z", 4), ca.SX.sym("f"), ca.SX.sym("d")
     zs = [z[i] for i in range(4)]
     zn, _, s = implicit_step(zs, f, d, list(LAM3), L3, h)

@@ -511,8 +511,6 @@ def test_backends_agree_on_a_1s_hover(tmp_path, capsys, controller):
     ["simulate", "--duration", "0.1", "--json", "{tmp}"],
 ])
 def test_an_output_that_cannot_be_written_is_refused_before_the_work(tmp_path, capsys, monkeypatch, argv):
-    import time
-
     blocker = tmp_path / "afile"
     blocker.write_text("x")
     started = []
@@ -520,7 +518,6 @@ def test_an_output_that_cannot_be_written_is_refused_before_the_work(tmp_path, c
     monkeypatch.setattr("heli_sym.analysis.discretization.discretization_study", lambda **k: started.append(1))
     monkeypatch.setattr("heli_sym.verify.claims.derive", lambda: started.append(1))
     argv = [a.format(file=blocker, tmp=tmp_path) for a in argv]
-    t0 = time.monotonic()
     code, _, err = run(capsys, argv)
     assert code == 2 and not started, err
     assert_one_line(err, "cannot write")

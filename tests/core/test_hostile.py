@@ -192,7 +192,7 @@ def test_simulate_survives_a_truncated_cached_library(tmp_path):
 # 2. input files: regular, bounded, parsed without tracebacks
 # --------------------------------------------------------------------------
 from heli_sym import fileio  # noqa: E402
-from heli_sym.errors import ConfigError, HeliSymError, ParameterError  # noqa: E402
+from heli_sym.errors import ConfigError, ParameterError  # noqa: E402
 from heli_sym.params import load_gains  # noqa: E402
 from heli_sym.sim.scenario import load_scenario  # noqa: E402
 
@@ -361,7 +361,7 @@ def test_workers_are_capped_to_runs_and_cores_with_one_note(capsys, monkeypatch)
 def test_gust_components_are_bounded_at_load(tmp_path):
     f = tmp_path / "gusty.toml"
     f.write_text('duration = 1.0\nreference = "hover"\n[disturbance]\nkind = "paper"\n'
-                 f"[disturbance.gust]\nn_components = 100000000\n")
+                 "[disturbance.gust]\nn_components = 100000000\n")
     proc = run_cli("simulate", "--scenario", str(f), timeout=60)
     assert proc.returncode == 2
     line = one_line_error(proc)

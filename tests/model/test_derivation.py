@@ -278,8 +278,6 @@ def test_relative_degrees(d):
 
 def test_decoupling_det_matches_numeric_det(d):
     """The closed-form det of the extended decoupling matrix equals the numeric det (independent gains)."""
-    import sympy as sp
-
     s = d.sympy_forms
     rng = np.random.default_rng(6)
     for _ in range(5):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from heli_sym import cli
-from heli_sym.errors import ConfigError, HeliSymError, SimulationError
+from heli_sym.errors import HeliSymError, SimulationError
 from heli_sym.sim.metrics import chattering_index, convergence_time, rms
 from heli_sym.sim.loop import check_chunk, simulate
 from heli_sym.sim.step import LOG_SLICES, N_LOG
