@@ -186,15 +186,16 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from heli_sym.sim.loop import simulate
 
     check_writable(args.out or ("reports" if args.plot else None), args.json)  # --plot alone writes reports/
-    from heli_sym.fileio import safe_filename
+    from heli_sym.sim.result import file_stem
     from heli_sym.sim.scenario import load_scenario
 
-    stem = safe_filename(f"{load_scenario(args.scenario).name}_{args.controller.lower()}")  # as res.files names them
+    scenario = load_scenario(args.scenario)  # once: its name decides the outputs' names, and it is flown
+    stem = file_stem(scenario.name, args.controller.lower())  # as res.files names them
     _apart(args, [Path(args.out) / f"{stem}.{ext}" for ext in ("npz", "json")] if args.out else [],
            _figures(args.out or "reports", f"{stem}_") if args.plot else None)
     failing = failing_conditions(args.gains, args.controller)
     try:
-        res = simulate(scenario=args.scenario, controller=args.controller, gains=args.gains,
+        res = simulate(scenario=scenario, controller=args.controller, gains=args.gains,
                        disturbance=args.disturbance, seed=args.seed, duration=args.duration, backend=args.backend)
     except SimulationError as exc:
         if failing:

@@ -168,8 +168,11 @@ def gains_failures(gains: Any, names: Iterable[str]) -> list[str]:
     -------
     list of str
     """
-    shared = failing_conditions(gains, None)  # the surface checks every sliding-mode law shares
-    own = {n: [f for f in failing_conditions(gains, n) if f not in shared] for n in names}
+    from heli_sym.params import load_gains
+
+    gs = load_gains(gains)  # once (a file: read and validated once, not once per controller)
+    shared = failing_conditions(gs, None)  # the surface checks every sliding-mode law shares
+    own = {n: [f for f in failing_conditions(gs, n) if f not in shared] for n in names}
     return shared + [f"for {n}: {'; '.join(f)}" for n, f in own.items() if f]
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 __all__ = ["counted", "IRREGULAR"]
 
 #: Plurals that are not the singular plus ``s``.
-IRREGULAR = {"hypothesis": "hypotheses", "this": "these"}
+IRREGULAR = {"hypothesis": "hypotheses"}
 
 
 def counted(n: int, noun: str, plural: str | None = None) -> str:

@@ -213,14 +213,14 @@ def _report_json(json_file: Path) -> dict[str, Any] | None:
     return data if ours else None
 
 
-def _listed_figures(out: Path) -> set[str]:
+def _listed_figures(out: Path, data: dict[str, Any] | None) -> set[str]:
     """The names of ``out``'s files in ``figures/`` that its report wrote (none when it has no report).
 
     ``verification.json`` lists them under :data:`FIGURE_LIST`; a report written before that
     list existed names its figures where its HTML embeds or links them (``figures/<name>``),
-    the HTML recognised by its title (:data:`heli_sym.conventions.REPORT_LEGACY_TITLE`).
+    the HTML recognised by its title (:data:`heli_sym.conventions.REPORT_LEGACY_TITLE`).  ``data`` is
+    :func:`_report_json` of the folder's JSON.
     """
-    data = _report_json(out / JSON_NAME)
     listed = data.get(FIGURE_LIST) if data is not None else None
     if isinstance(listed, list):
         return {n for n in listed if isinstance(n, str)}
@@ -251,14 +251,15 @@ def _check_targets(out: Path) -> None:
             raise ConfigError(f"cannot write {dest}: it is not a regular file (the report's file is renamed there)")
     # a report of an earlier version (no marker yet) is replaced too: its HTML by its title, its JSON by its schema
     refuse_foreign([out / HTML_NAME], (REPORT_MARKER, REPORT_LEGACY_TITLE), "heli-sym report")
-    if _report_json(out / JSON_NAME) is None:
+    data = _report_json(out / JSON_NAME)  # read once: it says whose the JSON is and which figures are its own
+    if data is None:
         refuse_foreign([out / JSON_NAME], REPORT_MARKER, "heli-sym report")
     figures = out / FIG_DIR
     if not os.path.lexists(figures):
         return
     if not figures.is_dir():
         raise ConfigError(f"cannot write {figures}: {folder_problem(figures) or 'not a folder'}")
-    listed = _listed_figures(out)
+    listed = _listed_figures(out, data)
     for entry in sorted(os.listdir(figures)):
         if entry not in listed:
             raise ConfigError(f"{figures / entry} exists and was not written by heli-sym report: it is not deleted; "

@@ -12,8 +12,24 @@ from heli_sym.fileio import atomic_write_set, safe_filename
 from heli_sym.jsontext import json_text
 from heli_sym.timing import result_document
 
-__all__ = ["SimulationResult"]
+__all__ = ["SimulationResult", "file_stem"]
 
+
+
+def file_stem(scenario: str, controller: str) -> str:
+    """The stem of a flight's files, ``<scenario>_<controller>`` made a safe file name.
+
+    Parameters
+    ----------
+    scenario, controller : str
+        The names (a scenario's ``name``, a controller's).
+
+    Returns
+    -------
+    str
+        :func:`heli_sym.fileio.safe_filename` of ``<scenario>_<controller>``.
+    """
+    return safe_filename(f"{scenario}_{controller}")
 
 @dataclass
 class SimulationResult:
@@ -64,7 +80,7 @@ class SimulationResult:
         import io
 
         out = Path(out_dir)
-        stem = safe_filename(stem or f"{self.scenario}_{self.controller}")
+        stem = safe_filename(stem) if stem else file_stem(self.scenario, self.controller)
         buf = io.BytesIO()
         np.savez_compressed(buf, **self.arrays())
         metrics = json_text(result_document(self.metrics))  # wall-clock seconds apart, under "timing"
