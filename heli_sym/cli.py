@@ -257,10 +257,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from heli_sym.sim.scenario import load_scenario
 
     load_gains(args.gains)  # bad input is one line, before any progress line
-    _apart(args, owned=_figures(args.out, f"{load_scenario(args.scenario).name}_") if args.plot else None)
+    scenario = load_scenario(args.scenario)  # (also without --plot, as before); loaded once, flown as loaded
+    _apart(args, owned=_figures(args.out, f"{scenario.name}_") if args.plot else None)
     bar = Progress("heli-sym compare", 2 if args.plot else 1, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
     bar(f"flying {', '.join(names)} on {args.scenario}")
-    result, runs = compare(scenario=args.scenario, controllers=controllers, gains=args.gains,
+    result, runs = compare(scenario=scenario, controllers=controllers, gains=args.gains,
                            disturbance=args.disturbance, seed=args.seed, duration=args.duration,
                            backend=args.backend, return_results=True, progress=False if args.quiet else None)
     figs: dict[str, Any] = {}

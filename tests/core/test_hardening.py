@@ -791,3 +791,9 @@ def test_notes_and_lock_lines_escape_control_characters(capsys):
     err = capsys.readouterr().err
     assert "\\t" in err and "\\x1b[31m" in err and "\\x1b[0m" in err and err.count("\n") == 2
     assert not any(ord(ch) < 32 and ch != "\n" for ch in err)
+
+
+def test_compare_with_a_missing_scenario_is_one_line_before_any_progress(capsys):
+    """Without --plot the scenario was first loaded by the flights, after the 'flying ...' progress line."""
+    code, _, err = run(capsys, ["compare", "--scenario", "no-such-scenario.toml", "--progress", "--duration", "0.1"])
+    assert code == 2 and err.count("\n") == 1 and "not found" in err and "flying" not in err, err
