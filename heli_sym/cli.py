@@ -18,8 +18,9 @@ from typing import Any, Callable, Iterable
 
 from heli_sym import heap, interrupts, progress
 from heli_sym._validate import workers as check_workers
-from heli_sym.cli_inputs import (failing_conditions, input_files, joined_number_lists, number_list, path_value,
-                                 warn_failing_gains, warn_space_gains)
+from heli_sym.analysis.bench import STAGE_NAMES as BENCH_STAGES
+from heli_sym.cli_inputs import (bench_stages, failing_conditions, input_files, joined_number_lists, number_list,
+                                 path_value, warn_failing_gains, warn_space_gains)
 from heli_sym.control.registry import all_names
 from heli_sym.errors import RUN_FAILURE_ERRNOS, HeliSymError, SimulationError, one_line
 from heli_sym.fileio import atomic_write_set, holds_bytes, write_user_target
@@ -368,11 +369,13 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 # -- bench ----------------------------------------------------------------
 def cmd_bench(args: argparse.Namespace) -> int:
-    from heli_sym.analysis.bench import STAGES, bench_document, format_report, missed_targets, run_benchmarks
+    from heli_sym.analysis.bench import run_benchmarks
+    from heli_sym.analysis.bench_text import bench_document, format_report, missed_targets
 
     check_writable(json_file=args.json)
-    bar = Progress("heli-sym bench", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
-    res = run_benchmarks(quick=args.quick, progress=bar)
+    only = args.only or BENCH_STAGES
+    bar = Progress("heli-sym bench", len(only), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
+    res = run_benchmarks(quick=args.quick, progress=bar, only=only)
     bar.close()
     if args.json != "-":
         print(format_report(res))
@@ -572,6 +575,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write every measured figure as JSON (- for stdout, then no table)")
     p.add_argument("--strict", action="store_true",
                    help="exit 1 when a speed target is missed (default: report MISS, exit 0)")
+    p.add_argument("--only", type=bench_stages, default=None, metavar="STAGE[,STAGE...]",
+                   help=f"run only these stages ({', '.join(BENCH_STAGES)}; default all): the others are "
+                        "reported as not measured and their targets as n/a")
     _quiet(p)
     p.set_defaults(func=cmd_bench)
 

@@ -18,7 +18,7 @@ from typing import Any, Iterable
 from heli_sym.errors import HeliSymError, one_line
 
 __all__ = ["NUMBER_LIST_OPTIONS", "joined_number_lists", "path_value", "number_list", "input_files",
-           "failing_conditions", "gains_failures", "warn_failing_gains", "warn_space_gains"]
+           "failing_conditions", "gains_failures", "warn_failing_gains", "warn_space_gains", "bench_stages"]
 
 #: Options whose value is a list of numbers, which may start with a minus sign (``--values -5,-10``).
 NUMBER_LIST_OPTIONS = ("--values", "--values2")
@@ -107,6 +107,31 @@ def number_list(text: str) -> list[float]:
         return [float(v) for v in items]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected numbers like 1,2,4 or start:stop:num, got {text!r}") from None
+
+
+def bench_stages(text: str) -> tuple[str, ...]:
+    """``"closed-loop,nmpc"`` as the benchmark stages it names (``bench --only``).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    tuple of str
+        In :data:`heli_sym.analysis.bench.STAGE_NAMES` order.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        An empty list or an unknown stage.
+    """
+    from heli_sym.analysis.bench import stage_names
+
+    try:
+        return stage_names(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def input_files(args: argparse.Namespace) -> list[tuple[str, str]]:

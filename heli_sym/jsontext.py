@@ -18,7 +18,7 @@ __all__ = ["jsonable", "json_text"]
 
 
 def jsonable(v: Any) -> Any:
-    """``v`` with NaN and inf as None, tuples as lists, numpy scalars as Python numbers, paths as text.
+    """``v`` with NaN and inf as None, tuples and arrays as lists, numpy scalars as Python values, paths as text.
 
     Parameters
     ----------
@@ -35,7 +35,9 @@ def jsonable(v: Any) -> Any:
         return {str(k): jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
         return [jsonable(x) for x in v]
-    if isinstance(v, (np.floating, np.integer)):
+    if isinstance(v, np.ndarray):
+        return jsonable(v.tolist())
+    if isinstance(v, np.generic):  # numpy numbers and booleans
         return jsonable(v.item())
     if isinstance(v, Path):
         return str(v)

@@ -24,9 +24,10 @@
   (full run); the first run on a machine compiles the solvers (about 5 s for the
   qrqp step, 40 s for sqpmethod at N = 30, then cached).
 
-:func:`format_report` prints the numbers, the ratios and where each stands
-against its target (PASS/MISS).  Timings are measurements, never asserted
-by the test suite.
+:func:`heli_sym.analysis.bench_text.format_report` prints the numbers, the ratios and
+where each stands against its target (PASS/MISS).  Timings are measurements, never
+asserted by the test suite.  ``only`` (``heli-sym bench --only``) runs some of the
+stages (:data:`STAGE_NAMES`); the others are reported as not measured.
 """
 
 from __future__ import annotations
@@ -36,7 +37,6 @@ import platform
 import subprocess
 import sys
 import tempfile
-import textwrap
 import time
 from typing import Any, Callable
 
@@ -44,11 +44,10 @@ import casadi as ca
 import numpy as np
 
 from heli_sym import jit
-from heli_sym.analysis import numpy_loop
 from heli_sym.progress import note
 
-__all__ = ["TARGETS", "MPC_TARGETS", "MPC_SAMPLES", "run_benchmarks", "CAMPAIGN_TARGETS", "format_report", "WIDTH",
-           "bench_document", "missed_targets", "STAGES", "wind_table_figures"]
+__all__ = ["TARGETS", "MPC_TARGETS", "MPC_SAMPLES", "run_benchmarks", "CAMPAIGN_TARGETS", "STAGES", "STAGE_NAMES",
+           "stage_names", "wind_table_figures", "ratio"]
 
 #: (key, description, comparison, target)
 TARGETS = (
@@ -181,7 +180,8 @@ def _closed_loop(quick: bool, have_cc: bool) -> dict[str, Any]:
         out["c_kernel_step_us"] = per_chunk / n * 1e6
     for key in ("c_x_final", "casadi_x_final"):
         out.pop(key, None)
-    nl = numpy_loop
+    from heli_sym.analysis import numpy_loop as nl
+
     agree_T = 0.2 if quick else 0.5
     out["numpy_agreement"] = {"duration_s": agree_T, **nl.agreement(duration=agree_T)}
     T = 1.0 if quick else 2.0
@@ -296,7 +296,7 @@ def _mpc(quick: bool, have_cc: bool) -> dict[str, Any]:
     return out
 
 
-def _ratio(a: Any, b: Any) -> float | None:
+def ratio(a: Any, b: Any) -> float | None:
     """``a / b`` when both are positive numbers, else None."""
     ok = all(isinstance(v, (int, float)) and np.isfinite(v) and v > 0 for v in (a, b))
     return float(a) / float(b) if ok else None
@@ -342,9 +342,37 @@ def _verdict(value: Any, op: str, target: float) -> str:
 
 #: The measurement stages of :func:`run_benchmarks`, in order (the progress callback gets these).
 STAGES = ("loading", "closed loop", "controller step", "NMPC", "campaign")
+#: Their names for ``only`` (``heli-sym bench --only``), in the same order.
+STAGE_NAMES = ("loading", "closed-loop", "step", "nmpc", "campaign")
 
 
-def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+def stage_names(text: str) -> tuple[str, ...]:
+    """The stages a comma-separated list names, in :data:`STAGE_NAMES` order (``bench --only``).
+
+    Parameters
+    ----------
+    text : str
+        For example ``"closed-loop,nmpc"``.
+
+    Returns
+    -------
+    tuple of str
+
+    Raises
+    ------
+    ValueError
+        An empty list or a name not in :data:`STAGE_NAMES`.
+    """
+    asked = [part.strip() for part in str(text).split(",") if part.strip()]
+    unknown = [a for a in asked if a not in STAGE_NAMES]
+    if unknown or not asked:
+        raise ValueError(f"{', '.join(map(repr, unknown)) or 'no stage'}: expected a comma-separated list of "
+                         f"{', '.join(STAGE_NAMES)}")
+    return tuple(n for n in STAGE_NAMES if n in asked)
+
+
+def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None = None,
+                   only: tuple[str, ...] | None = None) -> dict[str, Any]:
     """Run every measurement (see module docstring); nothing is asserted.
 
     Parameters
@@ -353,14 +381,24 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         Fewer repetitions and shorter numpy runs (for a first look and tests).
     progress : callable, optional
         Called with the name of each stage (``STAGES``) as it starts.
+    only : tuple of str, optional
+        The stages to run (names of :data:`STAGE_NAMES`; default all). A stage not run
+        has an empty result and its targets the verdict ``n/a``.
 
     Returns
     -------
     dict
         ``environment``, ``closed_loop``, ``step``, ``loading`` (seconds or
         microseconds as named), ``mpc`` (milliseconds per MPC step, see
-        :func:`_mpc`) and ``targets`` (value, target, PASS/MISS).
+        :func:`_mpc`), ``campaign``, ``disturbance`` (the wind table's cost, with the
+        closed loop), ``targets`` (value, target, PASS/MISS) and ``stages`` (those run).
+
+    Raises
+    ------
+    ValueError
+        A stage name not in :data:`STAGE_NAMES`.
     """
+    run = STAGE_NAMES if only is None else stage_names(",".join(only))
     compiler = jit.find_compiler()
     have_cc = compiler is not None
     if not have_cc:
@@ -370,19 +408,19 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         "environment": {"python": platform.python_version(), "casadi": ca.__version__, "numpy": np.__version__,
                         "machine": platform.machine(), "compiler": compiler or "none",
                         "cflags": " ".join(jit.CFLAGS)},
+        "stages": list(run),
     }
     say = progress or (lambda stage: None)
-    say(STAGES[0])
-    res["loading"] = _loading(have_cc)  # first: compiles into a temporary cache
-    say(STAGES[1])
-    res["closed_loop"] = _closed_loop(quick, have_cc)
-    say(STAGES[2])
-    res["step"] = _step(quick, have_cc)
-    say(STAGES[3])
-    res["mpc"] = _mpc(quick, have_cc)
-    say(STAGES[4])
-    res["campaign"] = _campaign(quick, have_cc)
-    res["disturbance"] = wind_table_figures(quick)
+    measure = {"loading": lambda: _loading(have_cc),  # first: compiles into a temporary cache
+               "closed-loop": lambda: _closed_loop(quick, have_cc), "step": lambda: _step(quick, have_cc),
+               "nmpc": lambda: _mpc(quick, have_cc), "campaign": lambda: _campaign(quick, have_cc)}
+    keys = {"loading": "loading", "closed-loop": "closed_loop", "step": "step", "nmpc": "mpc", "campaign": "campaign"}
+    for name, label in zip(STAGE_NAMES, STAGES):
+        res[keys[name]] = {}
+        if name in run:
+            say(label)
+            res[keys[name]] = measure[name]()
+    res["disturbance"] = wind_table_figures(quick) if "closed-loop" in run else {}
     cl, st, ld, mp = res["closed_loop"], res["step"], res["loading"], res["mpc"]
     side = (mp.get("rti_solvers") or {}).get(mp.get("rti_solver")) or {}
     values = {
@@ -397,8 +435,8 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         "mpc_step_ms": (side.get("c") or {}).get("median_ms") if side.get("c") else
         (mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
         "mpc_c_vs_vm": side.get("c_over_vm") if side.get("c") else
-        _ratio((mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
-               (mp.get("vm") or {}).get("closed_loop", {}).get("median_ms")),
+        ratio((mp.get("c") or {}).get("closed_loop", {}).get("median_ms"),
+              (mp.get("vm") or {}).get("closed_loop", {}).get("median_ms")),
         "campaign_speedup": res["campaign"].get("speedup"),
     }
     res["targets"] = [{"key": k, "what": what, "op": op, "target": tgt, "value": values[k],
@@ -424,240 +462,3 @@ def _campaign(quick: bool, have_cc: bool) -> dict[str, Any]:
     res = campaign_throughput(runs=8 if quick else 32, duration=60.0, serial=not quick, repeats=2 if quick else 3,
                               backend="c" if have_cc else "casadi", verbose=False)
     return {**res, "formatted": format_throughput(res)}
-
-
-def _ratios(res: dict[str, Any]) -> dict[str, Any]:
-    """Every ratio :func:`format_report` prints, computed once (None when not measured)."""
-    cl, st = res["closed_loop"], res["step"]
-    k = cl.get("c_kernel_s")
-    return {
-        "closed_loop": {"vm_over_c": _ratio(cl.get("casadi_s"), cl.get("c_s")),
-                        "numpy_over_c": _ratio(cl.get("numpy_s"), cl.get("c_s")),
-                        "vm_over_c_kernel": _ratio(cl.get("casadi_s"), k),
-                        "numpy_over_c_kernel": _ratio(cl.get("numpy_s"), k),
-                        "c_share_outside_compiled_code": (1 - k / cl["c_s"]) if k and cl.get("c_s") else None,
-                        "numpy_over_c_cpu": _ratio(cl.get("numpy_cpu_s"), cl.get("c_cpu_s"))},
-        "step": {"vm_over_c_mapped": _ratio(st.get("casadi_mapped_us"), st.get("c_mapped_us"))},
-    }
-
-
-def missed_targets(res: dict[str, Any]) -> list[str]:
-    """Keys of the targets of a :func:`run_benchmarks` result that were measured and missed.
-
-    Parameters
-    ----------
-    res : dict
-        From :func:`run_benchmarks`.
-
-    Returns
-    -------
-    list of str
-    """
-    return [t["key"] for t in res["targets"] if t["verdict"] == "MISS"]
-
-
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
-    return v
-
-
-def bench_document(res: dict[str, Any]) -> dict[str, Any]:
-    """Every figure :func:`format_report` prints, as JSON-ready data (``bench --json``).
-
-    Parameters
-    ----------
-    res : dict
-        From :func:`run_benchmarks`.
-
-    Returns
-    -------
-    dict
-        ``environment``, ``quick``; ``closed_loop`` (seconds per 60 s flight: ``c``, ``vm``,
-        ``numpy`` and ``c_kernel`` entries, ``ratios``, the agreement checks); ``step``
-        (microseconds per step: ``c``, ``vm``, ``ratios``); ``loading`` (seconds); ``nmpc``
-        (``{mode: {"N", "n", "c": {"closed_loop": {"median_ms", "p95_ms", ...}, "cold_start": ...},
-        "vm": {...}, "vm_over_c_median", "max_abs_diff"}}``); ``campaign`` (runs/s per worker count,
-        speed-up); ``targets`` (value, target, verdict) and ``missed`` (keys of missed targets).
-    """
-    cl, st, mp = res["closed_loop"], res["step"], dict(res.get("mpc") or {})
-    ratios = _ratios(res)
-    closed = {
-        "scenario": cl.get("scenario"), "controller": cl.get("controller"), "disturbance": cl.get("disturbance"),
-        "duration_s": cl.get("duration_s"),
-        "c": {"s": cl.get("c_s"), "runs_s": cl.get("c_runs_s"), "cpu_s": cl.get("c_cpu_s"),
-              "metrics_cpu_ms": cl.get("c_metrics_cpu_ms")},
-        "vm": {"s": cl.get("casadi_s"), "runs_s": cl.get("casadi_runs_s"), "cpu_s": cl.get("casadi_cpu_s")},
-        "numpy": {"s": cl.get("numpy_s"), "measured_s": cl.get("numpy_measured_s"), "cpu_s": cl.get("numpy_cpu_s"),
-                  "measured_duration_s": cl.get("numpy_measured_duration_s"), "scaled_to_duration": True},
-        "c_kernel": {"s": cl.get("c_kernel_s"), "step_us": cl.get("c_kernel_step_us")},
-        "numpy_agreement": cl.get("numpy_agreement"), "c_vs_vm_max_abs": cl.get("c_vs_casadi_max_abs"),
-        "ratios": ratios["closed_loop"],
-    }
-    step = {"function": st.get("function"), "n_mapped": st.get("n_mapped"),
-            "c": {"mapped_us": st.get("c_mapped_us"), "single_call_us": st.get("c_single_call_us")},
-            "vm": {"mapped_us": st.get("casadi_mapped_us"), "single_call_us": st.get("casadi_single_call_us")},
-            "ratios": ratios["step"]}
-    mode = mp.pop("mode", "not measured")
-    nmpc = {mode: {"N": mp.pop("N", None), "n": mp.pop("n", None), "c": mp.pop("c", None), "vm": mp.pop("vm", None),
-                   "vm_over_c_median": mp.pop("speedup_median", None), **mp}}
-    campaign = {k: v for k, v in (res.get("campaign") or {}).items() if k != "formatted"}
-    return _jsonable({"quick": res["quick"], "environment": res["environment"], "closed_loop": closed, "step": step,
-                      "loading": res["loading"], "nmpc": nmpc, "campaign": campaign, "targets": res["targets"],
-                      "missed": missed_targets(res)})
-
-
-def _fmt(v: Any, unit: str = "", digits: int = 3) -> str:
-    if not isinstance(v, (int, float)):
-        return str(v)
-    return f"{v:.{digits}g}{unit}"
-
-
-def _target_value(v: Any, target: float, unit: str = "") -> str:
-    """``v`` for its target's row: with more digits when three would show the target itself.
-
-    1.7992 printed as "1.8x" beside "target >= 1.8x   MISS" reads as a pass.
-    """
-    shown = _fmt(v, unit)
-    if isinstance(v, (int, float)) and v != target and shown == _fmt(target, unit):
-        shown = _fmt(v, unit, 6)
-    return shown
-
-
-def _format_mpc(mp: dict[str, Any] | None) -> list[str]:
-    """Report lines of the NMPC measurement (:func:`_mpc`)."""
-    if not mp:
-        return ["NMPC solve per step: not measured"]
-    if "vm" not in mp:
-        return [f"NMPC solve per step: {mp.get('note', 'not measured')}"]
-    lines = [f"NMPC solve per step ({mp['mode']}, N = {mp['N']}, {mp['n']} steps): median / p95 of one solver "
-             "call from Python (argument conversion included)"]
-    for key, what in (("closed_loop", "closed loop, maneuver, warm start"), ("cold_start", "cold start, hover")):
-        row = []
-        for b, label in (("c", "C"), ("vm", "CasADi VM")):
-            m = (mp.get(b) or {}).get(key)
-            if m:
-                row.append(f"{label} {_fmt(m['median_ms'], ' ms')} / {_fmt(m['p95_ms'], ' ms')}")
-        ratio = mp.get("speedup_median", {}).get(key)
-        extra = ("" if not ratio else f"   C is {ratio:.3g}x faster than the VM (median)" if ratio >= 1
-                 else f"   the VM is {1 / ratio:.3g}x faster than C (median)")
-        lines.append(f"  {what:<36} {'   '.join(row)}{extra}")
-    if "max_abs_diff" in mp:
-        lines.append(f"  C vs VM cold-start solutions: max |diff| = {mp['max_abs_diff']:.1e}")
-    for kind, e in (mp.get("rti_solvers") or {}).items():
-        cells = [f"{lab} {_fmt(e[b]['median_ms'], ' ms')}" for b, lab in (("c", "C"), ("vm", "VM")) if e.get(b)]
-        comp = e.get("compile")
-        du = max((v for v in e["max_abs_du_vs_sqpmethod"].values() if v is not None), default=None)
-        lines.append(f"  RTI step {kind:<14} {'   '.join(cells)}"
-                     + (f"   C/VM {e['c_over_vm']:.2f}" if e.get("c_over_vm") else "")
-                     + (f"   compile {comp['cpu_s']:.1f} s CPU" if comp else "")
-                     + (f"   max |u - u_sqpmethod| {du:.1e}" if du is not None else ""))
-    if "note" in mp:
-        lines.append(f"  {mp['note']}")
-    return lines
-
-
-def format_report(res: dict[str, Any]) -> str:
-    """Human-readable report of :func:`run_benchmarks` (numbers, ratios, PASS/MISS)."""
-    env, cl, st, ld = res["environment"], res["closed_loop"], res["step"], res["loading"]
-    lines = [f"heli-sym bench{' (quick)' if res['quick'] else ''}: python {env['python']}, casadi {env['casadi']}, "
-             f"numpy {env['numpy']}, {env['machine']}, compiler {env['compiler']} ({env['cflags']})", ""]
-    lines.append(f"closed loop: {cl['duration_s']:g} s {cl['scenario']}, {cl['controller']}, {cl['disturbance']} "
-                 "disturbance, h = 1 ms (the whole simulate() call after warm-up, best of the runs)")
-    c_s = cl.get("c_s")
-    rows = [("C backend", c_s), ("CasADi VM", cl.get("casadi_s"))]
-    if "numpy_s" in cl:
-        rows.append((f"numpy loop (best {_fmt(cl['numpy_measured_s'], ' s')} on "
-                     f"{cl['numpy_measured_duration_s']:g} s, scaled)", cl["numpy_s"]))
-    for label, v in rows:
-        ratio = ""
-        if c_s and v and label != "C backend":
-            ratio = (f"   the C backend is {v / c_s:.3g}x faster than this" if v >= c_s
-                     else f"   this is {c_s / v:.3g}x faster than the C backend")
-        lines.append(f"  {label:<50} {_fmt(v, ' s'):>9}{ratio}")
-    if "c_kernel_s" in cl:
-        k = cl["c_kernel_s"]
-        extra = f", {cl['numpy_s'] / k:.3g}x faster than numpy" if "numpy_s" in cl else ""
-        lines.append(f"  {'compiled chunk alone (pre-tiled inputs, no Python)':<50} {_fmt(k, ' s'):>9}   "
-                     f"{cl['casadi_s'] / k:.3g}x faster than the VM{extra}")
-        if c_s:
-            lines.append(f"  (simulate() with the C backend spends {100 * (1 - k / c_s):.0f}% of its time outside "
-                         "the compiled code: loading the gains and the scenario, the disturbance realisation and its "
-                         "wind table, first touch of the result arrays, the result's log copy and its metrics)")
-    if cl.get("numpy_cpu_s") and cl.get("c_cpu_s"):
-        lines.append(f"  CPU time (whole simulate() call, numpy scaled): C {_fmt(cl['c_cpu_s'], ' s')}, numpy "
-                     f"{_fmt(cl['numpy_cpu_s'], ' s')}: {cl['numpy_cpu_s'] / cl['c_cpu_s']:.3g}x (wall ratios "
-                     "on a busy machine measure the scheduler too)")
-    if "c_kernel_step_us" in cl:
-        lines.append(f"  (C kernel: {_fmt(cl['c_kernel_step_us'], ' us')} per closed-loop step incl. plant, "
-                     "reference and disturbance)")
-    if "c_metrics_cpu_ms" in cl:
-        lines.append(f"  (metrics of a 60 s run: {_fmt(cl['c_metrics_cpu_ms'], ' ms')} CPU; the run's checks are in the "
-                     "compiled step, scanned only when a sample fails)")
-    if "numpy_agreement" in cl:
-        a = cl["numpy_agreement"]
-        lines.append(f"  numpy loop vs CasADi simulation on {a['duration_s']:g} s: max rel. diff x {a['x']:.1e}, "
-                     f"u {a['u']:.1e}, memory {a['memory']:.1e} (same closed loop)")
-    elif "numpy" in cl:
-        lines.append(f"  numpy loop: {cl['numpy']}")
-    if "c_vs_casadi_max_abs" in cl:
-        lines.append(f"  C vs VM final state: max |diff| = {cl['c_vs_casadi_max_abs']:.1e}")
-    lines += ["", f"controller step {st['function']}: mapped call over {st['n_mapped']} inputs / {st['n_mapped']}, "
-              "and one call from Python"]
-    for b, label in (("c", "C"), ("casadi", "CasADi VM")):
-        if f"{b}_mapped_us" in st:
-            lines.append(f"  {label:<10} mapped {_fmt(st[f'{b}_mapped_us'], ' us'):>10} per step    single call "
-                         f"{_fmt(st[f'{b}_single_call_us'], ' us'):>9}")
-    if "c_mapped_us" in st:
-        r = st["casadi_mapped_us"] / st["c_mapped_us"]
-        lines.append((f"  C is {r:.3g}x faster than the VM" if r >= 1 else f"  the VM is {1 / r:.3g}x faster than C")
-                     + " per step (mapped); a single call is dominated by the Python call overhead")
-    lines += ["", "loading (temporary HELI_SYM_CACHE)"]
-    if "cold_loop_s" in ld:
-        lines.append(f"  cold compile + load, closed-loop chunk  {_fmt(ld['cold_loop_s'], ' s'):>9}")
-        lines.append(f"  cold compile + load, controller step    {_fmt(ld['cold_step_s'], ' s'):>9}")
-        if "warm_loop_s" in ld:
-            hit = "" if ld.get("warm_cache_hit") else "  (cache MISS in the fresh process!)"
-            lines.append(f"  warm load (cached), fresh process       {_fmt(ld['warm_loop_s'], ' s'):>9}{hit}")
-        else:
-            lines.append(f"  warm load: failed ({ld.get('warm_loop_error')})")
-        lines.append(f"  warm load (cached), same process        {_fmt(ld['warm_loop_in_process_s'], ' s'):>9}")
-    else:
-        lines.append(f"  {ld.get('note', 'not measured')}")
-    lines += [""] + _format_mpc(res.get("mpc"))
-    camp = res.get("campaign") or {}
-    if "formatted" in camp:
-        lines += ["", camp["formatted"]]
-    elif camp:
-        lines += ["", f"campaign throughput: {camp.get('note', 'not measured')}"]
-    missed = missed_targets(res)
-    lines += ["", "targets" + (f" ({len(missed)} missed: a measurement, not a failed check; "
-                               "'heli-sym bench --strict' exits 1 on a miss)" if missed else "")]
-    for t in res["targets"]:
-        v = t["value"]
-        unit = "x" if t["key"].startswith("loop") or t["key"].endswith("speedup") else ""
-        shown = _target_value(v, t["target"], unit)
-        lines.append(f"  {t['what']:<42} {shown:>9}   target {t['op']} {t['target']:g}{unit}   "
-                     f"{t['verdict']}")
-    return "\n".join(_wrapped(line) for line in "\n".join(lines).split("\n"))
-
-
-#: Width of the printed report (terminals, the report's text block); longer lines are wrapped.
-WIDTH = 120
-
-
-def _wrapped(line: str) -> str:
-    """``line`` folded at :data:`WIDTH` between words, continuations indented 4 beyond its own indent."""
-    if len(line) <= WIDTH:
-        return line
-    indent = " " * (len(line) - len(line.lstrip()) + 4)
-    return "\n".join(textwrap.wrap(line, WIDTH, subsequent_indent=indent, break_long_words=False,
-                                    break_on_hyphens=False))

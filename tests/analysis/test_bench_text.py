@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from heli_sym.analysis import bench
+from heli_sym.analysis import bench_text as bench
 
 
 def test_long_lines_fold_between_words_with_a_deeper_indent():
@@ -23,3 +23,14 @@ def test_a_value_that_rounds_to_its_target_shows_more_digits():
     assert bench._target_value(1.7991542989501803, 1.8, "x") == "1.79915x"  # a miss, not "1.8x"
     assert bench._target_value(1.8, 1.8, "x") == "1.8x" and bench._target_value(2.5, 1.8, "x") == "2.5x"
     assert bench._target_value(None, 1.8) == "None"
+
+
+def test_the_json_document_takes_numpy_arrays_booleans_and_non_finite_numbers():
+    import json
+
+    import numpy as np
+
+    from heli_sym.jsontext import jsonable
+
+    doc = jsonable({"a": np.array([1.0, np.nan]), "hit": np.bool_(True), "n": np.int64(3), "x": float("inf")})
+    assert json.loads(json.dumps(doc, allow_nan=False)) == {"a": [1.0, None], "hit": True, "n": 3, "x": None}

@@ -403,7 +403,8 @@ def test_numpy_loop_is_the_same_closed_loop():
 
 
 def test_format_report_states_pass_and_miss():
-    from heli_sym.analysis.bench import TARGETS, _verdict, format_report
+    from heli_sym.analysis.bench import TARGETS, _verdict
+    from heli_sym.analysis.bench_text import format_report
 
     res = {
         "quick": True,

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from heli_sym import cli
-from heli_sym.analysis import bench
+from heli_sym.analysis import bench, bench_text
 from heli_sym.control.registry import all_names
 
 
@@ -49,7 +49,7 @@ def _fake(missed: bool) -> dict:
 
 @pytest.mark.parametrize("missed", [False, True])
 def test_bench_json_has_every_printed_figure_and_strict_exits_1_on_a_miss(monkeypatch, capsys, missed):
-    def fake_run(quick=False, progress=None):
+    def fake_run(quick=False, progress=None, only=None):
         for stage in bench.STAGES:
             progress(stage)
         return _fake(missed)
@@ -77,13 +77,56 @@ def test_bench_json_has_every_printed_figure_and_strict_exits_1_on_a_miss(monkey
 
 
 def test_report_wording_says_what_is_faster_than_what():
-    text = bench.format_report(_fake(True))
+    text = bench_text.format_report(_fake(True))
     assert "the C backend is 5x faster than this" in text
     assert "C is 4x faster than the VM per step" in text
     assert "1 missed" in text
     assert re.search(r"RTI step qrqp +C 1\.25 ms   VM 2\.5 ms   C/VM 0\.50   compile 4\.8 s CPU   "
                      r"max \|u - u_sqpmethod\| 0\.0e\+00", text), text
     assert re.search(r"RTI step hpipm +VM 6 ms   max \|u - u_sqpmethod\| 1\.0e-10", text), text
+
+
+def test_bench_only_runs_the_stages_named_and_reports_the_rest_as_not_measured(monkeypatch, capsys):
+    ran = []
+
+    def stage(name, result):
+        def measure(*args):
+            ran.append(name)
+            return result
+        return measure
+
+    fake = _fake(False)
+    monkeypatch.setattr(bench, "_loading", stage("loading", fake["loading"]))
+    monkeypatch.setattr(bench, "_closed_loop", stage("closed-loop", fake["closed_loop"]))
+    monkeypatch.setattr(bench, "_step", stage("step", fake["step"]))
+    monkeypatch.setattr(bench, "_mpc", stage("nmpc", fake["mpc"]))
+    monkeypatch.setattr(bench, "_campaign", stage("campaign", fake["campaign"]))
+    monkeypatch.setattr(bench, "wind_table_figures", stage("wind", {}))
+    assert cli.main(["bench", "--quick", "--only", "nmpc,step", "--progress"]) == 0
+    out, err = capsys.readouterr()
+    assert ran == ["step", "nmpc"]  # in the benchmark's order, not the option's
+    assert "stages run: step, nmpc" in out
+    for section in ("closed loop", "loading", "campaign throughput"):
+        assert f"{section}: {bench_text.NOT_RUN}" in out
+    assert "csmc_step: mapped call" in out and "RTI step qrqp" in out
+    verdicts = {line.split()[-1] for line in out.split("targets", 1)[1].splitlines()
+                if "loop" in line and "target" in line}
+    assert verdicts == {"n/a"}  # the closed loop's targets, not measured
+    assert re.search(r"\[0/2, [0-9.]+ s\] controller step \.\.\.", err) and "[1/2" in err and "campaign" not in err
+    ran.clear()
+    assert cli.main(["bench", "--quick", "--only", "closed-loop", "--json", "-", "--quiet"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert ran == ["closed-loop", "wind"] and doc["stages"] == ["closed-loop"]
+    assert doc["step"]["c"]["mapped_us"] is None and doc["closed_loop"]["c"]["s"] == 1.0
+
+
+@pytest.mark.parametrize("value", ["", ",", "loading,warp", "closed loop"])
+def test_bench_only_refuses_an_unknown_or_empty_stage_list_in_one_line(value, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["bench", "--only", value])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.count("\n") == 1
+    assert "argument --only" in err and "loading, closed-loop, step, nmpc, campaign" in err
 
 
 @pytest.mark.slow

@@ -225,7 +225,8 @@ def _measure() -> dict[str, Any]:
     from datetime import datetime, timezone
 
     try:
-        from heli_sym.analysis.bench import format_report, run_benchmarks
+        from heli_sym.analysis.bench import run_benchmarks
+        from heli_sym.analysis.bench_text import format_report
 
         t0 = time.perf_counter()
         res = run_benchmarks(quick=True)
