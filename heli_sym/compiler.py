@@ -74,8 +74,7 @@ def run_compiler(cmd: list[str], what: str, timeout: float, tmpdir: str) -> subp
     """
     ticker = None
     if threading.current_thread() is threading.main_thread():
-        ticker = Ticker("heli-sym", 1, "builds")
-        ticker.stage = what
+        ticker = Ticker("heli-sym", 1, "builds", stage=what)
     # its temporary files in the build folder (removed with it); its own process group, so an interrupt or a
     # timeout stops the driver and what it started (cc1, as; a wrapper's children) together: SIGTERM to the
     # group first, so gcc deletes its files (a SIGKILL of the driver alone orphaned cc1 and its /tmp files)

@@ -5,7 +5,8 @@ plain line ``<label>: [done/total, elapsed s] <text>``. Off a terminal the lines
 start once the work has run for :data:`DELAY_S` seconds (a timer prints the
 current stage then), so a command that fails at once still writes only its one
 error line, and long work is never silent for more than a few seconds.
-``quiet`` writes nothing.
+``quiet`` writes nothing.  A command's ``--quiet`` and ``--progress`` reach the counts
+deep in the library (compiles, flights, campaigns) through :data:`SILENT` and :data:`EAGER`.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any, TextIO
 from heli_sym import interrupts
 from heli_sym.errors import one_line
 
-__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar", "note"]
+__all__ = ["DELAY_S", "TICK_S", "SILENT", "EAGER", "Progress", "Ticker", "count_bar", "note", "say"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
 DELAY_S = 2.0
@@ -27,6 +28,9 @@ TICK_S = 5.0
 #: No :class:`Ticker` line at all (set by a command's ``--quiet``: the tickers of compiles and flights
 #: deep in the library cannot be handed the flag).
 SILENT = False
+#: Every :class:`Ticker`'s first line at once, and a :func:`count_bar` for any count (set by a command's
+#: ``--progress``, which starts its own :class:`Progress` lines at once with ``delay=0``).
+EAGER = False
 
 
 #: The notes :func:`note` has printed in this process (each is printed once).
@@ -44,6 +48,18 @@ def note(message: str) -> None:
     if message not in _NOTED:
         _NOTED.add(message)
         print(one_line(f"heli-sym: {message}", None), file=sys.stderr)  # a path's tab or ESC escaped
+
+
+def say(line: str) -> None:
+    """Print one progress line of its own on stderr (``reproduce: default: 24 flights, ...``); none under :data:`SILENT`.
+
+    Parameters
+    ----------
+    line : str
+        The line, its control characters escaped (it may quote a path).
+    """
+    if not SILENT:
+        print(one_line(line, None), file=sys.stderr)
 
 
 def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:
@@ -209,7 +225,8 @@ class Ticker:
     For work that a tqdm bar shows on a terminal: off one, the count would be silent
     until the end.  Each line is ``<label>: [done/total, elapsed s] <unit> done`` (the
     format of :class:`Progress`), from a daemon thread; :meth:`close` stops it.  Use it
-    as a context manager.
+    as a context manager.  With :data:`EAGER` the first line is written at once (by the
+    caller, so it names ``stage``), with :data:`SILENT` or ``quiet`` none.
 
     Parameters
     ----------
@@ -223,31 +240,41 @@ class Ticker:
         Seconds between lines (the first after as long); default :data:`TICK_S`.
     stream : file, optional
         Where to write (default ``sys.stderr``).
+    stage : str, optional
+        The first value of :attr:`stage`.
+    quiet : bool, default False
+        Write nothing.
     """
 
     def __init__(self, label: str, total: int, unit: str = "items", every: float | None = None,
-                 stream: TextIO | None = None) -> None:
-        self.label, self.total, self.unit = label, int(total), unit
+                 stream: TextIO | None = None, stage: str | None = None, quiet: bool = False) -> None:
+        self.label, self.total, self.unit, self.quiet = label, int(total), unit, bool(quiet)
         self.every = float(TICK_S if every is None else every)
         self.stream = stream if stream is not None else sys.stderr
         self.done = 0
         #: What the lines say after the count; None: ``"<unit> done"`` (set it for a stage before the items).
-        self.stage: str | None = None
+        self.stage: str | None = stage
         self.t0 = time.perf_counter()
         self._stop = threading.Event()
+        if EAGER:
+            self._write()
         self._thread = threading.Thread(target=self._run, name="heli-sym-ticker", daemon=True)
         self._thread.start()
 
+    def _write(self) -> None:
+        """One line, unless silenced; a closed stream silences the rest (progress is best-effort)."""
+        if SILENT or self.quiet:
+            return
+        try:
+            self.stream.write(_line_text(self.label, self.done, self.total, self.t0,
+                                         self.stage or f"{self.unit} done"))
+            self.stream.flush()
+        except (ValueError, OSError):  # the stream was closed under us
+            self.quiet = True
+
     def _run(self) -> None:
-        while not self._stop.wait(self.every):
-            if SILENT:
-                continue
-            try:
-                self.stream.write(_line_text(self.label, self.done, self.total, self.t0,
-                                             self.stage or f"{self.unit} done"))
-                self.stream.flush()
-            except (ValueError, OSError):  # the stream was closed under us: progress is best-effort
-                return
+        while not self._stop.wait(self.every) and not self.quiet:
+            self._write()
 
     def update(self, n: int = 1) -> None:
         """``n`` more items are done (in the working thread: a signal a CasADi call swallowed is raised here)."""
@@ -267,7 +294,7 @@ class Ticker:
 
 
 def count_bar(label: str, total: int, unit: str, progress: bool | None, min_total: int = 4,
-              bar_unit: str | None = None) -> Any:
+              bar_unit: str | None = None, stage: str | None = None) -> Any:
     """A count of ``total`` items as a flight shows it: a :class:`Ticker` off a terminal, a tqdm bar on one.
 
     Parameters
@@ -282,19 +309,21 @@ def count_bar(label: str, total: int, unit: str, progress: bool | None, min_tota
         True: a tqdm bar; False: nothing; None: a bar on a terminal, plain lines every
         :data:`TICK_S` s off one.
     min_total : int, default 4
-        Fewer items than this show nothing (they end before a line would).
+        Fewer items than this show nothing (they end before a line would), unless :data:`EAGER`.
     bar_unit : str, optional
         The tqdm bar's unit (it shows rates, ``<unit>/s``); default ``unit``.
+    stage : str, optional
+        The :class:`Ticker`'s first stage (the work before the items).
 
     Returns
     -------
     object or None
         With ``update(n)`` and ``close()``; None when nothing is shown.
     """
-    if progress is False or total < min_total:
+    if progress is False or (total < min_total and not EAGER):
         return None
     if progress is None and not sys.stderr.isatty():
-        return Ticker(label, total, unit)
+        return Ticker(label, total, unit, stage=stage)
     from tqdm import tqdm
 
     return tqdm(total=total, desc=label, unit=bar_unit or unit, leave=False, file=sys.stderr)

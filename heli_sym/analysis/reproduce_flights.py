@@ -25,8 +25,8 @@ import numpy as np
 from heli_sym import __version__, disk_cache, jit
 from heli_sym.analysis.reproduce_space import Space, bin_index
 from heli_sym.conventions import PAPER_CONTROLLERS
-from heli_sym.errors import ClusterLostError, SimulationError, one_line
-from heli_sym.progress import Ticker, note
+from heli_sym.errors import ClusterLostError, SimulationError
+from heli_sym.progress import Ticker, note, say
 from heli_sym.wording import counted
 
 __all__ = ["CACHE_VERSION", "fly", "fly_batch", "flight_cache_dir", "Flights"]
@@ -165,7 +165,7 @@ class Flights:
             if self.scheduler is None:
                 self.executor = f"dask LocalCluster ({n} workers)"
             self.startup_s = time.perf_counter() - t0
-            print(one_line(f"reproduce: {self.executor} ready in {self.startup_s:.1f} s", None), file=sys.stderr)
+            say(f"reproduce: {self.executor} ready in {self.startup_s:.1f} s")
         return self.client
 
     def used(self) -> str:
@@ -228,9 +228,8 @@ class Flights:
         """Fly every spec not in the memo or the disk cache."""
         missing = {k: s for k, s in specs.items() if self._load(k) is None}
         client = self._open(len(missing)) if missing else None
-        print(one_line(f"reproduce: {label}: {counted(len(specs), 'flight')}, {len(specs) - len(missing)} cached, "
-                       f"{len(missing)} to fly" + (f" ({self.executor if client is not None else 'in-process'})"
-                                                   if missing else ""), None), file=sys.stderr)
+        say(f"reproduce: {label}: {counted(len(specs), 'flight')}, {len(specs) - len(missing)} cached, "
+            f"{len(missing)} to fly" + (f" ({self.executor if client is not None else 'in-process'})" if missing else ""))
         if not missing:
             return
         if self.progress:

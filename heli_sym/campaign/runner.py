@@ -157,12 +157,11 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
 
         show = sys.stderr.isatty() if progress is None else bool(progress)
         # off a terminal: a plain line every few seconds from the warm-up on (never silent for long)
-        ticker = stack.enter_context(Ticker(f"heli-sym {label}", len(specs), "runs")) \
+        warming = "warm-up: the compiled simulation built once, loaded on every worker" if warmup else None
+        ticker = stack.enter_context(Ticker(f"heli-sym {label}", len(specs), "runs", stage=warming)) \
             if progress is None and not show else None
         t0 = time.perf_counter()
         if warmup:
-            if ticker is not None:
-                ticker.stage = "warm-up: the compiled simulation built once, loaded on every worker"
             info["warmup"] = warm_workers(client, specs)
         info["timing"]["warmup_s"] = time.perf_counter() - t0
         if ticker is not None:

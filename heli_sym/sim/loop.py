@@ -141,10 +141,8 @@ def simulate(scenario: str | Scenario = "hover", controller: str = "csmc", gains
     n_chunks = -(-n_steps // chunk)
     # a bar on a terminal; off one (progress None) the flown seconds every few seconds, so a long flight is not silent
     bar = count_bar(f"heli-sym simulate {sc.name}/{ctrl.name}", n_chunks, f"chunks of {chunk * H:g} s flown",
-                    progress, bar_unit="s")
+                    progress, bar_unit="s", stage="building the closed loop")
     try:
-        if isinstance(bar, Ticker):
-            bar.stage = "building the closed loop"
         return _fly(sc, ctrl, gs, dist, backend, n_steps, chunk, n_chunks, bar, seed, t0, strict=asked == "c")
     finally:
         if bar is not None:

@@ -112,3 +112,55 @@ def test_a_quiet_command_does_not_silence_what_runs_after_it(capsys, tmp_path):
     assert progress.SILENT is False
     assert cli.main(["verify", "--quiet", "--json", str(tmp_path / "v.json")]) == 0
     assert progress.SILENT is False  # the flag leaked: every later Ticker in the process stayed silent
+
+
+def test_eager_starts_a_tickers_lines_at_once_naming_its_stage_and_silent_or_quiet_writes_none(monkeypatch):
+    """--progress reaches the counts deep in the library (a compile, a flight, a campaign) through progress.EAGER."""
+    from heli_sym import progress
+
+    monkeypatch.setattr(progress, "EAGER", True)
+    stream = io.StringIO()
+    with progress.Ticker("heli-sym x", 3, "runs", every=60, stream=stream, stage="warm-up"):
+        pass  # closed long before its first periodic line
+    assert stream.getvalue().startswith("heli-sym x: [0/3, 0.0 s] warm-up\n")
+    for quiet, silent in ((True, False), (False, True)):
+        monkeypatch.setattr(progress, "SILENT", silent)
+        stream = io.StringIO()
+        with progress.Ticker("heli-sym x", 3, "runs", every=60, stream=stream, quiet=quiet):
+            pass
+        assert stream.getvalue() == ""
+    monkeypatch.setattr(progress, "SILENT", False)
+    monkeypatch.setattr(progress, "EAGER", False)
+    stream = io.StringIO()
+    with progress.Ticker("heli-sym x", 3, "runs", every=60, stream=stream, stage="warm-up"):
+        pass
+    assert stream.getvalue() == ""  # by default the first line comes after `every` seconds
+
+
+def test_eager_counts_even_a_short_flight_and_say_is_silenced_by_silent(monkeypatch, capsys):
+    from heli_sym import progress
+
+    assert progress.count_bar("heli-sym simulate", 1, "chunks", None) is None  # ends before a line would
+    monkeypatch.setattr(progress, "EAGER", True)
+    bar = progress.count_bar("heli-sym simulate", 1, "chunks", None, stage="building")
+    bar.close()
+    assert progress.count_bar("heli-sym simulate", 1, "chunks", False) is None
+    assert capsys.readouterr().err == "heli-sym simulate: [0/1, 0.0 s] building\n"
+    progress.say("reproduce: default: 2 flights")
+    monkeypatch.setattr(progress, "SILENT", True)
+    progress.say("reproduce: best: 2 flights")
+    assert capsys.readouterr().err == "reproduce: default: 2 flights\n"
+
+
+def test_the_reproduction_s_own_lines_are_progress_lines_that_quiet_silences(monkeypatch, capsys):
+    """'reproduce: <step>: N flights, M cached' is progress: 'reproduce --quiet' left it on stderr."""
+    from heli_sym import progress
+    from heli_sym.analysis.reproduce_flights import Flights
+    from heli_sym.analysis.reproduce_space import load_space
+
+    flights = Flights(load_space(None, quick=True), "casadi", 1, None, False, False)
+    flights.run({}, "default")
+    assert capsys.readouterr().err == "reproduce: default: 0 flights, 0 cached, 0 to fly\n"
+    monkeypatch.setattr(progress, "SILENT", True)
+    flights.run({}, "default")
+    assert capsys.readouterr().err == ""
