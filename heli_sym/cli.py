@@ -63,6 +63,11 @@ def _apart(args: argparse.Namespace, outputs: Iterable[Path] = (), owned: Owned 
     inputs_apart(input_files(args), [("--json", args.json), *(("--out", p) for p in outputs)], owned)
 
 
+def _bar(args: argparse.Namespace, label: str, total: int) -> Progress:
+    """The command's :class:`Progress` of ``total`` stages, as its ``--quiet`` / ``--progress`` ask (:func:`_quiet`)."""
+    return Progress(label, total, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
+
+
 def _emit_json(data: Any, target: str | None) -> None:
     if target is None:
         return
@@ -87,7 +92,7 @@ def cmd_derive(args: argparse.Namespace) -> int:
     else:
         json_apart(args.json, targets)
         refuse_foreign(targets, derivation_docs.HEADER, "heli-sym derive")  # 'derive --out .' and the README
-    bar = Progress("heli-sym derive", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
+    bar = _bar(args, "heli-sym derive", len(STAGES))
     der = derive(progress=bar)
     bar.close()
     verdicts = [claim_verdict(c.to_dict()) for c in der.claims]
@@ -159,7 +164,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     gains = load_gains(args.gains)  # a bad gain file is one line, before any progress line
     scenarios = tuple(load_scenario(s) for s in args.scenario or ())
-    bar = Progress("heli-sym verify", 3, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
+    bar = _bar(args, "heli-sym verify", 3)
     bar("checking the design conditions")
     result = verify(gains, progress=bar, scenarios=scenarios)
     bar.close()
@@ -196,7 +201,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     failing = failing_conditions(args.gains, args.controller)
     try:
         res = simulate(scenario=scenario, controller=args.controller, gains=args.gains,
-                       disturbance=args.disturbance, seed=args.seed, duration=args.duration, backend=args.backend)
+                       disturbance=args.disturbance, seed=args.seed, duration=args.duration, backend=args.backend,
+                       progress=False if args.quiet else None)
     except SimulationError as exc:
         if failing:
             raise SimulationError(f"{exc} (the gains fail {'; '.join(failing)})") from None
@@ -217,8 +223,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print("RMS input  " + "  ".join(f"{k}={v:.4g}" for k, v in m["rms_input"].items()))
         print("chattering " + "  ".join(f"{k}={v:.3g}" for k, v in m["chattering"].items()))
     figs: dict[str, Any] = {}
-    with Ticker("heli-sym simulate", 1, "output sets") as ticker:  # an hour's flight: 1.3 GB of npz, a minute
-        ticker.stage = "compressing the time series"
+    first = "compressing the time series" if args.out else "drawing the figures"  # an hour's: 1.3 GB, a minute
+    with Ticker("heli-sym simulate", 1, "output sets", stage=first, quiet=not (args.out or args.plot)) as ticker:
         files = res.files(args.out) if args.out else {}
         if args.plot:
             from heli_sym.plots.flights import figure_set, make_figures
@@ -259,7 +265,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     load_gains(args.gains)  # bad input is one line, before any progress line
     scenario = load_scenario(args.scenario)  # (also without --plot, as before); loaded once, flown as loaded
     _apart(args, owned=_figures(args.out, f"{scenario.name}_") if args.plot else None)
-    bar = Progress("heli-sym compare", 2 if args.plot else 1, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
+    bar = _bar(args, "heli-sym compare", 2 if args.plot else 1)
     bar(f"flying {', '.join(names)} on {args.scenario}")
     result, runs = compare(scenario=scenario, controllers=controllers, gains=args.gains,
                            disturbance=args.disturbance, seed=args.seed, duration=args.duration,
@@ -302,7 +308,7 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     check_writable(args.out, args.json)
     fig_path = Path(args.out) / "discretization.png"
     json_apart(args.json, [fig_path])  # before the study, not after it
-    steps = Progress("heli-sym discretization", 2)
+    steps = _bar(args, "heli-sym discretization", 2)
     try:
         result = discretization_study(quick=args.quick, backend=args.backend, stage=steps)
     finally:
@@ -336,7 +342,11 @@ def cmd_codegen(args: argparse.Namespace) -> int:
             print(one_line(f"heli-sym: {args.out}/ is not a folder: nothing to check; run '{again}' to write it"),
                   file=sys.stderr)
             return 1
-        problems = codegen.check_problems(names, args.out, real=args.real)
+        bar, problems = _bar(args, "heli-sym codegen", len(names)), []
+        for name in names:  # a stage each: the NMPC's export takes seconds
+            bar(f"checking {name}")
+            problems += codegen.check_problems([name], args.out, real=args.real)
+        bar.close()
         if problems:
             print(one_line(f"heli-sym: the export in {args.out}/ is not up to date: {'; '.join(problems)}; run the "
                            "same command without --check"), file=sys.stderr)
@@ -346,7 +356,11 @@ def cmd_codegen(args: argparse.Namespace) -> int:
     folders = {n: Path(args.out) / codegen.export_folder(n, args.real) for n in names}
     for folder in folders.values():  # a file or a dangling link where a controller's folder goes: named, not '.gitignore'
         check_writable(folder)
-    files = {folders[n] / f: data for n in names for f, data in codegen.render(n, real=args.real).items()}
+    bar, files = _bar(args, "heli-sym codegen", len(names)), {}
+    for n in names:
+        bar(f"generating {n}")
+        files.update({folders[n] / f: data for f, data in codegen.render(n, real=args.real).items()})
+    bar.close()
     codegen.write_files(files)  # every controller's folder as one set: all written or none changed
     for n in names:
         _say(f"wrote {counted(sum(p.parent == folders[n] for p in files), 'file')} to {folders[n]}/")
@@ -357,7 +371,7 @@ def cmd_codegen(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from heli_sym.report.build import build_report
 
-    summary = build_report(out_dir=args.out, seed=args.seed, quick=args.quick, quiet=args.quiet,
+    summary = build_report(out_dir=args.out, seed=args.seed, quick=args.quick, quiet=args.quiet,  # its lines start at once
                            cache=not args.no_cache, command_line=_shown_command())
     counts = summary["summary"]
     _say(f"wrote {summary['html']}: heli-sym {counts['heli-sym']['fail']} failing checks, "
@@ -371,7 +385,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from heli_sym.analysis.bench import STAGES, bench_document, format_report, missed_targets, run_benchmarks
 
     check_writable(json_file=args.json)
-    bar = Progress("heli-sym bench", len(STAGES), quiet=args.quiet, delay=0 if args.progress else DELAY_S)
+    bar = _bar(args, "heli-sym bench", len(STAGES))
     res = run_benchmarks(quick=args.quick, progress=bar)
     bar.close()
     if args.json != "-":
@@ -399,7 +413,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     space = load_space(args.space, quick=args.quick)  # once: the pre-flight warning reads its gains
     warn_space_gains(space)
     result = reproduce(space=space, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
-                       backend=args.backend, cache=not args.no_cache)
+                       backend=args.backend, cache=not args.no_cache, progress=False if args.quiet else None)
     if args.json != "-":
         _say_lines(format_study(result), end="")  # it names the space file
     figs = reproduce_figures(result)
@@ -426,7 +440,8 @@ def _emit_campaign(result: Any, args: argparse.Namespace) -> None:
 def _campaign_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {"controller": args.controller, "scenario": args.scenario, "runs": args.runs, "seed": args.seed,
             "workers": args.workers, "scheduler": args.scheduler, "duration": args.duration, "out_dir": args.out,
-            "gains": args.gains, "disturbance": args.disturbance, "backend": args.backend}
+            "gains": args.gains, "disturbance": args.disturbance, "backend": args.backend,
+            "progress": False if args.quiet else None}
 
 
 def _campaign_apart(args: argparse.Namespace, kind: str) -> None:
@@ -474,6 +489,7 @@ def _common_campaign(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=path_value, default="reports/campaign", help="output folder (default reports/campaign)")
     p.add_argument("--json", type=path_value, default=None, metavar="PATH|-",
                    help="also write the summary JSON (- for stdout)")
+    _quiet(p)
 
 
 def _common_sim(p: argparse.ArgumentParser, scenario_default: str) -> None:
@@ -492,7 +508,7 @@ def _common_sim(p: argparse.ArgumentParser, scenario_default: str) -> None:
 
 def _quiet(p: argparse.ArgumentParser) -> None:
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    g.add_argument("--quiet", action="store_true", help="no progress lines or bar on stderr (warnings still show)")
     g.add_argument("--progress", action="store_true",
                    help="progress lines on stderr from the start (by default they start after a few seconds of work)")
 
@@ -532,6 +548,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common_sim(p, "hover")
     p.add_argument("--controller", default="csmc", help=CONTROLLERS_HELP)
     p.add_argument("--out", type=path_value, default=None, help="folder for the .npz time series, metrics JSON and figures")
+    _quiet(p)
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("compare", help="all controllers on one scenario: Tables 1 and 2 beside the paper's")
@@ -546,6 +563,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", type=path_value, default=None, metavar="PATH|-", help="write the result JSON (- for stdout)")
     p.add_argument("--out", type=path_value, default="reports", help="folder for the figure (default reports)")
     p.add_argument("--backend", default="auto", choices=("auto", "c", "casadi"), help="simulation backend")
+    _quiet(p)
     p.set_defaults(func=cmd_discretization)
 
     p = sub.add_parser("codegen", help="export controllers as standalone C99 (codegen/)")
@@ -555,15 +573,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--real", choices=("double", "float"), default="double",
                    help="floating-point type of the controller library (default double; float: single precision, "
                         "folder <name>_float)")
+    _quiet(p)
     p.set_defaults(func=cmd_codegen)
 
     p = sub.add_parser("report", help="the verification report (HTML + JSON + figures)")
     p.add_argument("--out", type=path_value, default="reports", help="output folder (default reports)")
     p.add_argument("--seed", type=int, default=0, help="disturbance seed (default 0)")
     p.add_argument("--quick", action="store_true", help="short runs (for tests and a first look)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--no-cache", action="store_true",
                    help="compute every section afresh (default: reuse sections cached by a hash of their inputs)")
+    _quiet(p)
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("bench", help="measured speed of the generated code vs the VM and numpy")
@@ -602,6 +621,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="folder for the JSON and figures (default reports/reproduce)")
     p.add_argument("--json", type=path_value, default=None, metavar="PATH|-",
                    help="also write the result JSON (- for stdout)")
+    _quiet(p)
     p.set_defaults(func=cmd_reproduce)
     return parser
 
@@ -621,8 +641,9 @@ def main(argv: list[str] | None = None) -> int:
         before = argv[:argv.index(args.command)] if args.command in argv else argv
         owner = parser if any(a in before for a in extra) else sub.choices[args.command]
         owner.error(f"unrecognized arguments: {' '.join(extra)}")
-    silent_before = progress.SILENT
+    silent_before, eager_before = progress.SILENT, progress.EAGER
     progress.SILENT = bool(getattr(args, "quiet", False))  # --quiet: no ticker lines from the library either
+    progress.EAGER = bool(getattr(args, "progress", False))  # --progress: theirs from the start too
     heap.keep_freed_memory()  # flights one after another reuse freed arrays instead of faulting in fresh pages
     func: Callable[[argparse.Namespace], int] = args.func
     with readers_may_leave():  # '| head -1': the command still writes its files and returns its own code
@@ -643,8 +664,8 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("heli-sym: interrupted", file=sys.stderr)
             return 130
-        finally:  # a command's --quiet is its own: main() called in-process must not silence later work
-            progress.SILENT = silent_before
+        finally:  # a command's --quiet / --progress is its own: main() called in-process must not keep them
+            progress.SILENT, progress.EAGER = silent_before, eager_before
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -2,15 +2,24 @@
 
 from __future__ import annotations
 
+import argparse
+import importlib
 import re
 
 import json
+from pathlib import Path
 
 import pytest
 
-from heli_sym import cli
+from heli_sym import cli, progress
 from heli_sym.analysis import bench
 from heli_sym.control.registry import all_names
+from heli_sym.conventions import conventions_markdown
+
+REPO = Path(__file__).resolve().parents[2]
+#: Every command that does long work (all but docs) takes --quiet and --progress (conventions: "Progress lines").
+LONG_COMMANDS = ["derive", "verify", "simulate", "compare", "discretization", "codegen", "report", "bench",
+                 "montecarlo", "sweep", "reproduce"]
 
 
 @pytest.mark.parametrize("command", ["simulate", "compare", "montecarlo", "sweep", "codegen"])
@@ -96,3 +105,87 @@ def test_bench_quick_json_structure(capsys):
     assert isinstance(nmpc["vm"]["closed_loop"]["median_ms"], float)
     assert doc["closed_loop"]["vm"]["s"] > 0
     assert [t["key"] for t in doc["targets"] if t["verdict"] == "MISS"] == doc["missed"]
+
+
+def test_every_long_command_takes_quiet_or_progress_with_one_help_and_both_is_a_usage_error(capsys):
+    parser = cli.build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    assert sorted(commands) == sorted([*LONG_COMMANDS, "docs"])
+    helps = set()
+    for name in LONG_COMMANDS:
+        options = {o: a for a in commands[name]._actions for o in a.option_strings}
+        helps.add((options["--quiet"].help, options["--progress"].help))
+        with pytest.raises(SystemExit) as exc:
+            cli.main([name, "--quiet", "--progress"])
+        err = capsys.readouterr().err
+        assert exc.value.code == 2 and err.count("\n") == 1, (name, err)
+        assert err.startswith("heli-sym: error: argument --progress: not allowed with argument --quiet"), err
+    assert len(helps) == 1  # the one _quiet helper's words everywhere
+    entry = next(line for line in conventions_markdown().splitlines() if "Progress lines" in line)
+    assert [c for c in LONG_COMMANDS if f"`{c}`" not in entry] == [] and "`docs`" in entry
+    assert f"run {progress.DELAY_S:g} s" in entry and f"every {progress.TICK_S:g} s" in entry
+
+
+#: Short runs that are silent by default: --quiet keeps them so, --progress shows a line at once (derive, verify
+#: and bench are tested so in test_cli.py, test_progress.py and above).
+SHORT_RUNS = {
+    "simulate": ["simulate", "--duration", "0.5", "--backend", "casadi", "--out", "{tmp}"],
+    "compare": ["compare", "--duration", "0.5", "--backend", "casadi", "--controller", "csmc"],
+    "codegen": ["codegen", "--check", "--out", str(REPO / "codegen")],
+    "discretization": ["discretization", "--quick", "--out", "{tmp}"],  # its study and figure stood in
+}
+
+
+@pytest.mark.parametrize("command", SHORT_RUNS)
+def test_quiet_writes_nothing_on_stderr_and_progress_a_line_at_once(command, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(cli, "DELAY_S", 600.0)  # without --progress no line comes in these runs, however slow
+    monkeypatch.setattr(progress, "TICK_S", 600.0)
+    if command == "discretization":  # its two parts (30 s of compiled flights) and its figure (3 s): its stages remain
+        from matplotlib.figure import Figure
+
+        from heli_sym.analysis import discretization
+        from heli_sym.plots import discretization as figure
+
+        monkeypatch.setattr(discretization, "observer_study", lambda duration: {"observers": {}})
+        monkeypatch.setattr(discretization, "closed_loop_targets", lambda quick, backend: {"ratios_by_method": {}})
+        monkeypatch.setattr(figure, "discretization_figure", lambda observer: Figure(figsize=(1, 1)))
+    argv = [a.format(tmp=tmp_path) for a in SHORT_RUNS[command]]
+    for flag in ("--quiet", None, "--progress"):
+        assert cli.main(argv + ([flag] if flag else [])) == 0
+        err = capsys.readouterr().err
+        if flag == "--progress":
+            assert re.match(rf"heli-sym {command}[^:]*: \[0/[0-9]+, 0\.[0-9] s\] \S", err), err
+            assert all(re.match(r"heli-sym [^:]+: \[", line) for line in err.splitlines()), err
+        else:
+            assert err == "", (flag, err)
+
+
+#: The commands whose shortest run takes too long here (a cluster, a report): the library call doing their work,
+#: stood in for, sees what --quiet and --progress ask.
+SPIED = {
+    "report": (["report", "--quick", "--out", "{tmp}"], "heli_sym.report.build", "build_report"),
+    "montecarlo": (["montecarlo", "--runs", "1", "--out", "{tmp}"], "heli_sym.campaign", "montecarlo"),
+    "sweep": (["sweep", "--param", "csmc.K_P[2]", "--values", "5", "--out", "{tmp}"], "heli_sym.campaign", "sweep"),
+    "reproduce": (["reproduce", "--quick", "--out", "{tmp}"], "heli_sym.analysis.reproduce", "reproduce"),
+}
+
+
+class _Stop(Exception):
+    """The stand-in's end: the command's work is not done."""
+
+
+@pytest.mark.parametrize("command", SPIED)
+def test_quiet_and_progress_reach_the_work_of_a_long_command(command, tmp_path, monkeypatch, capsys):
+    argv, module, name = SPIED[command]
+    seen = []
+
+    def stand_in(*args, **kwargs):  # quiet: the library's own bar off (quiet=True or progress=False) and its tickers
+        seen.append((progress.SILENT, progress.EAGER, kwargs.get("quiet", kwargs.get("progress") is False)))
+        raise _Stop
+
+    monkeypatch.setattr(importlib.import_module(module), name, stand_in)
+    for flag in ("--quiet", "--progress", None):
+        with pytest.raises(_Stop):
+            cli.main([a.format(tmp=tmp_path) for a in argv] + ([flag] if flag else []))
+    assert seen == [(True, False, True), (False, True, False), (False, False, False)]
+    assert capsys.readouterr().err == ""

@@ -93,17 +93,18 @@ def test_silent_stops_every_ticker_line(monkeypatch):
 
 
 def test_a_quiet_command_silences_the_tickers_and_the_next_command_does_not(monkeypatch, tmp_path):
+    """--quiet sets progress.SILENT and --progress progress.EAGER for the command alone."""
     from heli_sym import cli, progress
 
     seen = []
-    monkeypatch.setattr(cli, "cmd_bench", lambda args: seen.append(progress.SILENT) or 0, raising=False)
     parser = cli.build_parser()
     for action in parser._actions:
         if hasattr(action, "choices") and action.choices and "bench" in action.choices:
-            action.choices["bench"].set_defaults(func=lambda args: seen.append(progress.SILENT) or 0)
+            action.choices["bench"].set_defaults(func=lambda args: seen.append((progress.SILENT, progress.EAGER)) or 0)
     monkeypatch.setattr(cli, "build_parser", lambda: parser)
-    assert cli.main(["bench", "--quiet"]) == 0 and cli.main(["bench"]) == 0
-    assert seen == [True, False]
+    assert cli.main(["bench", "--quiet"]) == 0 and cli.main(["bench", "--progress"]) == 0 and cli.main(["bench"]) == 0
+    assert seen == [(True, False), (False, True), (False, False)]
+    assert (progress.SILENT, progress.EAGER) == (False, False)
 
 
 def test_a_quiet_command_does_not_silence_what_runs_after_it(capsys, tmp_path):
