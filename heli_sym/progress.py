@@ -13,12 +13,12 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from typing import Any, TextIO
+from typing import Any, Callable, TextIO
 
 from heli_sym import interrupts
 from heli_sym.errors import one_line
 
-__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar", "note"]
+__all__ = ["DELAY_S", "TICK_S", "SILENT", "Progress", "Ticker", "count_bar", "note", "relay_notes"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
 DELAY_S = 2.0
@@ -31,19 +31,43 @@ SILENT = False
 
 #: The notes :func:`note` has printed in this process (each is printed once).
 _NOTED: set[str] = set()
+#: Where this process's notes go instead of stderr (:func:`relay_notes`; None: printed here).
+_RELAY: list[Callable[[str], None]] = []
+#: One note at a time: a campaign's client also notes what its workers relay, from its event-loop thread.
+_NOTE_LOCK = threading.Lock()
 
 
 def note(message: str) -> None:
-    """Print a one-line note to stderr once per process.
+    """Print a one-line note to stderr once per process (or hand it to the relay :func:`relay_notes` set).
 
     Parameters
     ----------
     message : str
         The note, printed as ``heli-sym: <message>``; a message already printed is skipped.
     """
-    if message not in _NOTED:
+    with _NOTE_LOCK:
+        if message in _NOTED:
+            return
         _NOTED.add(message)
-        print(one_line(f"heli-sym: {message}", None), file=sys.stderr)  # a path's tab or ESC escaped
+        if not _RELAY:
+            print(one_line(f"heli-sym: {message}", None), file=sys.stderr)  # a path's tab or ESC escaped
+    if _RELAY:  # outside the lock: the relay may block briefly
+        _RELAY[0](message)
+
+
+def relay_notes(send: Callable[[str], None] | None) -> None:
+    """Hand this process's notes to ``send`` instead of printing them (None: print them again).
+
+    A campaign's worker sends its notes to the client, which prints each once for the
+    whole campaign (:mod:`heli_sym.campaign.quiet`): a full compile cache was said by
+    every worker that compiled.
+
+    Parameters
+    ----------
+    send : callable or None
+        Called with each new note's message, once per message and process.
+    """
+    _RELAY[:] = [send] if send is not None else []
 
 
 def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:

@@ -33,6 +33,7 @@ from typing import Any, Callable, Iterator
 from heli_sym import heap, interrupts
 from heli_sym.campaign.contact import CONTACT_TIMEOUT_S, open_client
 from heli_sym.campaign.dispatch import SCHEDULER_TIMEOUT_S, batch_results, worker_events
+from heli_sym.campaign.quiet import hear_notes
 from heli_sym.campaign.ready import startup_seconds
 from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
@@ -222,7 +223,8 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
     (:data:`~heli_sym.campaign.contact.CONTACT_TIMEOUT_S` per contact, :data:`~heli_sym.campaign.dispatch.SCHEDULER_TIMEOUT_S`
     for the first worker), and dask's loggers are muted while the client is open (a
     scheduler lost mid-campaign logged 35 lines of tracebacks; the campaign reports it in one line,
-    :class:`~heli_sym.errors.ClusterLostError`).
+    :class:`~heli_sym.errors.ClusterLostError`).  The notes its workers send are printed here, each once
+    for the campaign (:func:`~heli_sym.campaign.quiet.hear_notes`).
     The client, then the cluster, are closed in at most 10 s each.
 
     Parameters
@@ -259,6 +261,7 @@ def cluster_client(workers: int, scheduler: str | None) -> Iterator[Any]:
             # a scheduler lost mid-campaign: the client logs its reconnection attempts with tracebacks, while
             # the campaign ends with one line saying so (ClusterLostError)
             mute()
+        hear_notes(client, scheduler is None)  # the workers' notes said once, here
         same_code_everywhere(client)
         yield client
 

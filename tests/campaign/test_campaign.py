@@ -9,7 +9,7 @@ import os
 
 import pytest
 
-from heli_sym import campaign, cli, cli_inputs, heap
+from heli_sym import campaign, cli, cli_inputs, heap, progress
 from heli_sym.campaign import (
     CampaignResult, format_summary, montecarlo, parse_parameter, sweep, valid_parameters,
 )
@@ -255,6 +255,22 @@ def test_local_cluster_leaves_this_process_environment_alone():
         assert "heartbeat" in callbacks and "profile" not in callbacks  # the statistical profiler is off
     finally:
         cluster.close()
+
+
+def test_a_note_is_said_once_for_the_campaign_not_once_per_worker(monkeypatch, capfd):
+    """A full compile cache was said by the client and by every worker that compiled (3 lines in reproduce).
+
+    The cluster is started here, so its workers' stderr is this test's (capfd).
+    """
+    monkeypatch.setattr(progress, "_NOTED", set())
+    said, new = "compile cache full (x: No space left on device): compiled into a temporary folder", "a worker's note"
+    with runner.cluster_client(2, None) as client:
+        progress.note(said)  # the client says it first
+        workers = sorted(client.scheduler_info()["workers"])
+        for message in (said, new):  # every worker says it too: tasks on each of them
+            client.gather([client.submit(progress.note, message, workers=[w], pure=False) for w in workers])
+    err = capfd.readouterr().err.splitlines()
+    assert len(workers) == 2 and err.count(f"heli-sym: {said}") == 1 and err.count(f"heli-sym: {new}") == 1, err
 
 
 def _specs(*controllers: str) -> list[dict]:
