@@ -56,11 +56,12 @@ def _say_lines(text: str, end: str = "\n") -> None:
     print("\n".join(one_line(line, None) for line in text.split("\n")), end=end)
 
 
-def _apart(args: argparse.Namespace, outputs: Iterable[Path] = (), owned: Owned | None = None) -> None:
+def _apart(args: argparse.Namespace, outputs: Iterable[Path] = (), owned: Owned | None = None,
+           space: Any = None) -> None:
     """Before the work: ``--json`` is none of the ``outputs`` (or ``owned`` files), and no output an input file."""
     outputs = list(outputs)
     json_apart(args.json, outputs, owned)
-    inputs_apart(input_files(args), [("--json", args.json), *(("--out", p) for p in outputs)], owned)
+    inputs_apart(input_files(args, space), [("--json", args.json), *(("--out", p) for p in outputs)], owned)
 
 
 def _emit_json(data: Any, target: str | None) -> None:
@@ -395,8 +396,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     check_writable(args.out, args.json)
     check_workers(args.workers, "--workers")
     out = Path(args.out)
-    _apart(args, [out / REPRODUCE_JSON], _figures(out, "reproduce_"))  # before the study: it may fly for hours
     space = load_space(args.space, quick=args.quick)  # once: the pre-flight warning reads its gains
+    # before the study (it may fly for hours); the space's scenario file is an input too
+    _apart(args, [out / REPRODUCE_JSON], _figures(out, "reproduce_"), space)
     warn_space_gains(space)
     result = reproduce(space=space, quick=args.quick, workers=args.workers, scheduler=args.scheduler,
                        backend=args.backend, cache=not args.no_cache)

@@ -109,13 +109,15 @@ def number_list(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected numbers like 1,2,4 or start:stop:num, got {text!r}") from None
 
 
-def input_files(args: argparse.Namespace) -> list[tuple[str, str]]:
+def input_files(args: argparse.Namespace, space: Any = None) -> list[tuple[str, str]]:
     """What the command reads: each ``--gains``, ``--scenario`` and ``--space`` that names a file.
 
     Parameters
     ----------
     args : argparse.Namespace
         The parsed command line; options it does not have are skipped.
+    space : Space, optional
+        The loaded ``--space``: the scenario file its ``settings.scenario`` names is read too.
 
     Returns
     -------
@@ -130,6 +132,8 @@ def input_files(args: argparse.Namespace) -> list[tuple[str, str]]:
         given = getattr(args, option, None)
         out += [(f"the --{option} file", v) for v in (given if isinstance(given, list) else [given])
                 if v is not None and v not in builtin]
+    if space is not None and space.scenario_file is not None:
+        out.append(("the scenario file of the --space file (settings.scenario)", space.scenario_file))
     return out
 
 

@@ -30,7 +30,7 @@ import copy
 import itertools
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from os import PathLike
 from pathlib import Path
@@ -45,7 +45,7 @@ from heli_sym.fileio import load_user_toml
 from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.params import gains_from_dict
 from heli_sym.sim.disturbance_config import DisturbanceConfig
-from heli_sym.sim.scenario import INITIAL_KEYS, Scenario, initial_vector, load_scenario
+from heli_sym.sim.scenario import INITIAL_KEYS, Scenario, available_scenarios, initial_vector, load_scenario
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -166,6 +166,9 @@ class Space:
         Full factorial search up to this many hypotheses, else coordinate descent.
     max_passes : int
         Passes of the coordinate descent.
+    scenario_file : str or None
+        The resolved path of the scenario file ``settings.scenario`` named (None: a built-in scenario), an
+        input of the study that its outputs must not replace (:func:`heli_sym.cli_inputs.input_files`).
     """
 
     source: str
@@ -174,6 +177,7 @@ class Space:
     assumptions: tuple[Assumption, ...]
     max_factorial: int = 64
     max_passes: int = 3
+    scenario_file: str | None = None
 
     @property
     def default(self) -> dict[str, str]:
@@ -206,7 +210,7 @@ class Space:
         for a in self.assumptions:
             keep = a.quick or (a.default,)
             out.append(Assumption(a.name, a.justification, {k: a.options[k] for k in keep}, a.default, a.quick))
-        return Space(self.source, self.scenario, self.seeds, tuple(out), self.max_factorial, self.max_passes)
+        return replace(self, assumptions=tuple(out))
 
 
 def _default_path() -> Any:
@@ -282,8 +286,9 @@ def _space(data: Any, source: str, quick: bool) -> Space:
     check_keys(q, _QUICK, "quick")
     if quick:
         settings.update(q)
+    named = str(settings.get("scenario", "maneuver"))
     try:
-        scenario = load_scenario(str(settings.get("scenario", "maneuver")))
+        scenario = load_scenario(named)
     except HeliSymError as exc:  # "<space>: settings.scenario: <scenario file>: ...": the key that named it
         raise ConfigError(f"settings.scenario: {exc}") from None
     if "duration" in settings:
@@ -311,7 +316,8 @@ def _space(data: Any, source: str, quick: bool) -> Space:
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
         raise ConfigError(f"assumption: name {dup!r} appears twice")
-    space = Space(source, scenario, seeds_t, tuple(assumptions), max_fact, max_passes)
+    scenario_file = None if named in available_scenarios() else str(Path(named).resolve())  # load_scenario's rule
+    space = Space(source, scenario, seeds_t, tuple(assumptions), max_fact, max_passes, scenario_file)
     space = space.quick() if quick else space
     flights = space.max_hypotheses() * len(seeds_t) * len(PAPER_CONTROLLERS)
     if flights * scenario.duration > MAX_FLIGHT_S:

@@ -521,6 +521,21 @@ def test_no_output_of_a_command_replaces_one_of_its_input_files(argv, name, opti
     assert f.read_bytes() == kept and sorted(p.name for p in d.iterdir()) == [name]
 
 
+def test_reproduce_does_not_replace_the_scenario_file_its_space_names(tmp_path, capsys):
+    """settings.scenario is read too: 'reproduce --space D/space.toml --json D/s.toml' replaced the scenario."""
+    from heli_sym import cli
+
+    scenario, space = tmp_path / "s.toml", tmp_path / "space.toml"
+    scenario.write_text('duration = 1.0\nreference = "hover"\n')
+    space.write_text('[settings]\nscenario = "s.toml"\nseeds = [0]\n[[assumption]]\nname = "a"\n'
+                     'justification = "j"\ndefault = "x"\n[assumption.options]\nx = {}\n')
+    kept = scenario.read_bytes()
+    assert cli.main(["reproduce", "--space", str(space), "--json", str(scenario), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is the scenario file of the --space file" in err, err
+    assert scenario.read_bytes() == kept and not (tmp_path / "o").exists()
+
+
 def test_derive_check_writes_none_of_the_files_it_compares(tmp_path, capsys):
     """'derive --check --json derivations/01_model.md' wrote the JSON over the page, then called it stale."""
     from heli_sym import cli
