@@ -235,7 +235,7 @@ def simulate_error(
     (measured: ``(0.1, 1.5)``, order 1).  :func:`ftdo_checks` requires both.
 
     Convergence: ``t_conv`` is the first sample time after which every
-    ``|e_i| <= tol_i`` for the rest of the run (``tol`` from
+    ``|e_i| <= tol_i`` (a NaN error is not) for the rest of the run (``tol`` from
     :func:`default_tolerances` unless given); ``converged`` requires
     ``t_conv <= T - hold`` (``hold`` default ``max(5 s, 2*switch_period)``, and
     one sine period for ``"sine"``), so a run that only enters the band at
@@ -366,7 +366,7 @@ def simulate_error(
         v[n] = -gains[n] * sgn_n
         for j in range(n + 1):
             z[j] += h * v[j]
-        if not math.isfinite(z[0]) or abs(z[n]) > 1e12:
+        if not math.isfinite(sum(z)) or abs(z[n]) > 1e12:  # any state: a NaN z_n reached z_0 only n steps later
             diverged = True
             E[k + 1:] = np.inf
             break
@@ -393,7 +393,7 @@ def simulate_error(
             sig_max[n] = abs(u)
 
     absE = np.abs(E)
-    bad = np.any(absE > np.asarray(tol)[None, :], axis=1)
+    bad = np.any(~(absE <= np.asarray(tol)[None, :]), axis=1)  # a NaN error (or tolerance) is outside the band
     idx = np.flatnonzero(bad)
     if idx.size == 0:
         t_conv: float | None = 0.0

@@ -185,6 +185,18 @@ def test_printed_gains_converge(mode):
         assert r.signal_max_abs[-1] == pytest.approx(PRINTED[Lk])
 
 
+@pytest.mark.parametrize("lam, d_init, diverged", [((1.0, 1e308), [0.0], True), ((1.5, 1.1), [math.nan], False)])
+def test_a_nan_error_is_outside_the_band(lam, d_init, diverged):
+    """A NaN error compared as inside the band: a run whose last sample was NaN 'converged' at t = 0.
+
+    An overflowing top gain (inf * 0) makes z_1 NaN, which reached z_0 (the divergence test) a step later;
+    a NaN disturbance leaves the observer finite and every error NaN.
+    """
+    r = F.simulate_error(1, lam, 10.0, T=1e-3, hold=0.0, d_init=d_init, keep_traces=True)
+    assert not np.isfinite(r.errors[-1]).all()  # the run ends on a NaN or inf error
+    assert not r.converged and r.t_conv is None and r.diverged is diverged
+
+
 def test_worst_disturbance_has_bang_bang_top_derivative():
     r = F.simulate_error(3, PRINTED["lambda1"], 10.0, keep_traces=True)
     # d'' is a zero-mean triangle of amplitude L*Tsw/2
