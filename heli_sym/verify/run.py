@@ -31,7 +31,7 @@ from typing import Any, Callable
 from heli_sym.checks import STATUSES, Check
 from heli_sym.control.mpc.checks import mpc_checks
 from heli_sym.control.mpc.options import MPCOptions
-from heli_sym.errors import ConfigError
+from heli_sym.errors import ConfigError, one_line
 from heli_sym.params import GainSet, load_gains
 from heli_sym.verify.claims import derive
 from heli_sym.verify.conditions import condition_checks
@@ -143,10 +143,17 @@ def verify_exit_code(result: dict[str, Any]) -> int:
     return 1 if any(c["status"] == "fail" for c in result["checks"]) else 0
 
 
+def _shown(text: Any) -> str:
+    """``text`` as the table shows it: control characters escaped (:func:`heli_sym.errors.one_line`), spaces single.
+
+    Escaped first: the wrap took a tab or newline in a quoted path for a space, while an ESC came out escaped.
+    """
+    return " ".join(one_line(str(text), None).split())
+
+
 def _wrap(text: str, width: int) -> list[str]:
-    """``text`` wrapped to ``width`` columns (long words broken), at least one line."""
-    text = " ".join(str(text).split())
-    return textwrap.wrap(text, width=max(width, 1), break_long_words=True, break_on_hyphens=False) or [""]
+    """``text`` as :func:`_shown`, wrapped to ``width`` columns (long words broken), at least one line."""
+    return textwrap.wrap(_shown(text), width=max(width, 1), break_long_words=True, break_on_hyphens=False) or [""]
 
 
 def format_table(result: dict[str, Any], *, width: int | None = None) -> str:
@@ -171,9 +178,9 @@ def format_table(result: dict[str, Any], *, width: int | None = None) -> str:
     width = max(int(width), 60)
     checks = result["checks"]
     st_w = len("status")
-    id_w = min(max([len("id"), *(len(c["id"]) for c in checks)]), max(16, width // 4))
+    id_w = min(max([len("id"), *(len(_shown(c["id"])) for c in checks)]), max(16, width // 4))
     rest = width - id_w - st_w - 3
-    longest_title = max([len("title"), *(len(" ".join(str(c["title"]).split())) for c in checks)])
+    longest_title = max([len("title"), *(len(_shown(c["title"])) for c in checks)])
     title_w = min(longest_title, max(14, rest // 3))
     reason_w = max(rest - title_w, 10)
 

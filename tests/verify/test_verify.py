@@ -210,6 +210,14 @@ def _columns(text: str) -> list[tuple[str, str, str, str]]:
     return [tuple(r) for r in rows]
 
 
+def test_format_table_escapes_a_tab_in_the_gains_path_as_it_escapes_an_esc():
+    """The wrap made a tab in the --gains path a space (an ESC in it came out as \\x1b)."""
+    check = {"id": "a.b", "title": "one\ttitle", "status": "pass", "detail": "read g\tx\nfile"}
+    text = format_table({"checks": [check], "summary": {"pass": 1}, "gains": {"name": "my\tgains\x1b.toml"}}, width=200)
+    assert "gains my\\tgains\\x1b.toml: 1 checks" in text and "one\\ttitle" in text and "read g\\tx\\nfile" in text
+    assert "\t" not in text and "\x1b" not in text
+
+
 @pytest.mark.parametrize("columns", [220, 80])
 def test_format_table_wraps_to_the_terminal_and_never_cuts(printed, monkeypatch, columns):
     monkeypatch.setenv("COLUMNS", str(columns))
