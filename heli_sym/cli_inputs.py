@@ -134,13 +134,15 @@ def bench_stages(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def input_files(args: argparse.Namespace) -> list[tuple[str, str]]:
+def input_files(args: argparse.Namespace, space: Any = None) -> list[tuple[str, str]]:
     """What the command reads: each ``--gains``, ``--scenario`` and ``--space`` that names a file.
 
     Parameters
     ----------
     args : argparse.Namespace
         The parsed command line; options it does not have are skipped.
+    space : Space, optional
+        The loaded ``--space``: the scenario file its ``settings.scenario`` names is read too.
 
     Returns
     -------
@@ -155,6 +157,8 @@ def input_files(args: argparse.Namespace) -> list[tuple[str, str]]:
         given = getattr(args, option, None)
         out += [(f"the --{option} file", v) for v in (given if isinstance(given, list) else [given])
                 if v is not None and v not in builtin]
+    if space is not None and space.scenario_file is not None:
+        out.append(("the scenario file of the --space file (settings.scenario)", space.scenario_file))
     return out
 
 
