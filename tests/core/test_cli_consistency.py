@@ -140,10 +140,13 @@ def test_bench_only_refuses_an_unknown_or_empty_stage_list_in_one_line(value, ca
 
 @pytest.mark.slow
 def test_bench_quick_json_structure(capsys):
-    code = cli.main(["bench", "--quick", "--json", "-", "--quiet"])
+    # the stages whose figures are asserted on (the campaign and the cold loading are the report's quick bench's,
+    # tests/report, and the campaigns' own tests)
+    code = cli.main(["bench", "--quick", "--only", "closed-loop,nmpc", "--json", "-", "--quiet"])
     doc = json.loads(capsys.readouterr().out)
     assert code == 0
-    assert set(doc) >= {"closed_loop", "step", "loading", "nmpc", "campaign", "targets", "missed"}
+    assert set(doc) >= {"closed_loop", "step", "loading", "nmpc", "campaign", "targets", "missed", "stages"}
+    assert doc["stages"] == ["closed-loop", "nmpc"] and doc["loading"] == {} and doc["campaign"] == {}
     (mode, nmpc), = doc["nmpc"].items()
     assert isinstance(nmpc["vm"]["closed_loop"]["median_ms"], float)
     assert doc["closed_loop"]["vm"]["s"] > 0

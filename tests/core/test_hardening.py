@@ -418,9 +418,11 @@ def test_broken_compiler_fails_in_one_line_and_caches_nothing(monkeypatch, tmp_p
 
 
 def test_missing_compiler_bench_reports_it_in_one_line(no_compiler, capsys):
-    code, _, err = run(capsys, ["bench", "--quick"])
+    # every stage but the campaign, whose VM runs take most of a minute (campaigns without a compiler: tests/campaign)
+    code, out, err = run(capsys, ["bench", "--quick", "--only", "loading,closed-loop,step,nmpc"])
     assert code == 0
     assert_one_line(err, "no C compiler")
+    assert "CasADi VM" in out and "C backend" in out and "no C compiler: VM only" in out
 
 
 def test_missing_compiler_codegen_still_exports(no_compiler, tmp_path, capsys):
