@@ -40,7 +40,7 @@ from heli_sym.disk_cache import checksum_path, install_entry, read_entry, record
 from heli_sym.errors import CompileError, HeliSymError, OutputError
 from heli_sym.fileio import folder_problem, sweep_stale, temp_prefix
 from heli_sym.locks import entry_lock, lock_path
-from heli_sym.progress import note
+from heli_sym.progress import note, waiting
 
 __all__ = [
     "BACKENDS",
@@ -435,7 +435,10 @@ def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = Fa
     """
     with _BUILDING_GUARD:
         lock = _BUILDING.setdefault(so, threading.Lock())
-    with lock:
+    if not lock.acquire(blocking=False):  # another thread builds it (the report's background queue): said on the ticks
+        with waiting(f"another thread's compile of {name}, {len(src) / 1e6:.2g} MB of C"):
+            lock.acquire()
+    try:
         if so in _FAILED:
             raise CompileError(_FAILED[so])
         if not force and entry_state(so) == "ok":
@@ -457,6 +460,8 @@ def _ensure_built(name: str, compiler: str, so: Path, src: str, force: bool = Fa
             except CompileError as exc:
                 _FAILED[so] = str(exc)
                 raise
+    finally:
+        lock.release()
 
 
 def _target(name: str, src: str, compiler: str | None) -> tuple[str, Path]:

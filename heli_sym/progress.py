@@ -4,8 +4,10 @@ On a terminal a tqdm bar shows the current stage; otherwise each event is one
 plain line ``<label>: [done/total, elapsed s] <text>``. Off a terminal the lines
 start once the work has run for :data:`DELAY_S` seconds (a timer prints the
 current stage then), so a command that fails at once still writes only its one
-error line, and long work is never silent for more than a few seconds.
-``quiet`` writes nothing.  A command's ``--quiet`` and ``--progress`` reach the counts
+error line, and long work is never silent for more than a few seconds: once they
+have started, a stage that writes nothing for :data:`TICK_S` seconds is said again
+(with what it waits for, :func:`waiting`), and a :class:`Ticker` counts every
+:data:`TICK_S` seconds.  ``quiet`` writes nothing.  A command's ``--quiet`` and ``--progress`` reach the counts
 deep in the library (compiles, flights, campaigns) through :data:`SILENT` and :data:`EAGER`.
 """
 
@@ -14,12 +16,14 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from typing import Any, Callable, TextIO
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, TextIO
 
 from heli_sym import interrupts
 from heli_sym.errors import one_line
 
-__all__ = ["DELAY_S", "TICK_S", "SILENT", "EAGER", "Progress", "Ticker", "count_bar", "note", "say", "relay_notes"]
+__all__ = ["DELAY_S", "TICK_S", "SILENT", "EAGER", "Progress", "Ticker", "count_bar", "set_stage", "waiting", "note",
+           "say", "relay_notes"]
 
 #: Seconds of work before the first plain progress line (a terminal shows its bar at once).
 DELAY_S = 2.0
@@ -39,6 +43,40 @@ _NOTED: set[str] = set()
 _RELAY: list[Callable[[str], None]] = []
 #: One note at a time: a campaign's client also notes what its workers relay, from its event-loop thread.
 _NOTE_LOCK = threading.Lock()
+#: What each thread waits for (:func:`waiting`), innermost last, by thread id.
+_WAITS: dict[int, list[str]] = {}
+_WAIT_LOCK = threading.Lock()
+
+
+@contextmanager
+def waiting(what: str) -> Iterator[None]:
+    """The calling thread waits for ``what`` in the block: a :class:`Progress` of this thread says so on its ticks.
+
+    A wait inside a stage (the report's simulations waiting for the NMPC solver that its
+    background thread compiles) otherwise shows only as the stage's name, again and again.
+
+    Parameters
+    ----------
+    what : str
+        What is waited for, e.g. ``"another thread's compile of mpc_rti_N30, 0.75 MB of C"``.
+    """
+    me = threading.get_ident()
+    with _WAIT_LOCK:
+        _WAITS.setdefault(me, []).append(what)
+    try:
+        yield
+    finally:
+        with _WAIT_LOCK:
+            _WAITS[me].pop()
+            if not _WAITS[me]:
+                del _WAITS[me]
+
+
+def _waited_for(thread: int) -> str | None:
+    """The innermost :func:`waiting` of ``thread`` (None: it waits for nothing said)."""
+    with _WAIT_LOCK:
+        waits = _WAITS.get(thread)
+        return waits[-1] if waits else None
 
 
 def note(message: str) -> None:
@@ -100,7 +138,10 @@ class Progress:
 
     Use :meth:`start` / :meth:`note` / :meth:`finish` per stage, or call the
     object with each stage's name as it starts (the previous one then counts as
-    done); :meth:`close` ends it.
+    done); :meth:`close` ends it.  Off a terminal, once its lines have started, a
+    stage that writes nothing for :data:`TICK_S` seconds is said again, ``<stage>:
+    <last step> ...``, with what the creating thread waits for (:func:`waiting`): a
+    section of the report that flies for a minute, or waits for a compile, is not silent.
 
     Parameters
     ----------
@@ -129,6 +170,11 @@ class Progress:
         self._lock = threading.Lock()
         self._live = delay <= 0
         self._timer: threading.Timer | None = None
+        self._said = ""  # the last stage or step written (what a tick repeats)
+        self._written = self.t0  # when the last line was written
+        self._owner = threading.get_ident()  # whose waits the ticks name (:func:`waiting`)
+        self._stop = threading.Event()
+        self._ticks: threading.Thread | None = None
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.bar: Any = None
         if self.quiet:
@@ -141,6 +187,7 @@ class Progress:
         elif self._live:
             if intro:
                 self._write(intro)
+            self._start_ticks()
         else:
             self._timer = threading.Timer(delay, self._go_live)
             self._timer.daemon = True
@@ -155,19 +202,47 @@ class Progress:
             if self.intro:
                 self._write(self.intro)
             if self.stage or not self.intro:
-                self._write(f"{self.stage} ..." if self.stage else "working ...")
+                self._write(f"{self.stage} ..." if self.stage else "working ...", self.stage)
+            self._start_ticks()
 
-    def _write(self, text: str) -> None:
+    def _start_ticks(self) -> None:
+        """Start the thread of the ticks (:meth:`_tick`), once."""
+        if self._ticks is None and not self._stop.is_set():
+            self._ticks = threading.Thread(target=self._tick, name="heli-sym-progress", daemon=True)
+            self._ticks.start()
+
+    def _tick(self) -> None:
+        """Say the current stage again whenever no line was written for :data:`TICK_S` seconds, until closed."""
+        while True:
+            with self._lock:
+                due = self._written + TICK_S - time.perf_counter()
+            if self._stop.wait(max(due, 0.0)):
+                return
+            with self._lock:
+                if self.quiet or self._stop.is_set():
+                    return
+                if time.perf_counter() - self._written >= TICK_S:
+                    said = self._said or "working"
+                    if self._said and self.stage and not said.startswith(self.stage):
+                        said = f"{self.stage}: {said}"  # a step: 'simulations: compare hover'
+                    what = _waited_for(self._owner)
+                    self._write(f"{said} ..." + (f" (waiting for {what})" if what else ""))
+
+    def _write(self, text: str, said: str | None = None) -> None:
+        """One line; ``said`` (when given) is what the ticks repeat from now on (empty: ``working``)."""
         try:
             self.stream.write(_line_text(self.label, self.done, self.total, self.t0, text))
             self.stream.flush()
         except (ValueError, OSError):  # the stream was closed (or its pipe) under us: progress is best-effort
             self.quiet = True
+        self._written = time.perf_counter()
+        if said is not None:
+            self._said = said
 
-    def _line(self, text: str) -> None:
+    def _line(self, text: str, said: str) -> None:
         with self._lock:
             if self._live:
-                self._write(text)
+                self._write(text, said)
 
     # -- events ------------------------------------------------------------
     def start(self, stage: str) -> None:
@@ -183,7 +258,7 @@ class Progress:
         if self.bar is not None:
             self.bar.set_postfix_str(stage)
         else:
-            self._line(f"{stage} ...")
+            self._line(f"{stage} ...", stage)
 
     def note(self, message: str) -> None:
         """A step inside the current stage (e.g. ``'tables: seed 3 of 8'``).
@@ -197,7 +272,7 @@ class Progress:
         if self.bar is not None:
             self.bar.set_postfix_str(message)
         else:
-            self._line(message)
+            self._line(message, message)
 
     def finish(self, stage: str, status: str = "done") -> None:
         """A stage has finished with ``status``.
@@ -213,7 +288,7 @@ class Progress:
         if self.bar is not None:
             self.bar.update(1)
         else:
-            self._line(f"{stage} {status}")
+            self._line(f"{stage} {status}", "")
 
     def __call__(self, stage: str) -> None:
         """The next stage starts (the previous one, if any, is done); a signal a CasADi call swallowed is raised."""
@@ -232,6 +307,10 @@ class Progress:
         """
         if self._timer is not None:
             self._timer.cancel()
+        with self._lock:
+            self._stop.set()  # no tick after this (a tick being written has the lock)
+        if self._ticks is not None and self._ticks is not threading.current_thread():
+            self._ticks.join()
         if self._called and self.done < self.total:
             self.finish(self.stage)
         if self.quiet:
@@ -240,7 +319,7 @@ class Progress:
             self.bar.close()
             self.bar = None
         if text:
-            self._line(text)
+            self._line(text, "")
 
 
 class Ticker:
@@ -261,19 +340,25 @@ class Ticker:
     unit : str, default "items"
         What they are (``"runs"``).
     every : float, optional
-        Seconds between lines (the first after as long); default :data:`TICK_S`.
+        Seconds between lines; default :data:`TICK_S`.
     stream : file, optional
         Where to write (default ``sys.stderr``).
     stage : str, optional
         The first value of :attr:`stage`.
     quiet : bool, default False
         Write nothing.
+    delay : float, optional
+        Seconds before the first line; default ``every``.  Work that starts with a stage
+        of its own (a cluster starting, a warm-up) gives :data:`DELAY_S`, so its stage is
+        said within seconds, as a :class:`Progress`'s is.
     """
 
     def __init__(self, label: str, total: int, unit: str = "items", every: float | None = None,
-                 stream: TextIO | None = None, stage: str | None = None, quiet: bool = False) -> None:
+                 stream: TextIO | None = None, stage: str | None = None, quiet: bool = False,
+                 delay: float | None = None) -> None:
         self.label, self.total, self.unit, self.quiet = label, int(total), unit, bool(quiet)
         self.every = float(TICK_S if every is None else every)
+        self.delay = self.every if delay is None else float(delay)
         self.stream = stream if stream is not None else sys.stderr
         self.done = 0
         #: What the lines say after the count; None: ``"<unit> done"`` (set it for a stage before the items).
@@ -297,8 +382,10 @@ class Ticker:
             self.quiet = True
 
     def _run(self) -> None:
-        while not self._stop.wait(self.every) and not self.quiet:
+        pause = self.delay
+        while not self._stop.wait(pause) and not self.quiet:
             self._write()
+            pause = self.every
 
     def update(self, n: int = 1) -> None:
         """``n`` more items are done (in the working thread: a signal a CasADi call swallowed is raised here)."""
@@ -351,3 +438,19 @@ def count_bar(label: str, total: int, unit: str, progress: bool | None, min_tota
     from tqdm import tqdm
 
     return tqdm(total=total, desc=label, unit=bar_unit or unit, leave=False, file=sys.stderr)
+
+
+def set_stage(bar: Any, stage: str | None) -> None:
+    """Name the stage the count ``bar`` is in: a :class:`Ticker`'s lines say it, a tqdm bar shows it beside the count.
+
+    Parameters
+    ----------
+    bar : Ticker, tqdm bar or None
+        As :func:`count_bar` gives it (None: nothing is shown).
+    stage : str or None
+        The stage (``"starting 2 workers"``); None: the items themselves (a Ticker says ``<unit> done``).
+    """
+    if isinstance(bar, Ticker):
+        bar.stage = stage
+    elif bar is not None:
+        bar.set_postfix_str(stage or "")

@@ -80,6 +80,24 @@ def png_size():
     return decode_png
 
 
+def appears(stream, text: str, timeout: float = 10.0) -> bool:
+    """Whether ``text`` is written to the StringIO ``stream`` within ``timeout`` s (polled: no wall-clock assertion)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if text in stream.getvalue():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+@pytest.fixture
+def said():
+    """:func:`appears` as a fixture: a progress line awaited by a slow stage's stand-in."""
+    return appears
+
+
 @pytest.fixture
 def full_disk_at(monkeypatch):
     """``full_disk_at(n)``: the ``n``-th file :mod:`heli_sym.fileio` opens for writing hits a full disk.

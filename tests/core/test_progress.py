@@ -165,3 +165,52 @@ def test_the_reproduction_s_own_lines_are_progress_lines_that_quiet_silences(mon
     monkeypatch.setattr(progress, "SILENT", True)
     flights.run({}, "default")
     assert capsys.readouterr().err == ""
+
+
+def test_a_stage_that_writes_nothing_is_said_again_every_tick_with_what_it_waits_for(monkeypatch, said):
+    """report --quick sat 43.5 s on 'compare hover' (the NMPC compile in the background) without a line."""
+    from heli_sym import progress
+
+    monkeypatch.setattr(progress, "TICK_S", 0.05)
+    out = io.StringIO()
+    bar = Progress("heli-sym report", 3, stream=out, delay=0)
+    bar.start("simulations")
+    bar.note("compare hover")
+    assert said(out, "] simulations: compare hover ...\n")  # the step named with its stage
+    with progress.waiting("the NMPC compile"):
+        assert said(out, "] simulations: compare hover ... (waiting for the NMPC compile)\n")
+    bar.finish("simulations")
+    bar.close()
+    n = len(out.getvalue())
+    time.sleep(0.2)
+    assert len(out.getvalue()) == n  # no tick once closed
+    assert all(ln.startswith("heli-sym report: [") for ln in out.getvalue().splitlines())
+
+
+def test_waiting_for_a_library_another_thread_compiles_is_said_on_the_ticks(monkeypatch, tmp_path, said):
+    """The report's simulations waited on the background queue's NMPC compile in jit's lock, naming nothing."""
+    import threading
+
+    from heli_sym import jit, progress
+
+    monkeypatch.setattr(progress, "TICK_S", 0.05)
+    so = tmp_path / "f_0123.so"
+    lock = threading.Lock()
+    monkeypatch.setitem(jit._BUILDING, so, lock)
+    monkeypatch.setattr(jit, "entry_state", lambda path: "ok")  # what the other thread built
+    out = io.StringIO()
+    bar = Progress("heli-sym report", 1, stream=out, delay=0)
+    bar.start("simulations")
+    seen: list[bool] = []
+
+    def compiling() -> None:  # the background build: done once the wait has been said (or after 10 s)
+        seen.append(said(out, "(waiting for another thread's compile of f_0123, 0.002 MB of C)"))
+        lock.release()
+
+    lock.acquire()
+    other = threading.Thread(target=compiling)
+    other.start()
+    jit._ensure_built("f_0123", "cc", so, "x" * 2000)  # waits for the other thread, then finds it built
+    other.join()
+    bar.close()
+    assert seen == [True], out.getvalue()
