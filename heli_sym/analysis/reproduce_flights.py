@@ -26,7 +26,7 @@ from heli_sym import __version__, disk_cache, jit
 from heli_sym.analysis.reproduce_space import Space, bin_index
 from heli_sym.conventions import PAPER_CONTROLLERS
 from heli_sym.errors import ClusterLostError, SimulationError
-from heli_sym.progress import Ticker, note, say
+from heli_sym.progress import DELAY_S, Ticker, note, say
 from heli_sym.wording import counted
 
 __all__ = ["CACHE_VERSION", "fly", "fly_batch", "flight_cache_dir", "Flights"]
@@ -155,13 +155,16 @@ class Flights:
         """The client of the study's cluster, started on the first batch with flights to fly (None: in-process)."""
         if self.client is None and (self.scheduler is not None or self.workers > 1):
             from heli_sym.campaign.arguments import cap_workers
-            from heli_sym.campaign.runner import cluster_client
+            from heli_sym.campaign.runner import cluster_client, cluster_stage
 
             t0 = time.perf_counter()
             n = cap_workers({"workers": self.workers, "scheduler": self.scheduler}, n_missing)["workers"]
             if self.scheduler is None and n <= 1:  # one worker process would only add its start-up
                 return None
-            self.client = self.stack.enter_context(cluster_client(n, self.scheduler))
+            # seconds (a minute on a busy machine) before the first flight: its stage said within DELAY_S
+            with Ticker("heli-sym reproduce", n_missing, "flights", stage=cluster_stage(n, self.scheduler),
+                        delay=DELAY_S, quiet=not (self.tick or self.progress)):
+                self.client = self.stack.enter_context(cluster_client(n, self.scheduler))
             if self.scheduler is None:
                 self.executor = f"dask LocalCluster ({n} workers)"
             self.startup_s = time.perf_counter() - t0

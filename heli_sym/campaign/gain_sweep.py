@@ -17,7 +17,7 @@ from heli_sym.campaign.arguments import cap_workers, check_out_dir, check_size, 
 from heli_sym.campaign.outputs import finish
 from heli_sym.campaign.parameters import parse_parameter, sweep_values
 from heli_sym.campaign.result import CampaignResult
-from heli_sym.campaign.runner import execute
+from heli_sym.campaign.runner import campaign_bar, execute
 from heli_sym.campaign.summary import collect
 from heli_sym.campaign.tasks import make_spec
 from heli_sym.errors import ConfigError, HeliSymError
@@ -89,7 +89,7 @@ def sweep(controller: str | Sequence[str] = "csmc", scenario: Any = "hover", par
         Folder for the outputs (line plot for one gain, heat maps for two).
     progress : bool, optional
         Progress over the runs; default: a bar on a terminal, else a plain line every few
-        seconds (:func:`heli_sym.campaign.runner.execute`); False: nothing.
+        seconds (:func:`heli_sym.campaign.runner.campaign_bar`); False: nothing.
     gains : GainSet, str or path, optional
         Base gain set the swept values are applied to; ``"default"`` when omitted.
     disturbance : {"paper", "none"}, dict or None
@@ -148,6 +148,7 @@ def sweep(controller: str | Sequence[str] = "csmc", scenario: Any = "hover", par
             for i in range(prep["runs"]):
                 specs.append(make_spec(prep, n, dataclasses.replace(gs, name=f"{gs.name}+sweep"), i,
                                        dict(zip(cols, point)), bkey))
-    rows, info = execute(specs, prep, progress, warmup, "sweep")
     extra = {"params": cols, "values": v1, "values2": v2 if len(params) == 2 else None}
-    return finish(collect("sweep", prep, specs, rows, info, ["controller", *cols], extra), out)
+    with campaign_bar("sweep", len(specs), progress, prep) as bar:  # from the cluster's start to the files
+        rows, info = execute(specs, prep, bar, warmup, "sweep")
+        return finish(collect("sweep", prep, specs, rows, info, ["controller", *cols], extra), out, bar)

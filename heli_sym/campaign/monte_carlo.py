@@ -12,7 +12,7 @@ from typing import Any, Sequence
 from heli_sym.campaign.arguments import cap_workers, check_out_dir, check_size, prepare
 from heli_sym.campaign.outputs import finish
 from heli_sym.campaign.result import RUNTIME_COLUMNS, RUNTIME_SUMMARY_KEYS, CampaignResult
-from heli_sym.campaign.runner import execute
+from heli_sym.campaign.runner import campaign_bar, execute
 from heli_sym.campaign.summary import collect, format_summary
 from heli_sym.campaign.tasks import make_spec
 
@@ -49,7 +49,7 @@ def montecarlo(controller: str | Sequence[str] = "csmc", scenario: Any = "hover"
         Folder for the CSV/Parquet/JSON/PNG outputs; nothing is written without it.
     progress : bool, optional
         Progress over the runs; default: a bar on a terminal, else a plain line every few
-        seconds (:func:`heli_sym.campaign.runner.execute`); False: nothing.
+        seconds (:func:`heli_sym.campaign.runner.campaign_bar`); False: nothing.
     gains : GainSet, str or path, optional
         Gain set for every run; ``"default"`` when omitted.
     disturbance : {"paper", "none"}, dict or None
@@ -76,8 +76,9 @@ def montecarlo(controller: str | Sequence[str] = "csmc", scenario: Any = "hover"
     out = check_out_dir(out_dir)
     cap_workers(prep, len(prep["names"]) * prep["runs"])
     specs = [make_spec(prep, n, prep["gains"], i, {}, n) for n in prep["names"] for i in range(prep["runs"])]
-    rows, info = execute(specs, prep, progress, warmup, "montecarlo")
-    return finish(collect("montecarlo", prep, specs, rows, info, ["controller"], {}), out)
+    with campaign_bar("montecarlo", len(specs), progress, prep) as bar:  # from the cluster's start to the files
+        rows, info = execute(specs, prep, bar, warmup, "montecarlo")
+        return finish(collect("montecarlo", prep, specs, rows, info, ["controller"], {}), out, bar)
 
 
 def default_campaign(out_dir: str | Path | None = None, seed: int = 0, quick: bool = False, runs: int | None = None,

@@ -24,6 +24,7 @@ from heli_sym.campaign.result import ROW_METRICS, CampaignResult
 from heli_sym.jsontext import json_text, jsonable
 from heli_sym.errors import write_error
 from heli_sym.fileio import atomic_write_set
+from heli_sym.progress import set_stage
 from heli_sym.plots.campaign import FIGURE_FORMATS, figure_files, montecarlo_figures, sweep_figures
 
 __all__ = ["csv_bytes", "parquet_bytes", "write_outputs", "swap_in", "finish", "DATA_FILES", "SUMMARY_FILE",
@@ -219,7 +220,7 @@ def swap_in(out: Path, blobs: dict[str, bytes], names: list[str]) -> list[Path]:
     return [out / name for name in names]
 
 
-def finish(result: CampaignResult, out: Path | None) -> CampaignResult:
+def finish(result: CampaignResult, out: Path | None, bar: Any = None) -> CampaignResult:
     """Write ``result``'s files into ``out`` (when given) and make its summary JSON-ready.
 
     Parameters
@@ -228,6 +229,9 @@ def finish(result: CampaignResult, out: Path | None) -> CampaignResult:
         As :func:`heli_sym.campaign.summary.collect` returns it.
     out : Path or None
         Output folder (checked by :func:`heli_sym.campaign.arguments.check_out_dir`).
+    bar : object, optional
+        The campaign's progress (:func:`heli_sym.campaign.runner.campaign_bar`): it names this
+        stage (the figures take seconds).
 
     Returns
     -------
@@ -235,6 +239,7 @@ def finish(result: CampaignResult, out: Path | None) -> CampaignResult:
         ``result``, with ``files`` and the JSON-ready ``summary``.
     """
     if out is not None:  # checked before the campaign, created only with the files
+        set_stage(bar, f"drawing the figures, writing the files to {out}")
         result.files = write_outputs(result, out)
         result.summary["files"] = [p.name for p in result.files]
     result.summary = jsonable(result.summary)

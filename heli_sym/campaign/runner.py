@@ -39,10 +39,12 @@ from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
 from heli_sym.errors import ClusterLostError, WorkerCodeError
 from heli_sym.identity import package_hash, run_checked
-from heli_sym.progress import Ticker
+from heli_sym.progress import DELAY_S, Ticker, set_stage
+from heli_sym.wording import counted
 
 __all__ = ["MAX_BATCH", "TASKS_PER_WORKER", "WORKER_TTL_S", "WORKERS_START_S", "execute", "batches",
-           "cluster_client", "same_code_everywhere", "local_cluster", "warm_workers", "warm_here"]
+           "campaign_bar", "cluster_stage", "cluster_client", "same_code_everywhere", "local_cluster", "warm_workers",
+           "warm_here"]
 
 #: Runs in one task at most (:func:`batches`).
 MAX_BATCH = 8
@@ -99,7 +101,7 @@ def batches(specs: list[dict[str, Any]], workers: int) -> list[list[int]]:
     return out
 
 
-def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | None, warmup: bool,
+def execute(specs: list[dict[str, Any]], prep: dict[str, Any], bar: Any, warmup: bool,
             label: str) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Run every spec, a few to a task (:func:`batches`); returns the rows (in spec order) and runtime information.
 
@@ -109,13 +111,13 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         Specs of :func:`heli_sym.campaign.tasks.make_spec`.
     prep : dict
         :func:`heli_sym.campaign.arguments.prepare`'s result (``workers``, ``scheduler``).
-    progress : bool or None
-        Progress bar over the runs; None: a bar on a terminal, else a plain line every
-        :data:`~heli_sym.progress.TICK_S` seconds (:class:`~heli_sym.progress.Ticker`); False: nothing.
+    bar : object or None
+        The campaign's :func:`campaign_bar`: it names the stages here (the cluster starting, the
+        warm-up) and counts the runs; None shows nothing.
     warmup : bool
         Run :func:`warm_workers` before the runs.
     label : str
-        Names the tasks and the progress bar (``"montecarlo"``, ``"sweep"``).
+        Names the tasks (``"montecarlo"``, ``"sweep"``).
 
     Returns
     -------
@@ -139,10 +141,10 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
     ClusterLostError
         The scheduler was lost mid-campaign (:func:`~heli_sym.campaign.dispatch.batch_results`).
     """
-
     info: dict[str, Any] = {"timing": {}, "warmup": []}
     t_start = time.perf_counter()
     token = uuid.uuid4().hex[:8]  # in every task key: two campaigns on one shared scheduler never share results
+    set_stage(bar, cluster_stage(prep["workers"], prep["scheduler"]))
     with cluster_client(prep["workers"], prep["scheduler"]) as client, ExitStack() as stack:
         info["scheduler"] = "LocalCluster" if prep["scheduler"] is None else prep["scheduler"]
         pids: dict[str, int] = client.run(os.getpid)
@@ -156,47 +158,98 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], progress: bool | 
         info["timing"]["startup_s"] = time.perf_counter() - t_start
         stack.enter_context(worker_events(client, info["timing"], restarted=prep["scheduler"] is None))
 
-        show = sys.stderr.isatty() if progress is None else bool(progress)
-        # off a terminal: a plain line every few seconds from the warm-up on (never silent for long)
-        warming = "warm-up: the compiled simulation built once, loaded on every worker" if warmup else None
-        ticker = stack.enter_context(Ticker(f"heli-sym {label}", len(specs), "runs", stage=warming)) \
-            if progress is None and not show else None
         t0 = time.perf_counter()
         if warmup:
+            set_stage(bar, f"warm-up: the closed loop built once (compiled or from the cache), loaded on "
+                           f"{counted(len(addrs), 'worker')}")
             info["warmup"] = warm_workers(client, specs)
         info["timing"]["warmup_s"] = time.perf_counter() - t0
-        if ticker is not None:
-            ticker.stage = None
+        set_stage(bar, None)
 
         t0 = time.perf_counter()
         groups = batches(specs, len(addrs))
         info["timing"]["tasks"] = len(groups)
         info["timing"]["tasks_alone"] = 0
         rows: list[dict[str, Any] | None] = [None] * len(specs)
-        bar: Any = ticker
-        if show:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(specs), desc=label, unit="run", leave=False, file=sys.stderr)
-        try:
-            for group, outcome in _lost_told(batch_results(client, run_batch, specs, groups, f"{label}-runs-{token}",
-                                                           info["timing"], len(addrs)), rows, prep["scheduler"]):
-                if isinstance(outcome, Exception):  # its runs are error rows
-                    for i in group:
-                        rows[i] = failed_row(specs[i], outcome)
-                else:
-                    for i, row in zip(group, outcome, strict=True):
-                        rows[i] = row
-                if bar is not None:
-                    bar.update(len(group))
-                    if show and any(rows[i]["status"] != "ok" for i in group):
-                        bar.set_postfix_str(f"{sum(1 for r in rows if r and r['status'] != 'ok')} not ok")
-        finally:
+        for group, outcome in _lost_told(batch_results(client, run_batch, specs, groups, f"{label}-runs-{token}",
+                                                       info["timing"], len(addrs)), rows, prep["scheduler"]):
+            if isinstance(outcome, Exception):  # its runs are error rows
+                for i in group:
+                    rows[i] = failed_row(specs[i], outcome)
+            else:
+                for i, row in zip(group, outcome, strict=True):
+                    rows[i] = row
             if bar is not None:
-                bar.close()
+                bar.update(len(group))
+                if hasattr(bar, "set_postfix_str") and any(rows[i]["status"] != "ok" for i in group):  # tqdm's
+                    bar.set_postfix_str(f"{sum(1 for r in rows if r and r['status'] != 'ok')} not ok")
         info["timing"]["runs_s"] = time.perf_counter() - t0
     info["timing"]["total_s"] = time.perf_counter() - t_start
     return [r for r in rows if r is not None], info
+
+
+@contextmanager
+def campaign_bar(label: str, total: int, progress: bool | None, prep: dict[str, Any]) -> Iterator[Any]:
+    """The progress of a campaign of ``total`` runs from its first stage to its files, closed at the end.
+
+    Off a terminal (``progress`` None) a :class:`~heli_sym.progress.Ticker` whose first line
+    comes after :data:`~heli_sym.progress.DELAY_S` s, naming the stage (the cluster starting,
+    the warm-up, the files: :func:`~heli_sym.progress.set_stage`), then every
+    :data:`~heli_sym.progress.TICK_S` s: the count only started once the workers were up and
+    warm, so a short campaign was silent for 10 s and more.  A tqdm bar shows the stage beside
+    the count on a terminal (or with ``progress`` True); with ``progress`` False nothing is shown.
+
+    Parameters
+    ----------
+    label : str
+        ``"montecarlo"`` or ``"sweep"``.
+    total : int
+        Runs of the campaign.
+    progress : bool or None
+    prep : dict
+        :func:`heli_sym.campaign.arguments.prepare`'s result: the first stage is its cluster's
+        (:func:`cluster_stage`; with :data:`~heli_sym.progress.EAGER` the first line, at once).
+
+    Yields
+    ------
+    object or None
+        With ``update(n)``, for :func:`~heli_sym.progress.set_stage`; None when nothing is shown.
+    """
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    first = cluster_stage(prep["workers"], prep["scheduler"])
+    if show:
+        from tqdm import tqdm
+
+        bar: Any = tqdm(total=total, desc=label, unit="run", leave=False, file=sys.stderr)
+        set_stage(bar, first)
+    elif progress is None:
+        bar = Ticker(f"heli-sym {label}", total, "runs", stage=first, delay=DELAY_S)
+    else:
+        bar = None
+    try:
+        yield bar
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def cluster_stage(workers: int, scheduler: str | None) -> str:
+    """The stage of a campaign while :func:`cluster_client` opens: ``starting 2 workers (local cluster)``.
+
+    Parameters
+    ----------
+    workers : int
+        The LocalCluster's processes.
+    scheduler : str or None
+        The given scheduler's address.
+
+    Returns
+    -------
+    str
+    """
+    if scheduler is not None:
+        return f"connecting to the scheduler {scheduler}"
+    return f"starting {counted(workers, 'worker')} (local cluster)"
 
 
 def _lost_told(results: Iterator[tuple[list[int], Any]], rows: list[Any],
