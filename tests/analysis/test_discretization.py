@@ -41,15 +41,9 @@ def test_smooth_segments_leave_out_the_breakpoints_and_the_ends():
 
 
 @pytest.mark.slow  # four closed-loop runs
-def test_discretization_command_quick(tmp_path, capsys, monkeypatch):
-    import functools
-
-    from heli_sym import cli
-    from heli_sym.progress import Progress
-
-    monkeypatch.setattr(cli, "Progress", functools.partial(Progress, delay=0))  # lines from the start
+def test_discretization_command_quick(tmp_path, capsys):
     out = tmp_path / "r.json"
-    assert main(["discretization", "--quick", "--out", str(tmp_path), "--json", str(out)]) == 0
+    assert main(["discretization", "--quick", "--progress", "--out", str(tmp_path), "--json", str(out)]) == 0
     err = capsys.readouterr().err  # off a terminal: the parts as they start, then done
     assert "heli-sym discretization: [2/2, " in err and "closed loop: hover and maneuver flights per method done" in err
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left

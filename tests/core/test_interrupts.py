@@ -86,7 +86,7 @@ def test_a_real_casadi_call_interrupted_ends_as_the_signal():
     def work() -> None:
         signal.setitimer(signal.ITIMER_REAL, 0.002)
         try:
-            for _ in range(200000):
+            for _ in range(10000):  # ~0.5 s, 250 times the timer's 2 ms: a swallowed signal runs it to the end
                 _ = x + y
                 ca.DM(np.eye(3))
         finally:
