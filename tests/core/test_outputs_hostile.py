@@ -49,7 +49,9 @@ def test_docs_check_on_what_is_not_a_file_is_stale_at_once(tmp_path, target):
 
 
 def test_derive_check_with_a_fifo_among_the_pages_is_stale_at_once(tmp_path):
-    assert _shell("derive --out d", tmp_path, timeout=300).returncode == 0
+    import shutil
+
+    shutil.copytree(Path(__file__).resolve().parents[2] / "derivations", tmp_path / "d")  # committed, up to date
     (tmp_path / "d" / "README.md").unlink()
     os.mkfifo(tmp_path / "d" / "README.md")
     proc = _shell("derive --check --out d", tmp_path, timeout=300)
