@@ -27,7 +27,7 @@ else:  # pragma: no cover - Python 3.10
 
 __all__ = [
     "DOCS_MARKER", "CODEGEN_MARKER", "CODEGEN_LEGACY_MARKERS", "REPORT_MARKER", "REPORT_LEGACY_TITLE",
-    "PAPER_TITLE", "H", "DURATIONS", "QUICK_DURATIONS", "PAPER_CONTROLLERS", "PAPER_TITLES", "SWITCHING_CONTROLLERS",
+    "PAPER_TITLE", "H", "MAX_DURATION", "DURATIONS", "QUICK_DURATIONS", "PAPER_CONTROLLERS", "PAPER_TITLES", "SWITCHING_CONTROLLERS",
     "MPC_CONTROLLERS", "REFERENCE_ORDER_NEEDED", "PAPER_TABLE_SCENARIO", "CHATTER_FLOOR", "STATE_NAMES",
     "INPUT_NAMES", "AXES", "UNITS", "PAPER_TABLE1", "PAPER_TABLE2", "CONVENTIONS", "conventions_markdown",
     "DOC_PATH",
@@ -51,6 +51,8 @@ PAPER_TITLE: str = str(_PAPER["paper"]["title"])
 
 #: Controller and observer sample time, and the RK4 plant step [s].
 H: float = float(_PAPER["time"]["h"])
+#: Longest accepted flight [s]: a scenario's duration, and the NMPC's horizon (``[mpc] horizon_s``).
+MAX_DURATION = 3600.0
 #: Run lengths of section 5 [s].
 DURATIONS: Mapping[str, float] = _frozen(_PAPER["time"]["durations"])
 #: Run lengths of the report's ``--quick`` mode [s].

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
+import sys
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +30,7 @@ import numpy as np
 import tomli_w
 
 from heli_sym._validate import check_keys, number
+from heli_sym.conventions import MAX_DURATION
 from heli_sym.errors import ConfigError, HeliSymError, ParameterError
 from heli_sym.fileio import load_user_toml
 
@@ -225,7 +228,8 @@ def _check_input_matrix(B: Mat34) -> None:
         raise ParameterError(f"helicopter.B[{i}][{j}]: magnitude at most {MAX_B_ENTRY:g} 1/s^2, got {M[i, j]:g} "
                              f"(the paper's largest entry is 1689.5)")
     s = np.linalg.svd(M[:, 1:4], compute_uv=False)
-    cond = s[0] / s[-1] if s[-1] > 0 else np.inf
+    with np.errstate(over="ignore"):  # a singular value of 5e-324: inf, said in the message (no RuntimeWarning line)
+        cond = s[0] / s[-1] if s[-1] > 0 else np.inf
     if not cond <= MAX_B_CONDITION:
         raise ParameterError(
             f"helicopter.B: columns 2-4 (lon, lat, ped) are {'singular' if cond * np.finfo(float).eps >= 1 else 'nearly singular'} "
@@ -412,7 +416,8 @@ class MPCGains(_Validated):
     Parameters
     ----------
     horizon_s : float
-        Prediction horizon [s] (1.5: longer than the slowest open-loop mode, heave 1/|Z_w| = 1.31 s).
+        Prediction horizon [s] (1.5: longer than the slowest open-loop mode, heave 1/|Z_w| = 1.31 s), at most
+        the longest flight (:data:`heli_sym.conventions.MAX_DURATION`).
     dt : float
         Sample time and shooting interval [s] (0.05).
     Q_position, Q_velocity, Q_attitude, Q_rate : (3,) floats
@@ -462,7 +467,8 @@ def mpc_rules(values: Any, prefix: str, error: type[HeliSymError]) -> None:
     Raises
     ------
     HeliSymError
-        A non-positive horizon or sample time, a sample longer than the horizon,
+        A non-positive horizon or sample time, a horizon longer than the longest flight
+        (:data:`heli_sym.conventions.MAX_DURATION`), a sample longer than the horizon,
         more than :data:`MAX_MPC_INTERVALS` intervals, or a lower bound not below
         its upper bound.
     """
@@ -470,11 +476,15 @@ def mpc_rules(values: Any, prefix: str, error: type[HeliSymError]) -> None:
         raise error(f"{prefix}horizon_s: must be > 0, got {values.horizon_s}")
     if values.dt <= 0:
         raise error(f"{prefix}dt: must be > 0, got {values.dt}")
+    if values.horizon_s > MAX_DURATION:  # also bounds dt, and so dt / h and the plant steps of a sample
+        raise error(f"{prefix}horizon_s: at most {MAX_DURATION:g} s (the longest flight), got {values.horizon_s:g} s")
     if values.dt > values.horizon_s:
         raise error(f"{prefix}dt: {values.dt} s is longer than the horizon {values.horizon_s} s")
-    if round(values.horizon_s / values.dt) > MAX_MPC_INTERVALS:  # N as MPCOptions.n_intervals rounds it
+    n = values.horizon_s / values.dt  # inf for a dt near 0 (5e-324), which round() cannot take
+    if not math.isfinite(n) or round(n) > MAX_MPC_INTERVALS:  # N as MPCOptions.n_intervals rounds it
+        count = f"{n:.4g}" if math.isfinite(n) else f"over {sys.float_info.max:.2g}"
         raise error(f"{prefix}horizon_s: {values.horizon_s:g} s at dt = {values.dt:g} s is "
-                    f"{values.horizon_s / values.dt:.4g} intervals, more than the {MAX_MPC_INTERVALS} allowed")
+                    f"{count} intervals, more than the {MAX_MPC_INTERVALS} allowed")
     if any(lo >= up for lo, up in zip(values.u_lower, values.u_upper)):
         raise error(f"{prefix}u_lower/u_upper: every lower bound must be below its upper bound, "
                     f"got {values.u_lower} / {values.u_upper}")

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from heli_sym._validate import label, label_from, number
-from heli_sym.conventions import H
+from heli_sym.conventions import MAX_DURATION, H
 from heli_sym.errors import ConfigError
 from heli_sym.fileio import load_user_toml
 from heli_sym.sim.reference import PiecewiseReference, builtin_reference, parse_expression
@@ -61,8 +61,6 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-#: Longest accepted scenario duration (s).
-MAX_DURATION = 3600.0
 #: Sub-tables of ``[initial]``, in state order (each 3 entries).
 INITIAL_KEYS = ("position", "velocity", "attitude", "rates")
 _TOP_KEYS = ("name", "description", "duration", "reference", "initial", "disturbance")

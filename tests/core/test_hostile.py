@@ -368,8 +368,10 @@ def test_gust_components_are_bounded_at_load(tmp_path):
     assert "n_components" in line and str(MAX_GUST_COMPONENTS) in line
 
 
-@pytest.mark.parametrize("table,needle", [("horizon_s = 1e9", f"more than the {MAX_MPC_INTERVALS} allowed"),
-                                          ("dt = 0", "dt: must be > 0")])
+@pytest.mark.parametrize("table,needle", [("horizon_s = 1e3", f"more than the {MAX_MPC_INTERVALS} allowed"),
+                                          ("dt = 0", "dt: must be > 0"),
+                                          ("dt = 5e-324", f"over 1.8e+308 intervals, more than the {MAX_MPC_INTERVALS}"),
+                                          ("horizon_s = 1e308", "horizon_s: at most 3600 s")])
 def test_mpc_horizon_is_bounded_at_load_for_verify(tmp_path, table, needle):
     f = tmp_path / "mpc.toml"
     f.write_text(f"[mpc]\n{table}\n")

@@ -214,3 +214,32 @@ def test_surface_coefficients_beyond_their_bound_are_one_line_naming_the_entry(f
     assert gains_from_dict({"csmc": {"K_psi": 1e308}, "ftdo": {"lambda1": [1e300, 3, 3, 4]}}).csmc.K_psi == 1e308
     text = next(t for _, topic, t in conventions.CONVENTIONS if topic == "Sliding-surface coefficients")
     assert f"at most {MAX_SURFACE_COEFFICIENT:g} in magnitude" in text and "`MAX_SURFACE_COEFFICIENT`" in text
+
+
+@pytest.mark.parametrize("mpc,needle", [({"dt": 5e-324}, "over 1.8e+308 intervals, more than the 200 allowed"),
+                                        ({"horizon_s": 1e308, "dt": 1e-10}, "horizon_s: at most 3600 s"),
+                                        ({"horizon_s": 1e308, "dt": 1e308}, "horizon_s: at most 3600 s")])
+def test_an_mpc_horizon_over_a_step_that_overflows_is_one_line(mpc, needle):
+    """horizon_s / dt = inf was an OverflowError of round() (dt = 5e-324); dt = horizon_s = 1e308 passed and then
+    verify's dt / h overflowed the same way: the horizon is at most the longest flight, which bounds dt too."""
+    from heli_sym.control.mpc.options import MPCOptions
+    from heli_sym.conventions import MAX_DURATION
+    from heli_sym.errors import ConfigError
+
+    with pytest.raises(ParameterError) as err:
+        gains_from_dict({"mpc": mpc})
+    assert needle in str(err.value) and str(err.value).startswith("mpc.") and "\n" not in str(err.value)
+    with pytest.raises(ConfigError, match=needle.replace("+", r"\+")):
+        MPCOptions(**mpc)
+    edge = gains_from_dict({"mpc": {"horizon_s": MAX_DURATION, "dt": MAX_DURATION / 200}}).mpc
+    assert MPCOptions.from_gains(edge).steps_per_sample == 18000
+    text = next(t for _, topic, t in conventions.CONVENTIONS if topic == "Size parameters")
+    assert f"at most {MAX_DURATION:g} s, the longest flight (`[mpc] horizon_s`" in text
+
+
+def test_a_singular_input_matrix_is_named_without_a_warning(recwarn):
+    """A smallest singular value of 5e-324 made cond = s[0] / s[-1] overflow: a RuntimeWarning before the error."""
+    B = [[0.0, 0.0, 1689.5, 0.0], [0.0, 894.5, 0.0, 0.0], [-0.37, 0.0, 0.0, 5e-324]]
+    with pytest.raises(ParameterError, match=r"are singular \(condition number inf"):
+        gains_from_dict({"helicopter": {"B": B}})
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
