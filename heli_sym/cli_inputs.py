@@ -11,6 +11,7 @@ design conditions (the flights go ahead: a failing set is something a user may m
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 from typing import Any, Iterable
@@ -85,11 +86,12 @@ def number_list(text: str) -> list[float]:
     Raises
     ------
     argparse.ArgumentTypeError
-        Not numbers, an empty item, ``num`` beyond the sweep limit, a bound not finite.
+        Not numbers, an empty item, ``num`` beyond the sweep limit, a bound not finite, or values
+        :func:`heli_sym.campaign.parameters.sweep_values` refuses (not finite, too large, repeated).
     """
     import numpy as np
 
-    from heli_sym.campaign.parameters import MAX_SWEEP_VALUES
+    from heli_sym.campaign.parameters import MAX_SWEEP_VALUES, sweep_values
 
     try:
         if ":" in text:
@@ -100,13 +102,23 @@ def number_list(text: str) -> list[float]:
             if not (np.isfinite(start) and np.isfinite(stop) and np.isfinite(stop - start)):
                 raise argparse.ArgumentTypeError(f"start:stop:num needs finite start, stop and stop - start, got "
                                                  f"{a.strip()!r} and {b.strip()!r}")
-            return [float(v) for v in np.linspace(start, stop, int(n))]
-        items = text.split(",")
-        if any(not v.strip() for v in items):  # '5,,10' silently swept 5 and 10
-            raise argparse.ArgumentTypeError(f"an empty value in {text!r}; write numbers like 1,2,4 or start:stop:num")
-        return [float(v) for v in items]
+            values = [float(v) for v in np.linspace(start, stop, int(n))]
+        else:
+            items = text.split(",")
+            if any(not v.strip() for v in items):  # '5,,10' silently swept 5 and 10
+                raise argparse.ArgumentTypeError(f"an empty value in {text!r}; write numbers like 1,2,4 or "
+                                                 "start:stop:num")
+            values = [float(v) for v in items]
+            bad = next((v for v, x in zip(items, values) if not math.isfinite(x)), None)
+            if bad is not None:  # nan, inf, 1e400 (as the text says it, not as the float it became)
+                raise argparse.ArgumentTypeError(f"{bad.strip()!r} is not a finite number; write numbers like 1,2,4 "
+                                                 "or start:stop:num")
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected numbers like 1,2,4 or start:stop:num, got {text!r}") from None
+    try:  # the sweep's own rule (nan, 1e400, 1e200, a repeat) as a usage error of this option, as the ones above
+        return sweep_values(values, "")
+    except HeliSymError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def bench_stages(text: str) -> tuple[str, ...]:

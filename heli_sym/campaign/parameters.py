@@ -153,7 +153,8 @@ def sweep_values(values: Any, what: str) -> list[float]:
     values : iterable of float
         The values given.
     what : str
-        Their name in messages (``"values"``, ``"values2"``).
+        Their name in messages (``"values"``, ``"values2"``); empty: messages without a name (the
+        command line's ``argument --values:`` names them, :func:`heli_sym.cli_inputs.number_list`).
 
     Returns
     -------
@@ -165,23 +166,25 @@ def sweep_values(values: Any, what: str) -> list[float]:
         Not a list, a value that is not a finite number or beyond :data:`MAX_SWEEP_MAGNITUDE`,
         no value, a repeat, or more than :data:`MAX_SWEEP_VALUES` values.
     """
+    def fault(message: str, at: str = "") -> ConfigError:
+        return ConfigError(f"{what}{at}: {message}" if what else message)
+
     if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
-        raise ConfigError(f"{what}: expected a list of numbers, got {values!r}")
+        raise fault(f"expected a list of numbers, got {values!r}")
     out = []
     for i, v in enumerate(values):
         if i >= MAX_SWEEP_VALUES:
-            raise ConfigError(f"{what}: more than {MAX_SWEEP_VALUES} values; sweep a coarser grid")
+            raise fault(f"more than {MAX_SWEEP_VALUES} values; sweep a coarser grid")
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
-            raise ConfigError(f"{what}[{i}]: expected a finite number, got {v!r}")
+            raise fault(f"expected a finite number, got {v!r}", f"[{i}]")
         out.append(float(v))
     if not out:
-        raise ConfigError(f"{what}: give at least one value")
+        raise fault("give at least one value")
     big = max(out, key=abs)
     if abs(big) > MAX_SWEEP_MAGNITUDE:  # also keeps the span finite: (1e308, -1e308) has none
-        raise ConfigError(f"{what}: {big:g} is beyond the {MAX_SWEEP_MAGNITUDE:g} a swept value may be; "
-                          "give values of a design's size")
+        raise fault(f"{big:g} is beyond the {MAX_SWEEP_MAGNITUDE:g} a swept value may be; give values of a design's size")
     if len(set(out)) != len(out):
         seen: set[float] = set()
         repeat = next(v for v in out if v in seen or seen.add(v))
-        raise ConfigError(f"{what}: value {repeat:g} is repeated")
+        raise fault(f"value {repeat:g} is repeated")
     return out

@@ -38,6 +38,21 @@ def test_an_empty_value_in_a_list_is_named(capsys, values):
     assert "an empty value in" in err and err.count("\n") == 1
 
 
+@pytest.mark.parametrize("option,values,needle", [("--values", "nan", "'nan' is not a finite number"),
+                                                  ("--values", "1,inf", "'inf' is not a finite number"),
+                                                  ("--values2", "1e400", "'1e400' is not a finite number"),
+                                                  ("--values", "1,2e200", "2e+200 is beyond the 1e+100"),
+                                                  ("--values2", "5,5", "value 5 is repeated"),
+                                                  ("--values", "1:1:3", "value 1 is repeated")])
+def test_values_the_sweep_refuses_are_a_usage_error_of_their_option(capsys, option, values, needle):
+    """'--values nan' said 'values[0]: expected a finite number, got nan', without the option and the --help hint
+    of every other --values error (fault sweep 12)."""
+    err = _fails(capsys, ["sweep", "--param", "csmc.K_psi", "--param2", "csmc.K_P[0]", "--values", "1",
+                          "--values2", "2", option, values])
+    assert err.startswith(f"heli-sym: error: argument {option}: {needle}") and "--help" in err, err
+    assert err.count("\n") == 1
+
+
 @pytest.mark.parametrize("values", [[1e308, -1e308], [1e308], [-1e308], [1e307, 1.7e308], [1.0, 2e100]])
 def test_values_beyond_a_designs_size_are_refused_before_the_runs(tmp_path, values):
     """A span that overflows, and 1e308 alone (a matplotlib traceback after the flights, fault sweep 7a)."""
