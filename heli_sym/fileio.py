@@ -32,7 +32,7 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 __all__ = ["atomic_write_bytes", "atomic_write_set", "atomic_write_text", "folder_problem", "host_digest",
-           "temp_prefix", "sweep_stale", "STALE_AFTER_S", "WRITE_LOCK", "WRITE_LOCK_TIMEOUT_S", "MAX_INPUT_BYTES", "MAX_NESTING", "read_user_file",
+           "temp_prefix", "sweep_stale", "STALE_AFTER_S", "WRITE_LOCK", "WRITE_LOCK_TIMEOUT_S", "MAX_INPUT_BYTES", "MAX_NESTING", "user_path", "read_user_file",
            "write_user_target", "holds_bytes", "load_user_toml", "safe_filename"]
 
 
@@ -431,6 +431,32 @@ def folder_problem(folder: str | os.PathLike[str]) -> str | None:
     except OSError as exc:  # ENOENT on a folder that exists: a virtual file system (/proc) makes no files
         why = "no file can be made there" if exc.errno == errno.ENOENT and where.is_dir() else exc.strerror or exc
         return f"{where} is not writable ({why})"
+
+
+def user_path(name: str | os.PathLike[str], what: str, named: tuple[str, ...] = ()) -> Path:
+    """The path of an input file the user names, refusing an empty name (``Path("")`` is the current folder).
+
+    Parameters
+    ----------
+    name : str or path-like
+        The user's argument (``--scenario``, ``--gains``, ``--space``, a space's ``settings.scenario``).
+    what : str
+        What the file is, e.g. ``"scenario"``; starts the message.
+    named : tuple of str, optional
+        The built-in names the argument may be instead, said in the message.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ConfigError
+        ``name`` is empty or blank: "an empty path", as an empty ``--out`` or ``--json`` is.
+    """
+    if isinstance(name, str) and not name.strip():  # it read as '.': "scenario . is a folder"
+        raise ConfigError(f"{what}: an empty path; name {', '.join(named) + ' or ' if named else ''}a .toml file")
+    return Path(name)
 
 
 def read_user_file(path: str | os.PathLike[str], what: str, limit: int = MAX_INPUT_BYTES) -> bytes:

@@ -32,7 +32,7 @@ import tomli_w
 from heli_sym._validate import check_keys, number
 from heli_sym.conventions import MAX_DURATION
 from heli_sym.errors import ConfigError, HeliSymError, ParameterError
-from heli_sym.fileio import load_user_toml
+from heli_sym.fileio import load_user_toml, user_path
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
@@ -619,7 +619,7 @@ def load_gains(name_or_path: str | Path | GainSet | None = None) -> GainSet:
     text = str(name_or_path)
     if text in NAMED_SETS:
         return NAMED_SETS[text]()
-    path = Path(text)
+    path = user_path(name_or_path, "gain set", tuple(NAMED_SETS))
     if path.suffix != ".toml" and not (path.exists() or path.is_symlink()):
         raise ParameterError(
             f"unknown gain set {text!r}: give one of {', '.join(NAMED_SETS)} or a path to a .toml file"

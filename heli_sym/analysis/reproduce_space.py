@@ -41,7 +41,7 @@ import numpy as np
 from heli_sym._validate import check_keys, integer, label, number
 from heli_sym.campaign.arguments import MAX_FLIGHT_S
 from heli_sym.conventions import H, PAPER_CONTROLLERS
-from heli_sym.fileio import load_user_toml
+from heli_sym.fileio import load_user_toml, user_path
 from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.params import gains_from_dict
 from heli_sym.sim.disturbance_config import DisturbanceConfig
@@ -242,7 +242,7 @@ def load_space(path: str | PathLike[str] | None = None, quick: bool = False) -> 
         data = tomllib.loads(_default_path().read_text(encoding="utf-8"))
     else:
         source = str(path)
-        data = load_user_toml(path, "hypothesis space")
+        data = load_user_toml(user_path(path, "hypothesis space"), "hypothesis space")
         settings = data.get("settings")
         sc = settings.get("scenario") if isinstance(settings, dict) else None
         if isinstance(sc, str) and sc.endswith(".toml") and not Path(sc).is_absolute():

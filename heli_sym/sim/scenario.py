@@ -34,7 +34,6 @@ import sys
 from dataclasses import dataclass, field
 from importlib import resources
 from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -42,7 +41,7 @@ import numpy as np
 from heli_sym._validate import label, label_from, number
 from heli_sym.conventions import MAX_DURATION, H
 from heli_sym.errors import ConfigError
-from heli_sym.fileio import load_user_toml
+from heli_sym.fileio import load_user_toml, user_path
 from heli_sym.sim.reference import PiecewiseReference, builtin_reference, parse_expression
 from heli_sym.sim.disturbance_config import DisturbanceConfig
 
@@ -313,7 +312,7 @@ def load_scenario(name_or_path: str | PathLike[str]) -> Scenario:
     else:
         if not isinstance(name_or_path, (str, PathLike)):
             raise ConfigError(f"scenario: expected a name or a path, got {type(name_or_path).__name__}")
-        path = Path(name_or_path)
+        path = user_path(name_or_path, "scenario", builtins)
         if not (path.exists() or path.is_symlink()):  # a FIFO, a device or a link loop: load_user_toml says what
             raise ConfigError(f"scenario {str(name_or_path)!r} not found: not a builtin "
                               f"({', '.join(builtins)}) and no such file")

@@ -225,6 +225,23 @@ def test_non_regular_and_oversized_files_are_refused(tmp_path, loader, error):
         loader(str(big))
 
 
+@pytest.mark.parametrize("argv,needle", [(["simulate", "--scenario", ""], "scenario: an empty path; name hover, "),
+                                         (["compare", "--scenario", " "], "scenario: an empty path"),
+                                         (["verify", "--gains", ""], "gain set: an empty path; name paper-printed, "),
+                                         (["reproduce", "--space", ""], "hypothesis space: an empty path; name a .toml")])
+def test_an_empty_input_path_is_named_as_one(capsys, argv, needle):
+    """'--scenario ""' read the current folder ('scenario . is a folder'), while an empty --json or --out is 'an
+    empty path' (fault sweep 12)."""
+    from heli_sym import cli
+    from heli_sym.analysis.reproduce_space import space_from_dict
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"heli-sym: error: {needle}") and err.count("\n") == 1, err
+    with pytest.raises(ConfigError, match="settings.scenario: scenario: an empty path"):
+        space_from_dict({"settings": {"scenario": ""}})
+
+
 def test_the_reader_stops_at_the_limit_even_when_size_is_not_known(tmp_path):
     small = tmp_path / "small.toml"
     small.write_text("a = 1\n")
