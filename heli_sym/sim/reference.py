@@ -167,15 +167,16 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
     local = {"t": T, "pi": sp.pi} | {name: f for name, (f, _) in FUNCTIONS.items()}
     expr = sp.sympify(parse_expr(text, local_dict=local,
                                  transformations=standard_transformations + (convert_xor,)))
+    kind = "finite real expression in t" if allow_t else "finite real number"  # a duration may not hold t
     if expr.has(sp.I, sp.zoo, sp.oo, -sp.oo, sp.nan) or not expr.free_symbols <= {T}:
-        raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
+        raise ConfigError(f"{where}: {text!r} is not a {kind}")
     for a in expr.atoms(sp.Rational):  # what sympy folded, e.g. 99**9 (Integer is a Rational)
         if abs(a.p) > MAX_EXACT_INT or a.q > MAX_EXACT_INT:
             raise ConfigError(f"{where}: {text!r} holds an exact number beyond 2^53 ({_short_int(a.p)}"
                               f"{' / ' + _short_int(a.q) if a.q != 1 else ''}); write it as a float")
     for a in expr.atoms(sp.Float):
         if not math.isfinite(float(a)):
-            raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
+            raise ConfigError(f"{where}: {text!r} is not a {kind}")
     return expr
 
 

@@ -109,6 +109,9 @@ BAD_FILES = [
     ('duration = 1e6\nreference = "hover"\n', "duration"),
     ('duration = nan\nreference = "hover"\n', "duration.*finite"),
     ('duration = "ten"\nreference = "hover"\n', "duration.*unknown name 'ten'"),
+    # a duration may not hold t: not 'is not a finite real expression in t' (fault sweep 12)
+    ('duration = "1e400"\nreference = "hover"\n', "duration: '1e400' is not a finite real number$"),
+    (OK + '[initial]\nattitude = [0, "-1e400", 0]\n', r"initial\.attitude\[1\]: '-1e400' is not a finite real number$"),
     ('duration = true\nreference = "hover"\n', "duration.*expected a number"),
     ('duration = 10.0\nreference = "circle"\n', "unknown reference 'circle'"),
     ('duration = 10.0\nreference = 42\n', "reference: expected a builtin name"),
