@@ -370,7 +370,7 @@ def _effects(v: Any, where: str, scenario: Scenario) -> dict[str, Any]:
     if "initial" in v:
         check_keys(v["initial"], INITIAL_KEYS, f"{where}.initial")
         for k, vec in v["initial"].items():
-            v["initial"][k] = initial_vector(vec, f"{where}.initial.{k}")  # a scenario's rule: "pi/2" too
+            v["initial"][k] = initial_vector(vec, f"{where}.initial.{k}", k)  # a scenario's rule: "pi/2" too
     if "disturbance" in v:
         try:
             DisturbanceConfig.from_dict(_merge(_base_disturbance(scenario), v["disturbance"]))

@@ -30,7 +30,9 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from os import PathLike
@@ -47,8 +49,11 @@ from heli_sym.sim.disturbance_config import DisturbanceConfig
 
 __all__ = [
     "MAX_DURATION",
+    "BOUNDS",
+    "GUARD_MIN",
     "INITIAL_KEYS",
     "initial_vector",
+    "check_initial",
     "Scenario",
     "scenario_from_dict",
     "available_scenarios",
@@ -62,6 +67,16 @@ else:  # pragma: no cover
 
 #: Sub-tables of ``[initial]``, in state order (each 3 entries).
 INITIAL_KEYS = ("position", "velocity", "attitude", "rates")
+#: Divergence bounds of a flight: |P| [m], |V| [m/s] and |Omega| [rad/s] of every entry. A state beyond them is
+#: no flight any more (the run stops: :func:`heli_sym.sim.loop.check_chunk`, :mod:`heli_sym.sim.step`), so an
+#: initial state beyond them is refused when the scenario is loaded.
+BOUNDS = {"position": 1e4, "velocity": 300.0, "rate": 50.0}
+#: Smallest |T_m| [N], |cos(theta)| and |cos(phi)| of a flight (where K(T_m), Pi(Theta) and the yaw law (35) are
+#: singular, the run stops); an initial attitude below them is refused when the scenario is loaded.
+GUARD_MIN = {"T_m": 1e-3, "cos_theta": 1e-3, "cos_phi": 1e-3}
+#: The ``[initial]`` vectors :data:`BOUNDS` limits: ``key: (bound, unit, symbol)``.
+_BOUNDED = {"position": ("position", "m", "|P|"), "velocity": ("velocity", "m/s", "|V|"),
+            "rates": ("rate", "rad/s", "|Omega|")}
 _TOP_KEYS = ("name", "description", "duration", "reference", "initial", "disturbance")
 
 
@@ -72,7 +87,7 @@ def _number(value: Any, where: str) -> float:
     return number(value, where)
 
 
-def initial_vector(vec: Any, where: str) -> list[float]:
+def initial_vector(vec: Any, where: str, key: str) -> list[float]:
     """One entry of a scenario's ``[initial]`` table: 3 numbers or constant expressions (``"pi/30"``).
 
     Parameters
@@ -81,6 +96,8 @@ def initial_vector(vec: Any, where: str) -> list[float]:
         The value read from TOML.
     where : str
         Its name in error messages (``"initial.attitude"``).
+    key : str
+        Which entry it is, one of :data:`INITIAL_KEYS`.
 
     Returns
     -------
@@ -90,11 +107,47 @@ def initial_vector(vec: Any, where: str) -> list[float]:
     Raises
     ------
     ConfigError
-        Not a list of 3, or an entry that is neither a finite number nor a constant expression.
+        Not a list of 3, an entry that is neither a finite number nor a constant expression, or a
+        state a flight cannot start from (:func:`check_initial`).
     """
     if not isinstance(vec, list) or len(vec) != 3:
         raise ConfigError(f"{where}: expected a list of 3 numbers, got {vec!r}")
-    return [_number(v, f"{where}[{i}]") for i, v in enumerate(vec)]
+    values = [_number(v, f"{where}[{i}]") for i, v in enumerate(vec)]
+    check_initial(values, where, key)
+    return values
+
+
+def check_initial(values: Sequence[float], where: str, key: str) -> None:
+    """Refuse an initial ``key`` vector a flight would stop on at t = 0 (bad input, not a failed run).
+
+    Parameters
+    ----------
+    values : sequence of 3 floats
+        The finite values.
+    where : str
+        Their name in messages (``"initial.position"``).
+    key : str
+        One of :data:`INITIAL_KEYS`.
+
+    Raises
+    ------
+    ConfigError
+        An entry beyond :data:`BOUNDS`, or an attitude whose |cos(phi)| or |cos(theta)| is below
+        :data:`GUARD_MIN`; the message names the entry and the bound.
+    """
+    if key in _BOUNDED:
+        bound, unit, symbol = _BOUNDED[key]
+        for i, v in enumerate(values):
+            if abs(v) > BOUNDS[bound]:
+                raise ConfigError(f"{where}[{i}]: {v:g} {unit} is beyond the {BOUNDS[bound]:g} {unit} at which a "
+                                  f"flight stops as diverged ({symbol} > {BOUNDS[bound]:g} {unit}); start within it")
+    if key == "attitude":
+        for i, angle in ((0, "phi"), (1, "theta")):
+            least = GUARD_MIN[f"cos_{angle}"]
+            if abs(math.cos(values[i])) < least:
+                raise ConfigError(f"{where}[{i}]: {angle} = {values[i]:g} rad puts |cos({angle})| below the "
+                                  f"{least:g} a flight needs (the model is singular at {angle} = +-pi/2); "
+                                  f"start away from it")
 
 
 @dataclass(frozen=True)
@@ -110,7 +163,8 @@ class Scenario:
     duration : float
         Simulated time in s, ``0 < duration <= 3600``.
     x0 : tuple of 12 float
-        Initial state ``[P(3), V(3), (phi, theta, psi), (p, q, r)]``, NED.
+        Initial state ``[P(3), V(3), (phi, theta, psi), (p, q, r)]``, NED, within a flight's bounds
+        (:func:`check_initial`).
     reference : PiecewiseReference
         Position and yaw reference ``P_r(t)``, ``psi_r(t)``.
     disturbance : dict, optional
@@ -141,6 +195,8 @@ class Scenario:
         if isinstance(self.x0, (str, bytes)) or not hasattr(self.x0, "__len__") or len(self.x0) != 12:
             raise ConfigError(f"x0: expected 12 numbers [P, V, Theta, Omega], got {self.x0!r}")
         x0 = tuple(_number(v, f"x0[{i}]") for i, v in enumerate(self.x0))
+        for i, key in enumerate(INITIAL_KEYS):
+            check_initial(x0[3 * i:3 * i + 3], f"initial.{key}", key)
         if not isinstance(self.reference, PiecewiseReference):
             raise ConfigError(f"reference: expected a PiecewiseReference, got {type(self.reference).__name__}")
         if not isinstance(self.disturbance, dict):
@@ -265,7 +321,7 @@ def scenario_from_dict(data: Any, source: str = "scenario", default_name: str = 
             raise ConfigError(f"initial: unknown key {bad[0]!r}; allowed: {', '.join(INITIAL_KEYS)}")
         x0: list[float] = []
         for key in INITIAL_KEYS:
-            x0 += initial_vector(init.get(key, [0.0, 0.0, 0.0]), f"initial.{key}")
+            x0 += initial_vector(init.get(key, [0.0, 0.0, 0.0]), f"initial.{key}", key)
         disturbance = data.get("disturbance", {"kind": "paper"})
         return Scenario(name=name, description=data.get("description", ""), duration=data["duration"],
                         x0=tuple(x0), reference=ref, disturbance=disturbance)

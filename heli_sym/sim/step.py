@@ -53,16 +53,13 @@ from heli_sym.conventions import H
 from heli_sym.model.plant import NX, plant_rhs, thrust
 from heli_sym.sim.disturbance_inputs import N_DELTA, N_WIND, TERMS, lumped_from_inputs
 from heli_sym.sim.hoist import split_constant
-from heli_sym.sim.scenario import Scenario
+from heli_sym.sim.scenario import BOUNDS, GUARD_MIN, Scenario  # a flight's bounds: its initial state's too
 
 __all__ = ["CHUNK", "LOG_FIELDS", "LOG_SLICES", "N_LOG", "BOUNDS", "GUARD_MIN", "FINITE_MAX", "plant_step",
            "closed_loop_step", "chunk_of", "chunk_source", "chunk_function", "chunk_artefact", "load_chunk_artefact", "scenario_key",
            "CHUNK_MEMO", "ARTEFACTS", "clone_for_avx2"]
 
 CHUNK = 1000
-# divergence bounds (a state beyond these is not a flight any more)
-BOUNDS = {"position": 1e4, "velocity": 300.0, "rate": 50.0}
-GUARD_MIN = {"T_m": 1e-3, "cos_theta": 1e-3, "cos_phi": 1e-3}
 #: |sum of a sample's outputs| above this counts as non-finite in the step's ``ok`` (NaN fails every comparison).
 FINITE_MAX = 1e300
 

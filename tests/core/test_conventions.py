@@ -58,3 +58,17 @@ def test_the_conventions_state_the_limits_the_code_uses():
                f"first {MARKER_BYTES // 1024} KiB"]
     missing = [p for p in phrases if p not in text]
     assert not missing, missing
+
+
+def test_the_conventions_state_a_flights_bounds_the_code_uses():
+    """The run-stop bounds and the initial state's rule name the numbers of scenario.BOUNDS and GUARD_MIN."""
+    from heli_sym.sim.scenario import BOUNDS, GUARD_MIN
+
+    topics = {topic: text for _, topic, text in conventions.CONVENTIONS}
+    stop, initial = topics["Run stop"], topics["Initial state"]
+    assert f"`|T_m| < {GUARD_MIN['T_m']:g} N`" in stop and GUARD_MIN["cos_theta"] == GUARD_MIN["cos_phi"]
+    assert f"`|cos(phi)| < {GUARD_MIN['cos_phi']:g}`" in stop and f"`|cos| >= {GUARD_MIN['cos_phi']:g}`" in initial
+    for name, unit, symbol, key in (("position", "m", "P", "position"), ("velocity", "m/s", "V", "velocity"),
+                                    ("rate", "rad/s", "Omega", "rates")):
+        assert f"`|{symbol}| > {BOUNDS[name]:g} {unit}`" in stop, name
+        assert f"`{key}` at most {BOUNDS[name]:g} {unit}" in initial, name

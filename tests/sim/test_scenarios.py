@@ -120,6 +120,13 @@ BAD_FILES = [
     (OK + '[initial]\nvelocity = [1.0, "abc", 0]\n', r"initial\.velocity\[1\]"),
     (OK + "[initial]\nrates = [1.0, inf, 0]\n", r"initial\.rates\[1\].*finite"),
     (OK + "[initial]\nrates = 1.0\n", r"initial\.rates"),
+    # a state the flight stops on at t = 0 is bad input (exit 2), not a run stopped (exit 1; fault sweep 12)
+    (OK + "[initial]\nposition = [1e300, 0, 0]\n", r"initial\.position\[0\]: 1e\+300 m is beyond the 10000 m "),
+    (OK + "[initial]\nvelocity = [0, 0, -300.5]\n", r"initial\.velocity\[2\]: -300\.5 m/s is beyond the 300 m/s"),
+    (OK + "[initial]\nrates = [0, 51, 0]\n", r"initial\.rates\[1\]: 51 rad/s is beyond the 50 rad/s"),
+    (OK + '[initial]\nattitude = [0, "pi/2", 0]\n', r"initial\.attitude\[1\]: theta = 1\.5708 rad puts \|cos\(theta\)\| "
+                                                    r"below the 0\.001"),
+    (OK + '[initial]\nattitude = ["-pi/2", 0, 0]\n', r"initial\.attitude\[0\]: phi = -1\.5708 rad"),
     (OK + "[initial]\nomega = [0, 0, 0]\n", "initial: unknown key 'omega'"),
     (OK + 'initial = "zero"\n', "initial: expected a table"),
     (OK + 'disturbance = "paper"\n', "disturbance: expected a table"),
@@ -140,6 +147,27 @@ def test_bad_scenario_files_raise_config_error(tmp_path, text, match):
 def test_good_minimal_file_loads(tmp_path):  # the BAD_FILES base really is valid
     sc = load_scenario(_write(tmp_path, OK))
     assert sc.x0 == (0.0,) * 12 and sc.name == "bad" and sc.disturbance == {"kind": "paper"}
+    edge = load_scenario(_write(tmp_path, OK + '[initial]\nposition = [1e4, -1e4, 0]\nvelocity = [300, 0, 0]\n'
+                                              'rates = [0, 0, -50]\nattitude = [0, 1.569, "pi/2"]\n'))
+    assert edge.x0[0:4] == (1e4, -1e4, 0.0, 300.0) and edge.x0[11] == -50.0  # the bounds themselves; any yaw
+
+
+def test_an_initial_state_beyond_a_flights_bounds_is_refused_everywhere(tmp_path, capsys):
+    """From the command line (exit 2, one line), from Python (x0) and in a reproduction option's initial state."""
+    from heli_sym import cli
+    from heli_sym.analysis.reproduce_space import space_from_dict
+
+    path = _write(tmp_path, OK + "[initial]\nposition = [1e300, 0, 0]\n")
+    assert cli.main(["simulate", "--scenario", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "initial.position[0]: 1e+300 m is beyond the 10000 m" in err
+    with pytest.raises(ConfigError, match=r"^initial\.rates\[0\]: 60 rad/s is beyond"):
+        Scenario("s", "", 1.0, (0.0,) * 9 + (60.0, 0.0, 0.0), hover_reference())
+    option = {"initial": {"velocity": [0, 400, 0]}}
+    space = {"settings": {"scenario": "hover"}, "assumption": [
+        {"name": "a", "justification": "j", "default": "x", "options": {"x": {}, "y": option}}]}
+    with pytest.raises(ConfigError, match=r"options\.y\.initial\.velocity\[1\]: 400 m/s is beyond the 300 m/s"):
+        space_from_dict(space)
 
 
 @pytest.mark.parametrize("stem, expected", [
