@@ -85,7 +85,8 @@ _OPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.BitXor, ast.USub, ast.
 _MAX_LEN = 500
 #: Calls of :data:`FUNCTIONS` inside one another at most (``sin(cos(t))`` is 2).
 MAX_CALL_DEPTH = 4
-#: Depth of an expression's syntax tree at most (parentheses and operators nested).
+#: Depth of an expression's syntax tree at most: each operator or call inside another is a level, so a chain
+#: ``t+t+...+t`` is as deep as it has terms (grouped, ``(t+t+t)+(t+t+t)``, it is not).
 MAX_TREE_DEPTH = 60
 #: Operations (``sympy.count_ops``) of each derivative of a piece at most: the law reads orders up to
 #: :data:`MAX_ORDER`, whose size grows with nesting (20 nested sines took 83 s and 0.7 GB before this).
@@ -159,11 +160,16 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
         if bad:
             raise ConfigError(f"{where}: {bad} (in {text!r})")
     calls, depth = _depths(tree.body)
-    if calls > MAX_CALL_DEPTH or depth > MAX_TREE_DEPTH:
+    tail = f" (in {text[:60]!r}{'...' if len(text) > 60 else ''})"
+    if calls > MAX_CALL_DEPTH:
         raise ConfigError(f"{where}: expression nested too deeply ({calls} calls inside one another, limit "
-                          f"{MAX_CALL_DEPTH}; tree depth {depth}, limit {MAX_TREE_DEPTH}): write it out flatter "
-                          f"(in {text[:60]!r}{'...' if len(text) > 60 else ''})")
-    _constant_value(tree.body, f"{where}: ", f" (in {text[:60]!r}{'...' if len(text) > 60 else ''})")
+                          f"{MAX_CALL_DEPTH}): write it out flatter{tail}")
+    if depth > MAX_TREE_DEPTH:  # a chain nests its operators: ((t + t) + t) + t
+        raise ConfigError(f"{where}: expression nested too deeply (its syntax tree is {depth} deep, limit "
+                          f"{MAX_TREE_DEPTH}; each operator inside another is a level, so a chain t+t+...+t is as "
+                          f"deep as it has terms): group a long chain in parentheses, (t+t+t)+(t+t+t), or "
+                          f"shorten it, 6*t{tail}")
+    _constant_value(tree.body, f"{where}: ", tail)
     local = {"t": T, "pi": sp.pi} | {name: f for name, (f, _) in FUNCTIONS.items()}
     expr = sp.sympify(parse_expr(text, local_dict=local,
                                  transformations=standard_transformations + (convert_xor,)))

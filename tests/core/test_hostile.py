@@ -458,7 +458,7 @@ def test_the_documented_limits_are_the_enforced_ones():
     from heli_sym.sim import reference as ref
 
     ref_text = " ".join(t for sec, topic, t in CONVENTIONS if topic == "Reference expressions")
-    for value in (ref.MAX_CALL_DEPTH, ref.MAX_DERIVATIVE_OPS, ref.MAX_TOTAL_OPS, ref.MAX_PIECES, ref.MAX_ORDER):
+    for value in (ref.MAX_CALL_DEPTH, ref.MAX_TREE_DEPTH, ref.MAX_DERIVATIVE_OPS, ref.MAX_TOTAL_OPS, ref.MAX_PIECES, ref.MAX_ORDER):
         assert f" {value} " in ref_text, value
     assert ref.MAX_EXACT_INT == 2**53 and "2^53" in ref_text
     space_text = " ".join(t for sec, topic, t in CONVENTIONS if topic == "Reproduction spaces")

@@ -190,6 +190,9 @@ BAD_SPECS = [
     ({"x": [{"expr": "sin(10.0**(99*99*99*99))*t"}]}, r"reference\.x\[0\].*exponent must be at most 100"),
     ({"z": [{"expr": 10**400}]}, r"reference\.z\[0\].*integer of 401 digits is beyond 2\^53"),
     ({"x": [{"expr": "sin(sin(sin(sin(sin(t)))))"}]}, r"reference\.x\[0\].*nested too deeply \(5 calls"),
+    # a long chain is a deep tree: the error says so and how to write it (it named a limit the docs did not state)
+    ({"x": [{"expr": "+".join(["t"] * 250)}]}, r"reference\.x\[0\].*syntax tree is 251 deep, limit 60; .*a chain "
+                                               r"t\+t\+\.\.\.\+t is as deep as it has terms\): group a long chain"),
     ({"x": [{"expr": "9" * 30 + "*t"}]}, r"reference\.x\[0\].*integer of 30 digits is beyond 2\^53"),
     ({"x": [{"expr": "99**9*t"}]}, r"reference\.x\[0\].*exact number beyond 2\^53 \(913517247483640899\)"),
     ({"x": [{"expr": "1/99**9"}]}, r"reference\.x\[0\].*beyond 2\^53 \(1 / 913517247483640899\)"),
@@ -222,6 +225,15 @@ def test_bad_reference_specs_raise_config_error(spec, match):
     with pytest.raises(ConfigError, match=match) as info:
         PiecewiseReference.from_dict(spec)
     assert "\n" not in str(info.value)
+
+
+def test_a_long_chain_grouped_as_the_depth_error_says_is_accepted():
+    from heli_sym.sim.reference import MAX_TREE_DEPTH, T, parse_expression
+
+    assert len("+".join(["t"] * 200)) <= 500  # as a chain, 201 deep
+    grouped = "+".join("(" + "+".join(["t"] * 25) + ")" for _ in range(8))  # the same 200 terms, 34 deep
+    assert len(grouped) <= 500 and parse_expression(grouped, "x") == 200 * T
+    assert parse_expression("+".join(["t"] * (MAX_TREE_DEPTH - 1)), "x") == (MAX_TREE_DEPTH - 1) * T
 
 
 def test_bad_call_arguments():
