@@ -85,7 +85,8 @@ _OPS = (ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.BitXor, ast.USub, ast.
 _MAX_LEN = 500
 #: Calls of :data:`FUNCTIONS` inside one another at most (``sin(cos(t))`` is 2).
 MAX_CALL_DEPTH = 4
-#: Depth of an expression's syntax tree at most (parentheses and operators nested).
+#: Depth of an expression's syntax tree at most: each operator or call inside another is a level, so a chain
+#: ``t+t+...+t`` is as deep as it has terms (grouped, ``(t+t+t)+(t+t+t)``, it is not).
 MAX_TREE_DEPTH = 60
 #: Operations (``sympy.count_ops``) of each derivative of a piece at most: the law reads orders up to
 #: :data:`MAX_ORDER`, whose size grows with nesting (20 nested sines took 83 s and 0.7 GB before this).
@@ -159,23 +160,29 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
         if bad:
             raise ConfigError(f"{where}: {bad} (in {text!r})")
     calls, depth = _depths(tree.body)
-    if calls > MAX_CALL_DEPTH or depth > MAX_TREE_DEPTH:
+    tail = f" (in {text[:60]!r}{'...' if len(text) > 60 else ''})"
+    if calls > MAX_CALL_DEPTH:
         raise ConfigError(f"{where}: expression nested too deeply ({calls} calls inside one another, limit "
-                          f"{MAX_CALL_DEPTH}; tree depth {depth}, limit {MAX_TREE_DEPTH}): write it out flatter "
-                          f"(in {text[:60]!r}{'...' if len(text) > 60 else ''})")
-    _constant_value(tree.body, f"{where}: ", f" (in {text[:60]!r}{'...' if len(text) > 60 else ''})")
+                          f"{MAX_CALL_DEPTH}): write it out flatter{tail}")
+    if depth > MAX_TREE_DEPTH:  # a chain nests its operators: ((t + t) + t) + t
+        raise ConfigError(f"{where}: expression nested too deeply (its syntax tree is {depth} deep, limit "
+                          f"{MAX_TREE_DEPTH}; each operator inside another is a level, so a chain t+t+...+t is as "
+                          f"deep as it has terms): group a long chain in parentheses, (t+t+t)+(t+t+t), or "
+                          f"shorten it, 6*t{tail}")
+    _constant_value(tree.body, f"{where}: ", tail)
     local = {"t": T, "pi": sp.pi} | {name: f for name, (f, _) in FUNCTIONS.items()}
     expr = sp.sympify(parse_expr(text, local_dict=local,
                                  transformations=standard_transformations + (convert_xor,)))
+    kind = "finite real expression in t" if allow_t else "finite real number"  # a duration may not hold t
     if expr.has(sp.I, sp.zoo, sp.oo, -sp.oo, sp.nan) or not expr.free_symbols <= {T}:
-        raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
+        raise ConfigError(f"{where}: {text!r} is not a {kind}")
     for a in expr.atoms(sp.Rational):  # what sympy folded, e.g. 99**9 (Integer is a Rational)
         if abs(a.p) > MAX_EXACT_INT or a.q > MAX_EXACT_INT:
             raise ConfigError(f"{where}: {text!r} holds an exact number beyond 2^53 ({_short_int(a.p)}"
                               f"{' / ' + _short_int(a.q) if a.q != 1 else ''}); write it as a float")
     for a in expr.atoms(sp.Float):
         if not math.isfinite(float(a)):
-            raise ConfigError(f"{where}: {text!r} is not a finite real expression in t")
+            raise ConfigError(f"{where}: {text!r} is not a {kind}")
     return expr
 
 

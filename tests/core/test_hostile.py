@@ -225,6 +225,23 @@ def test_non_regular_and_oversized_files_are_refused(tmp_path, loader, error):
         loader(str(big))
 
 
+@pytest.mark.parametrize("argv,needle", [(["simulate", "--scenario", ""], "scenario: an empty path; name hover, "),
+                                         (["compare", "--scenario", " "], "scenario: an empty path"),
+                                         (["verify", "--gains", ""], "gain set: an empty path; name paper-printed, "),
+                                         (["reproduce", "--space", ""], "hypothesis space: an empty path; name a .toml")])
+def test_an_empty_input_path_is_named_as_one(capsys, argv, needle):
+    """'--scenario ""' read the current folder ('scenario . is a folder'), while an empty --json or --out is 'an
+    empty path' (fault sweep 12)."""
+    from heli_sym import cli
+    from heli_sym.analysis.reproduce_space import space_from_dict
+
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"heli-sym: error: {needle}") and err.count("\n") == 1, err
+    with pytest.raises(ConfigError, match="settings.scenario: scenario: an empty path"):
+        space_from_dict({"settings": {"scenario": ""}})
+
+
 def test_the_reader_stops_at_the_limit_even_when_size_is_not_known(tmp_path):
     small = tmp_path / "small.toml"
     small.write_text("a = 1\n")
@@ -368,8 +385,10 @@ def test_gust_components_are_bounded_at_load(tmp_path):
     assert "n_components" in line and str(MAX_GUST_COMPONENTS) in line
 
 
-@pytest.mark.parametrize("table,needle", [("horizon_s = 1e9", f"more than the {MAX_MPC_INTERVALS} allowed"),
-                                          ("dt = 0", "dt: must be > 0")])
+@pytest.mark.parametrize("table,needle", [("horizon_s = 1e3", f"more than the {MAX_MPC_INTERVALS} allowed"),
+                                          ("dt = 0", "dt: must be > 0"),
+                                          ("dt = 5e-324", f"over 1.8e+308 intervals, more than the {MAX_MPC_INTERVALS}"),
+                                          ("horizon_s = 1e308", "horizon_s: at most 3600 s")])
 def test_mpc_horizon_is_bounded_at_load_for_verify(tmp_path, table, needle):
     f = tmp_path / "mpc.toml"
     f.write_text(f"[mpc]\n{table}\n")
@@ -439,7 +458,7 @@ def test_the_documented_limits_are_the_enforced_ones():
     from heli_sym.sim import reference as ref
 
     ref_text = " ".join(t for sec, topic, t in CONVENTIONS if topic == "Reference expressions")
-    for value in (ref.MAX_CALL_DEPTH, ref.MAX_DERIVATIVE_OPS, ref.MAX_TOTAL_OPS, ref.MAX_PIECES, ref.MAX_ORDER):
+    for value in (ref.MAX_CALL_DEPTH, ref.MAX_TREE_DEPTH, ref.MAX_DERIVATIVE_OPS, ref.MAX_TOTAL_OPS, ref.MAX_PIECES, ref.MAX_ORDER):
         assert f" {value} " in ref_text, value
     assert ref.MAX_EXACT_INT == 2**53 and "2^53" in ref_text
     space_text = " ".join(t for sec, topic, t in CONVENTIONS if topic == "Reproduction spaces")
