@@ -35,7 +35,7 @@ from heli_sym.progress import Ticker, count_bar
 from heli_sym.sim.disturbance import resolve_disturbance
 from heli_sym.sim.metrics import compute_metrics
 from heli_sym.sim.result import SimulationResult
-from heli_sym.sim.scenario import Scenario, load_scenario
+from heli_sym.sim.scenario import Scenario, load_scenario, state_faults
 from heli_sym.sim.step import BOUNDS, CHUNK, GUARD_MIN, LOG_SLICES, N_LOG, chunk_function
 
 __all__ = ["simulate", "check_chunk", "BOUNDS", "GUARD_MIN"]
@@ -66,10 +66,8 @@ def check_chunk(S: np.ndarray, log: np.ndarray, t: np.ndarray) -> None:
         (np.abs(guard[:, 0]) < GUARD_MIN["T_m"], "the thrust T_m reached 0: K(T_m) of eq. (6) is singular"),
         (np.abs(guard[:, 1]) < GUARD_MIN["cos_theta"], "cos(theta) reached 0: Pi(Theta) and f_psi are singular"),
         (np.abs(guard[:, 2]) < GUARD_MIN["cos_phi"], "cos(phi) reached 0: the yaw law (35) divides by cos(phi)"),
-        (~np.all(np.isfinite(S), axis=1) | ~np.all(np.isfinite(log), axis=1), "a state became non-finite"),
-        (np.max(np.abs(S[:, 0:3]), axis=1) > BOUNDS["position"], f"|P| exceeded {BOUNDS['position']:g} m"),
-        (np.max(np.abs(S[:, 3:6]), axis=1) > BOUNDS["velocity"], f"|V| exceeded {BOUNDS['velocity']:g} m/s"),
-        (np.max(np.abs(S[:, 9:12]), axis=1) > BOUNDS["rate"], f"|Omega| exceeded {BOUNDS['rate']:g} rad/s"),
+        (~np.all(np.isfinite(log), axis=1), "a state became non-finite"),
+        *state_faults(S),
     ]
     first = None
     for mask, what in checks:

@@ -25,7 +25,7 @@ from heli_sym.sim.disturbance import resolve_disturbance
 from heli_sym.sim.disturbance_inputs import N_DELTA, N_WIND, TERMS
 from heli_sym.sim.metrics import compute_metrics
 from heli_sym.sim.result import SimulationResult
-from heli_sym.sim.scenario import Scenario, load_scenario
+from heli_sym.sim.scenario import Scenario, load_scenario, state_faults
 from heli_sym.sim.step import plant_step
 
 __all__ = ["plant_chunk", "mpc_solver_source", "simulate_mpc", "PLANT_MEMO"]
@@ -157,7 +157,7 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
     ConfigError
         Bad scenario, disturbance or options (a blocking :func:`mpc_checks` failure).
     SimulationError
-        The flight diverged (non-finite state or |P| > 1e4 m).
+        The flight diverged (a state non-finite or beyond :data:`~heli_sym.sim.scenario.BOUNDS`).
     """
 
     o = options or MPCOptions.from_gains(load_gains(gains).mpc)
@@ -225,9 +225,9 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
             plant_eval()
             S_all = S_out.T  # a view of the reused output buffer: copied below where kept
             states = np.hstack([S[:, None], S_all[:, :-1]]).T
-            if not np.all(np.isfinite(S_all)) or np.max(np.abs(S_all[0:3])) > 1e4:
-                raise SimulationError(f"run stopped at t = {t_k:.3f} s: the MPC flight diverged "
-                                      "(non-finite state or |P| > 1e4 m)")
+            fault = next((what for mask, what in state_faults(S_all.T) if mask.any()), None)
+            if fault:  # the closed loop's rules (check_chunk), at the MPC sample's resolution
+                raise SimulationError(f"run stopped at t = {t_k:.3f} s: the MPC flight diverged ({fault})")
             xs.append(states)
             us.append(np.tile(u, (m, 1)))
             dts.append(d_out.copy())

@@ -51,6 +51,7 @@ __all__ = [
     "MAX_DURATION",
     "BOUNDS",
     "GUARD_MIN",
+    "state_faults",
     "INITIAL_KEYS",
     "initial_vector",
     "check_initial",
@@ -74,6 +75,34 @@ BOUNDS = {"position": 1e4, "velocity": 300.0, "rate": 50.0}
 #: Smallest |T_m| [N], |cos(theta)| and |cos(phi)| of a flight (where K(T_m), Pi(Theta) and the yaw law (35) are
 #: singular, the run stops); an initial attitude below them is refused when the scenario is loaded.
 GUARD_MIN = {"T_m": 1e-3, "cos_theta": 1e-3, "cos_phi": 1e-3}
+
+
+def state_faults(x: np.ndarray) -> list[tuple[np.ndarray, str]]:
+    """The run-stop rules of :data:`BOUNDS` on the states ``x`` (n, >= 12), as (mask over n, what failed).
+
+    Every flight loop stops on the first sample a mask holds (the closed loop's
+    :func:`heli_sym.sim.loop.check_chunk`, which adds the guards and the reference, and the
+    NMPC's :mod:`heli_sym.sim.mpc_loop`).
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (n, k), k >= 12
+        One state per row, ``[P, V, Theta, Omega, ...]``.
+
+    Returns
+    -------
+    list of (numpy.ndarray, str)
+        Non-finite entries (of every column), then |P|, |V| and |Omega| beyond their bounds.
+    """
+    with np.errstate(invalid="ignore"):
+        return [
+            (~np.all(np.isfinite(x), axis=1), "a state became non-finite"),
+            (np.max(np.abs(x[:, 0:3]), axis=1) > BOUNDS["position"], f"|P| exceeded {BOUNDS['position']:g} m"),
+            (np.max(np.abs(x[:, 3:6]), axis=1) > BOUNDS["velocity"], f"|V| exceeded {BOUNDS['velocity']:g} m/s"),
+            (np.max(np.abs(x[:, 9:12]), axis=1) > BOUNDS["rate"], f"|Omega| exceeded {BOUNDS['rate']:g} rad/s"),
+        ]
+
+
 #: The ``[initial]`` vectors :data:`BOUNDS` limits: ``key: (bound, unit, symbol)``.
 _BOUNDED = {"position": ("position", "m", "|P|"), "velocity": ("velocity", "m/s", "|V|"),
             "rates": ("rate", "rad/s", "|Omega|")}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from heli_sym import jit
-from heli_sym.errors import ConfigError
+from heli_sym.errors import ConfigError, SimulationError
 from heli_sym.analysis.mpc_bench import codegen_agreement, hover_problems
 from heli_sym.control.mpc.checks import mpc_checks
 from heli_sym.control.mpc.options import MPCOptions
@@ -293,3 +293,28 @@ def test_the_solver_source_is_the_library_a_compiled_nmpc_loads(tmp_path, monkey
     assert jit.backend_of(nm.solver) == "c" and nm.solver.name() == name
     assert "_N4_" in name and sorted(p.name for p in cache.glob("*.so")) == [so.name]  # loaded, not compiled again
     assert so.stat().st_mtime_ns == built
+
+
+def test_an_mpc_flight_stops_on_the_closed_loop_s_bounds_naming_the_one_exceeded():
+    """The NMPC's loop stopped only on |P| > 1e4 or a non-finite state, under its own wording (review)."""
+    from heli_sym.sim.scenario import load_scenario
+
+    hover = load_scenario("hover")
+    x0 = list(hover.x0)
+    x0[0], x0[3] = 9999.0, 299.0  # within the bounds, flying out of them at once
+    sc = dataclasses.replace(hover, x0=tuple(x0))
+    with pytest.raises(SimulationError, match=r"run stopped at t = 0\.\d+ s: the MPC flight diverged "
+                                              r"\(\|P\| exceeded 10000 m\)"):
+        simulate_mpc(sc, disturbance="none", duration=5.0)
+
+
+def test_the_state_bounds_name_the_first_rule_a_state_breaks():
+    from heli_sym.sim.scenario import BOUNDS, state_faults
+
+    x = np.zeros((4, 12))
+    x[1, 4] = BOUNDS["velocity"] * 1.01
+    x[2, 10] = -BOUNDS["rate"] * 1.01
+    x[3, 7] = np.nan
+    hit = {what.split(" ")[0] if "non-finite" not in what else "nan": list(np.nonzero(mask)[0])
+           for mask, what in state_faults(x)}
+    assert hit == {"nan": [3], "|P|": [], "|V|": [1], "|Omega|": [2]}

@@ -301,11 +301,11 @@ def test_printed_gains_diverge_exit_1_naming_time_and_quantity(tmp_path, capsys)
     assert leftovers(out_dir) == [] and not (tmp_path / "m.json").exists()
 
 
-def test_singular_initial_attitude_stops_at_t0(tmp_path, capsys):
+def test_singular_initial_attitude_is_refused_when_the_scenario_loads(tmp_path, capsys):
     path = write(tmp_path, "sc.toml", "duration = 1\nreference = \"hover\"\n[initial]\nattitude = [0, \"pi/2\", 0]\n")
     code, _, err = run(capsys, ["simulate", "--scenario", path])
-    assert code == 1
-    assert_one_line(err, r"t = 0\.000 s: cos\(theta\) reached 0")
+    assert code == 2  # bad input, not a failed run (it stopped every flight at t = 0, blaming the gains)
+    assert_one_line(err, r"initial\.attitude\[1\]: theta = 1\.5708 rad puts \|cos\(theta\)\| below the 0\.001")
 
 
 def test_compare_with_diverging_controllers_exits_1_and_names_time_and_quantity(capsys):
