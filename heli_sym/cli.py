@@ -70,6 +70,16 @@ def _bar(args: argparse.Namespace, label: str, total: int) -> Progress:
     return Progress(label, total, quiet=args.quiet, delay=0 if args.progress else DELAY_S)
 
 
+def _each(args: argparse.Namespace, verb: str, names: list[str], work: Callable[[str], Any]) -> list[Any]:
+    """``work(name)`` for each of ``names``, a stage each of codegen's :func:`_bar` (``<verb> <name>``)."""
+    with _bar(args, "heli-sym codegen", len(names)) as bar:
+        out = []
+        for name in names:  # a stage each: the NMPC's export takes seconds
+            bar(f"{verb} {name}")
+            out.append(work(name))
+    return out
+
+
 def _emit_json(data: Any, target: str | None) -> None:
     if target is None:
         return
@@ -94,9 +104,8 @@ def cmd_derive(args: argparse.Namespace) -> int:
     else:
         json_apart(args.json, targets)
         refuse_foreign(targets, derivation_docs.HEADER, "heli-sym derive")  # 'derive --out .' and the README
-    bar = _bar(args, "heli-sym derive", len(STAGES))
-    der = derive(progress=bar)
-    bar.close()
+    with _bar(args, "heli-sym derive", len(STAGES)) as bar:
+        der = derive(progress=bar)
     verdicts = [claim_verdict(c.to_dict()) for c in der.claims]
     if args.json is not None:
         claims = [{"id": v["id"], "status": v["status"], "kind": v["kind"], "title": v["title"],
@@ -166,10 +175,9 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     gains = load_gains(args.gains)  # a bad gain file is one line, before any progress line
     scenarios = tuple(load_scenario(s) for s in args.scenario or ())
-    bar = _bar(args, "heli-sym verify", 3)
-    bar("checking the design conditions")
-    result = verify(gains, progress=bar, scenarios=scenarios)
-    bar.close()
+    with _bar(args, "heli-sym verify", 3) as bar:
+        bar("checking the design conditions")
+        result = verify(gains, progress=bar, scenarios=scenarios)
     if args.json != "-":
         _say_lines(format_table(result))  # 'gains <the file's path>: 69 checks'
     _emit_json(result, args.json)
@@ -267,25 +275,24 @@ def cmd_compare(args: argparse.Namespace) -> int:
     load_gains(args.gains)  # bad input is one line, before any progress line
     scenario = load_scenario(args.scenario)  # (also without --plot, as before); loaded once, flown as loaded
     _apart(args, owned=_figures(args.out, f"{scenario.name}_") if args.plot else None)
-    bar = _bar(args, "heli-sym compare", 2 if args.plot else 1)
-    bar(f"flying {', '.join(names)} on {args.scenario}")
-    result, runs = compare(scenario=scenario, controllers=controllers, gains=args.gains,
-                           disturbance=args.disturbance, seed=args.seed, duration=args.duration,
-                           backend=args.backend, return_results=True, progress=False if args.quiet else None)
-    figs: dict[str, Any] = {}
-    paths: list[Path] = []
-    json_done = False
-    if args.plot:
-        from heli_sym.plots.flights import figure_set, make_figures
+    with _bar(args, "heli-sym compare", 2 if args.plot else 1) as bar:
+        bar(f"flying {', '.join(names)} on {args.scenario}")
+        result, runs = compare(scenario=scenario, controllers=controllers, gains=args.gains,
+                               disturbance=args.disturbance, seed=args.seed, duration=args.duration,
+                               backend=args.backend, return_results=True, progress=False if args.quiet else None)
+        figs: dict[str, Any] = {}
+        paths: list[Path] = []
+        json_done = False
+        if args.plot:
+            from heli_sym.plots.flights import figure_set, make_figures
 
-        bar("drawing the figures")
-        ok = {k: v for k, v in runs.items() if v is not None}
-        figs = make_figures(ok, result["scenario"])
-        files = figure_set(figs, args.out, prefix=f"{result['scenario']}_")
-        paths = list(files)
-        json_done = json_with_outputs(result_document(result), args.json, files)  # with the figures: one set
-        atomic_write_set(files)
-    bar.close()
+            bar("drawing the figures")
+            ok = {k: v for k, v in runs.items() if v is not None}
+            figs = make_figures(ok, result["scenario"])
+            files = figure_set(figs, args.out, prefix=f"{result['scenario']}_")
+            paths = list(files)
+            json_done = json_with_outputs(result_document(result), args.json, files)  # with the figures: one set
+            atomic_write_set(files)
     warn_failing_gains(args.gains, names)  # the names were checked by compare: the flights went ahead
     from heli_sym.verify.flight import input_warning
 
@@ -310,11 +317,8 @@ def cmd_discretization(args: argparse.Namespace) -> int:
     check_writable(args.out, args.json)
     fig_path = Path(args.out) / "discretization.png"
     json_apart(args.json, [fig_path])  # before the study, not after it
-    steps = _bar(args, "heli-sym discretization", 2)
-    try:
+    with _bar(args, "heli-sym discretization", 2) as steps:
         result = discretization_study(quick=args.quick, backend=args.backend, stage=steps)
-    finally:
-        steps.close()
     png = io.BytesIO()
     discretization_figure(result["observer"]).savefig(png, format="png", dpi=120)
     result["figure"] = str(fig_path)
@@ -344,11 +348,8 @@ def cmd_codegen(args: argparse.Namespace) -> int:
             print(one_line(f"heli-sym: {args.out}/ is not a folder: nothing to check; run '{again}' to write it"),
                   file=sys.stderr)
             return 1
-        bar, problems = _bar(args, "heli-sym codegen", len(names)), []
-        for name in names:  # a stage each: the NMPC's export takes seconds
-            bar(f"checking {name}")
-            problems += codegen.check_problems([name], args.out, real=args.real)
-        bar.close()
+        found = _each(args, "checking", names, lambda n: codegen.check_problems([n], args.out, real=args.real))
+        problems = [p for ps in found for p in ps]
         if problems:
             print(one_line(f"heli-sym: the export in {args.out}/ is not up to date: {'; '.join(problems)}; run the "
                            "same command without --check"), file=sys.stderr)
@@ -358,11 +359,8 @@ def cmd_codegen(args: argparse.Namespace) -> int:
     folders = {n: Path(args.out) / codegen.export_folder(n, args.real) for n in names}
     for folder in folders.values():  # a file or a dangling link where a controller's folder goes: named, not '.gitignore'
         check_writable(folder)
-    bar, files = _bar(args, "heli-sym codegen", len(names)), {}
-    for n in names:
-        bar(f"generating {n}")
-        files.update({folders[n] / f: data for f, data in codegen.render(n, real=args.real).items()})
-    bar.close()
+    rendered = _each(args, "generating", names, lambda n: codegen.render(n, real=args.real))
+    files = {folders[n] / f: data for n, r in zip(names, rendered) for f, data in r.items()}
     codegen.write_files(files)  # every controller's folder as one set: all written or none changed
     for n in names:
         _say(f"wrote {counted(sum(p.parent == folders[n] for p in files), 'file')} to {folders[n]}/")
@@ -389,9 +387,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     check_writable(json_file=args.json)
     only = args.only or BENCH_STAGES
-    bar = _bar(args, "heli-sym bench", len(only))
-    res = run_benchmarks(quick=args.quick, progress=bar, only=only)
-    bar.close()
+    with _bar(args, "heli-sym bench", len(only)) as bar:
+        res = run_benchmarks(quick=args.quick, progress=bar, only=only)
     if args.json != "-":
         print(format_report(res))
     _emit_json(bench_document(res), args.json)

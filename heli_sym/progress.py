@@ -39,7 +39,7 @@ EAGER = False
 
 #: The notes :func:`note` has printed in this process (each is printed once).
 _NOTED: set[str] = set()
-#: Where this process's notes go instead of stderr (:func:`relay_notes`; None: printed here).
+#: Where this process's notes go instead of stderr (:func:`relay_notes`; empty: printed here).
 _RELAY: list[Callable[[str], None]] = []
 #: One note at a time: a campaign's client also notes what its workers relay, from its event-loop thread.
 _NOTE_LOCK = threading.Lock()
@@ -94,7 +94,10 @@ def note(message: str) -> None:
         if not _RELAY:
             print(one_line(f"heli-sym: {message}", None), file=sys.stderr)  # a path's tab or ESC escaped
     if _RELAY:  # outside the lock: the relay may block briefly
-        _RELAY[0](message)
+        try:
+            _RELAY[0](message)
+        except Exception:  # noqa: BLE001 - a worker shutting down: the note is printed here, not lost
+            print(one_line(f"heli-sym: {message}", None), file=sys.stderr)
 
 
 def relay_notes(send: Callable[[str], None] | None) -> None:
@@ -196,7 +199,7 @@ class Progress:
     # -- output ------------------------------------------------------------
     def _go_live(self) -> None:
         with self._lock:
-            if self._live or self.quiet:
+            if self._live or self.quiet or self._stop.is_set():  # the timer fired while close() had the lock
                 return
             self._live = True
             if self.intro:
@@ -298,12 +301,15 @@ class Progress:
         self._called = True
         self.start(stage)
 
-    def close(self, text: str = "") -> None:
+    def close(self, text: str = "", failed: bool = False) -> None:
         """The work ended; ``text`` (optional) is its last line.
 
         Parameters
         ----------
         text : str, optional
+        failed : bool, default False
+            The work ended in an error: no line more (the error is the command's last line), no stage
+            counted as done.
         """
         if self._timer is not None:
             self._timer.cancel()
@@ -311,15 +317,20 @@ class Progress:
             self._stop.set()  # no tick after this (a tick being written has the lock)
         if self._ticks is not None and self._ticks is not threading.current_thread():
             self._ticks.join()
-        if self._called and self.done < self.total:
+        if self._called and self.done < self.total and not failed:
             self.finish(self.stage)
-        if self.quiet:
-            return
         if self.bar is not None:
             self.bar.close()
             self.bar = None
-        if text:
+        if text and not (self.quiet or failed):
             self._line(text, "")
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        """:meth:`close`, also when the work raised (then without a last line): no tick outlives the block."""
+        self.close(failed=exc_type is not None)
 
 
 class Ticker:
@@ -452,5 +463,5 @@ def set_stage(bar: Any, stage: str | None) -> None:
     """
     if isinstance(bar, Ticker):
         bar.stage = stage
-    elif bar is not None:
+    elif hasattr(bar, "set_postfix_str"):  # a tqdm bar; None or a caller's True/False: nothing to show
         bar.set_postfix_str(stage or "")

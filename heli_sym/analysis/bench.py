@@ -363,16 +363,16 @@ def stage_names(text: str) -> tuple[str, ...]:
     ValueError
         An empty list or a name not in :data:`STAGE_NAMES`.
     """
-    asked = [part.strip() for part in str(text).split(",") if part.strip()]
-    unknown = [a for a in asked if a not in STAGE_NAMES]
-    if unknown or not asked:
-        raise ValueError(f"{', '.join(map(repr, unknown)) or 'no stage'}: expected a comma-separated list of "
-                         f"{', '.join(STAGE_NAMES)}")
+    asked = [part.strip() for part in str(text).split(",")]
+    unknown = [a for a in asked if a and a not in STAGE_NAMES]
+    if unknown or "" in asked:  # an empty item too ('nmpc,,step'), as --values refuses '5,,10'
+        what = ", ".join(map(repr, unknown)) if unknown else f"an empty stage name in {text!r}"
+        raise ValueError(f"{what}: expected a comma-separated list of {', '.join(STAGE_NAMES)}")
     return tuple(n for n in STAGE_NAMES if n in asked)
 
 
 def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None = None,
-                   only: tuple[str, ...] | None = None) -> dict[str, Any]:
+                   only: str | tuple[str, ...] | None = None) -> dict[str, Any]:
     """Run every measurement (see module docstring); nothing is asserted.
 
     Parameters
@@ -381,8 +381,8 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         Fewer repetitions and shorter numpy runs (for a first look and tests).
     progress : callable, optional
         Called with the name of each stage (``STAGES``) as it starts.
-    only : tuple of str, optional
-        The stages to run (names of :data:`STAGE_NAMES`; default all). A stage not run
+    only : str or tuple of str, optional
+        The stages to run (names of :data:`STAGE_NAMES`, or one comma-separated string; default all). A stage not run
         has an empty result and its targets the verdict ``n/a``.
 
     Returns
@@ -398,7 +398,7 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
     ValueError
         A stage name not in :data:`STAGE_NAMES`.
     """
-    run = STAGE_NAMES if only is None else stage_names(",".join(only))
+    run = STAGE_NAMES if only is None else stage_names(only if isinstance(only, str) else ",".join(only))
     compiler = jit.find_compiler()
     have_cc = compiler is not None
     if not have_cc:

@@ -113,7 +113,7 @@ def _target_value(v: Any, target: float, unit: str = "") -> str:
 
 
 def _format_mpc(mp: dict[str, Any] | None) -> list[str]:
-    """Report lines of the NMPC measurement (:func:`_mpc`)."""
+    """Report lines of the NMPC measurement (:func:`heli_sym.analysis.bench._mpc`)."""
     if not mp:
         return [f"NMPC solve per step: {NOT_RUN}"]
     if "vm" not in mp:

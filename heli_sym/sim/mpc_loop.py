@@ -25,7 +25,7 @@ from heli_sym.sim.disturbance import resolve_disturbance
 from heli_sym.sim.disturbance_inputs import N_DELTA, N_WIND, TERMS
 from heli_sym.sim.metrics import compute_metrics
 from heli_sym.sim.result import SimulationResult
-from heli_sym.sim.scenario import Scenario, load_scenario, state_faults
+from heli_sym.sim.scenario import Scenario, load_scenario, state_faults, within_bounds
 from heli_sym.sim.step import plant_step
 
 __all__ = ["plant_chunk", "mpc_solver_source", "simulate_mpc", "PLANT_MEMO"]
@@ -225,9 +225,9 @@ def simulate_mpc(scenario: str | Scenario = "hover", gains: Any = None, disturba
             plant_eval()
             S_all = S_out.T  # a view of the reused output buffer: copied below where kept
             states = np.hstack([S[:, None], S_all[:, :-1]]).T
-            fault = next((what for mask, what in state_faults(S_all.T) if mask.any()), None)
-            if fault:  # the closed loop's rules (check_chunk), at the MPC sample's resolution
-                raise SimulationError(f"run stopped at t = {t_k:.3f} s: the MPC flight diverged ({fault})")
+            if not within_bounds(S_all.T):  # the closed loop's rules (check_chunk): the first step that broke one
+                k_bad, fault = min((int(np.argmax(m)), what) for m, what in state_faults(S_all.T) if m.any())
+                raise SimulationError(f"run stopped at t = {t_k + k_bad * H:.3f} s: the MPC flight diverged ({fault})")
             xs.append(states)
             us.append(np.tile(u, (m, 1)))
             dts.append(d_out.copy())

@@ -52,6 +52,7 @@ __all__ = [
     "BOUNDS",
     "GUARD_MIN",
     "state_faults",
+    "within_bounds",
     "INITIAL_KEYS",
     "initial_vector",
     "check_initial",
@@ -101,6 +102,24 @@ def state_faults(x: np.ndarray) -> list[tuple[np.ndarray, str]]:
             (np.max(np.abs(x[:, 3:6]), axis=1) > BOUNDS["velocity"], f"|V| exceeded {BOUNDS['velocity']:g} m/s"),
             (np.max(np.abs(x[:, 9:12]), axis=1) > BOUNDS["rate"], f"|Omega| exceeded {BOUNDS['rate']:g} rad/s"),
         ]
+
+
+#: The largest |entry| of a state within :data:`BOUNDS`, per entry of ``[P, V, Theta, Omega]`` (Theta unbounded).
+_STATE_LIMITS = np.repeat([BOUNDS["position"], BOUNDS["velocity"], np.inf, BOUNDS["rate"]], 3)
+
+
+def within_bounds(x: np.ndarray) -> bool:
+    """Whether no row of ``x`` breaks a rule of :func:`state_faults` (one vectorised test; the rules say which).
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (n, k), k >= 12
+
+    Returns
+    -------
+    bool
+    """
+    return bool(np.isfinite(x).all() and (np.abs(x[:, 0:12]) <= _STATE_LIMITS).all())
 
 
 #: The ``[initial]`` vectors :data:`BOUNDS` limits: ``key: (bound, unit, symbol)``.
@@ -168,7 +187,8 @@ def check_initial(values: Sequence[float], where: str, key: str) -> None:
         bound, unit, symbol = _BOUNDED[key]
         for i, v in enumerate(values):
             if abs(v) > BOUNDS[bound]:
-                raise ConfigError(f"{where}[{i}]: {v:g} {unit} is beyond the {BOUNDS[bound]:g} {unit} at which a "
+                shown = f"{v:g}" if f"{abs(v):g}" != f"{BOUNDS[bound]:g}" else repr(v)  # 50.0000001, not 50
+                raise ConfigError(f"{where}[{i}]: {shown} {unit} is beyond the {BOUNDS[bound]:g} {unit} at which a "
                                   f"flight stops as diverged ({symbol} > {BOUNDS[bound]:g} {unit}); start within it")
     if key == "attitude":
         for i, angle in ((0, "phi"), (1, "theta")):

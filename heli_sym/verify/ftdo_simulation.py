@@ -366,7 +366,7 @@ def simulate_error(
         v[n] = -gains[n] * sgn_n
         for j in range(n + 1):
             z[j] += h * v[j]
-        if not math.isfinite(sum(z)) or abs(z[n]) > 1e12:  # any state: a NaN z_n reached z_0 only n steps later
+        if not all(map(math.isfinite, z)) or abs(z[n]) > 1e12:  # any state: a NaN z_n reached z_0 n steps later
             diverged = True
             E[k + 1:] = np.inf
             break

@@ -12,6 +12,7 @@ from contextlib import contextmanager
 
 import pytest
 
+from heli_sym import progress
 from heli_sym.campaign import montecarlo, runner, sweep
 from heli_sym.errors import ClusterLostError
 
@@ -21,6 +22,7 @@ def _stderr(monkeypatch) -> io.StringIO:
     stream = io.StringIO()
     monkeypatch.setattr(sys, "stderr", stream)  # in the test itself: pytest sets its own after the fixtures
     monkeypatch.setattr(runner, "DELAY_S", 0.01)
+    monkeypatch.setattr(progress, "TICK_S", 0.05)  # a stage set after the first line is said on the next tick
     return stream
 
 

@@ -91,8 +91,8 @@ def free_port() -> int:
 # --------------------------------------------------------------------------
 def test_montecarlo_on_a_silent_scheduler_ends_with_one_line(silent):
     t0 = time.monotonic()
-    proc = run_cli("montecarlo", "--runs", "2", "--duration", "0.2", "--scheduler",
-                   f"tcp://127.0.0.1:{silent.port}", timeout=60)
+    proc = run_cli("montecarlo", "--runs", "2", "--duration", "0.2", "--quiet", "--scheduler",
+                   f"tcp://127.0.0.1:{silent.port}", timeout=60)  # quiet: no "connecting" lines while it waits
     assert proc.returncode == 2, proc.stderr
     line = one_line_error(proc)
     assert f"127.0.0.1:{silent.port}" in line and "did not answer" in line
@@ -285,7 +285,7 @@ def test_ctrl_c_to_the_process_group_ends_the_workers_quietly(tmp_path, after_sp
         (out / name).write_bytes(data)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "heli_sym", "montecarlo", "--runs", "400", "--duration", "60",
-                             "--workers", "2", "--out", str(out)], cwd=ROOT, env=env, text=True,
+                             "--workers", "2", "--quiet", "--out", str(out)], cwd=ROOT, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
         me, workers = psutil.Process(proc.pid), []

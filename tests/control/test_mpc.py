@@ -318,3 +318,18 @@ def test_the_state_bounds_name_the_first_rule_a_state_breaks():
     hit = {what.split(" ")[0] if "non-finite" not in what else "nan": list(np.nonzero(mask)[0])
            for mask, what in state_faults(x)}
     assert hit == {"nan": [3], "|P|": [], "|V|": [1], "|Omega|": [2]}
+
+
+def test_within_bounds_agrees_with_the_rules_it_stands_in_for():
+    from heli_sym.sim.scenario import BOUNDS, state_faults, within_bounds
+
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        x = rng.normal(size=(3, 12)) * rng.choice([1.0, 100.0, 1e4, 1e5], size=12)
+        if rng.random() < 0.1:
+            x[rng.integers(3), rng.integers(12)] = rng.choice([np.nan, np.inf])
+        assert within_bounds(x) == (not any(m.any() for m, _ in state_faults(x)))
+    x = np.zeros((1, 12))
+    x[0, 6:9] = 1e6  # attitude angles are not bounded
+    x[0, 3] = BOUNDS["velocity"]  # at the bound is within it
+    assert within_bounds(x)

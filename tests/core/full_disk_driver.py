@@ -55,9 +55,9 @@ def fill(mnt: Path) -> None:
 subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", str(MNT)], check=True)
 cases = {
     "simulate": lambda out, d: run("simulate", "--scenario", "hover", "--backend", "casadi", "--duration", d,
-                                   "--out", str(out)),
+                                   "--quiet", "--out", str(out)),  # quiet: the error is the one line
     "montecarlo": lambda out, d: run("montecarlo", "--controller", "csmc", "--scenario", "hover", "--runs", "2",
-                                     "--workers", "1", "--duration", d, "--backend", "casadi", "--out", str(out)),
+                                     "--workers", "1", "--duration", d, "--backend", "casadi", "--quiet", "--out", str(out)),
     "report": lambda out, d: report(out),
 }
 which = sys.argv[2:] or list(cases)

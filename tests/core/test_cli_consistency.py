@@ -126,10 +126,11 @@ def test_bench_only_runs_the_stages_named_and_reports_the_rest_as_not_measured(m
     assert cli.main(["bench", "--quick", "--only", "closed-loop", "--json", "-", "--quiet"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert ran == ["closed-loop", "wind"] and doc["stages"] == ["closed-loop"]
+    assert bench.run_benchmarks(only="step")["stages"] == ["step"]  # one name as a string, from Python
     assert doc["step"]["c"]["mapped_us"] is None and doc["closed_loop"]["c"]["s"] == 1.0
 
 
-@pytest.mark.parametrize("value", ["", ",", "loading,warp", "closed loop"])
+@pytest.mark.parametrize("value", ["", ",", "nmpc,,step", "loading,warp", "closed loop"])
 def test_bench_only_refuses_an_unknown_or_empty_stage_list_in_one_line(value, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(["bench", "--only", value])

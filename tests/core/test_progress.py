@@ -214,3 +214,31 @@ def test_waiting_for_a_library_another_thread_compiles_is_said_on_the_ticks(monk
     other.join()
     bar.close()
     assert seen == [True], out.getvalue()
+
+
+def test_a_block_that_raises_closes_its_progress_without_a_last_line_and_no_tick_outlives_it(monkeypatch):
+    """A command that failed without closing its bar kept writing a tick every 5 s (review)."""
+    from heli_sym import progress
+
+    monkeypatch.setattr(progress, "TICK_S", 0.02)
+    stream = io.StringIO()
+    try:
+        with Progress("heli-sym test", 2, stream=stream, delay=0) as bar:
+            bar("first stage")
+            raise RuntimeError("boom")
+    except RuntimeError:
+        pass
+    written = stream.getvalue()
+    time.sleep(0.1)
+    assert stream.getvalue() == written  # no tick after the block
+    assert "first stage" in written and "done" not in written  # the failed stage is not counted as done
+    assert bar._ticks is not None and not bar._ticks.is_alive()  # its tick thread ran, and ended with the block
+
+
+def test_a_delayed_first_line_never_comes_after_close():
+    stream = io.StringIO()
+    bar = Progress("heli-sym test", 1, stream=stream, delay=0.05)
+    bar("a stage")
+    bar.close(failed=True)
+    time.sleep(0.15)
+    assert stream.getvalue() == ""

@@ -124,6 +124,7 @@ BAD_FILES = [
     (OK + "[initial]\nposition = [1e300, 0, 0]\n", r"initial\.position\[0\]: 1e\+300 m is beyond the 10000 m "),
     (OK + "[initial]\nvelocity = [0, 0, -300.5]\n", r"initial\.velocity\[2\]: -300\.5 m/s is beyond the 300 m/s"),
     (OK + "[initial]\nrates = [0, 51, 0]\n", r"initial\.rates\[1\]: 51 rad/s is beyond the 50 rad/s"),
+    (OK + "[initial]\nrates = [0, 0, -50.0000001]\n", r"initial\.rates\[2\]: -50\.0000001 rad/s is beyond the 50 rad/s"),
     (OK + '[initial]\nattitude = [0, "pi/2", 0]\n', r"initial\.attitude\[1\]: theta = 1\.5708 rad puts \|cos\(theta\)\| "
                                                     r"below the 0\.001"),
     (OK + '[initial]\nattitude = ["-pi/2", 0, 0]\n', r"initial\.attitude\[0\]: phi = -1\.5708 rad"),
