@@ -151,9 +151,14 @@ def _shown(text: Any) -> str:
     return " ".join(one_line(str(text), None).split())
 
 
-def _wrap(text: str, width: int) -> list[str]:
-    """``text`` as :func:`_shown`, wrapped to ``width`` columns (long words broken), at least one line."""
-    return textwrap.wrap(_shown(text), width=max(width, 1), break_long_words=True, break_on_hyphens=False) or [""]
+def _wrap(text: str, width: int, whole_words: bool = False) -> list[str]:
+    """``text`` as :func:`_shown`, wrapped to ``width`` columns, at least one line.
+
+    Long words are broken to fit a table's column; with ``whole_words`` they are kept whole
+    (a path in the summary line stays one piece that can be copied).
+    """
+    return textwrap.wrap(_shown(text), width=max(width, 1), break_long_words=not whole_words,
+                         break_on_hyphens=False) or [""]
 
 
 def format_table(result: dict[str, Any], *, width: int | None = None) -> str:
@@ -196,5 +201,5 @@ def format_table(result: dict[str, Any], *, width: int | None = None) -> str:
     s = result["summary"]
     counts = ", ".join(f"{s.get(k, 0)} {k}" for k in ("pass", "fail", "warn"))
     lines.append("")
-    lines += _wrap(f"gains {result['gains']['name']}: {len(checks)} checks: {counts}", width)
+    lines += _wrap(f"gains {result['gains']['name']}: {len(checks)} checks: {counts}", width, whole_words=True)
     return "\n".join(lines)

@@ -271,7 +271,8 @@ def test_cli_float_all_exports_every_controller_that_has_a_float_form(tmp_path, 
     from heli_sym import cli
 
     out = tmp_path / "cg"
-    assert cli.main(["codegen", "--controller", "all", "--real", "float", "--out", str(out)]) == 0
+    # --quiet: a note is not a progress line (on a busy machine the stages take over 2 s and are said)
+    assert cli.main(["codegen", "--controller", "all", "--real", "float", "--quiet", "--out", str(out)]) == 0
     std = capsys.readouterr()
     assert std.err == "heli-sym: note: mpc skipped: " + codegen.MPC_DOUBLE_ONLY + "\n"
     assert sorted(p.name for p in out.iterdir()) == ["csmc_float", "endo-smc_float", "smc_float"]

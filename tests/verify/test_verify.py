@@ -239,3 +239,12 @@ def test_format_table_wraps_to_the_terminal_and_never_cuts(printed, monkeypatch,
     assert n["pass"] + n["fail"] + n["warn"] == len(printed["checks"])
     if columns == 220:  # a wide terminal shows long reasons on fewer lines than a narrow one
         assert len(lines) < len(format_table(printed, width=80).splitlines())
+
+
+def test_format_table_keeps_a_long_gains_path_whole_in_its_summary_line():
+    """A path longer than the line was broken mid-name (a deep pytest folder under xdist split it)."""
+    check = {"id": "x", "title": "t", "status": "pass", "detail": "d"}
+    path = "/tmp/" + "deep-folder/" * 12 + "g.toml"
+    text = format_table({"checks": [check], "summary": {"pass": 1}, "gains": {"name": path}}, width=60)
+    assert f"{path}: 1 checks" in text.replace("\n", " ")
+    assert any(line.startswith(path) for line in text.splitlines())  # one piece, on a line of its own
