@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 
 import pytest
@@ -159,7 +160,7 @@ def test_stdout_lines_that_quote_a_path_escape_its_control_characters(tmp_path, 
     shown = str(odd).replace("\t", "\\t").replace("\x1b", "\\x1b").replace("\n", "\\n")
     for line in (f"wrote {shown}/c.md", f"{shown}/c.md is up to date", f"to {shown}/csmc/"):
         assert line in out, out
-    assert f"{shown}/g.toml: " in out  # verify's table escapes its cells before wrapping them
+    assert re.search(rf"{re.escape(shown)}/g\.toml: \d+ checks", out.replace("\n", " "))  # escaped, kept whole
 
 
 SPACE = """
