@@ -78,6 +78,11 @@ BOUNDS = {"position": 1e4, "velocity": 300.0, "rate": 50.0}
 GUARD_MIN = {"T_m": 1e-3, "cos_theta": 1e-3, "cos_phi": 1e-3}
 
 
+#: The ``[initial]`` vectors :data:`BOUNDS` limits: ``key: (bound, unit, symbol)``.
+_BOUNDED = {"position": ("position", "m", "|P|"), "velocity": ("velocity", "m/s", "|V|"),
+            "rates": ("rate", "rad/s", "|Omega|")}
+
+
 def state_faults(x: np.ndarray) -> list[tuple[np.ndarray, str]]:
     """The run-stop rules of :data:`BOUNDS` on the states ``x`` (n, >= 12), as (mask over n, what failed).
 
@@ -95,17 +100,17 @@ def state_faults(x: np.ndarray) -> list[tuple[np.ndarray, str]]:
     list of (numpy.ndarray, str)
         Non-finite entries (of every column), then |P|, |V| and |Omega| beyond their bounds.
     """
+    faults = [(~np.all(np.isfinite(x), axis=1), "a state became non-finite")]
     with np.errstate(invalid="ignore"):
-        return [
-            (~np.all(np.isfinite(x), axis=1), "a state became non-finite"),
-            (np.max(np.abs(x[:, 0:3]), axis=1) > BOUNDS["position"], f"|P| exceeded {BOUNDS['position']:g} m"),
-            (np.max(np.abs(x[:, 3:6]), axis=1) > BOUNDS["velocity"], f"|V| exceeded {BOUNDS['velocity']:g} m/s"),
-            (np.max(np.abs(x[:, 9:12]), axis=1) > BOUNDS["rate"], f"|Omega| exceeded {BOUNDS['rate']:g} rad/s"),
-        ]
+        for key, (bound, unit, symbol) in _BOUNDED.items():  # position, velocity, rates: in state order
+            i = 3 * INITIAL_KEYS.index(key)
+            faults.append((np.max(np.abs(x[:, i:i + 3]), axis=1) > BOUNDS[bound],
+                           f"{symbol} exceeded {BOUNDS[bound]:g} {unit}"))
+    return faults
 
 
 #: The largest |entry| of a state within :data:`BOUNDS`, per entry of ``[P, V, Theta, Omega]`` (Theta unbounded).
-_STATE_LIMITS = np.repeat([BOUNDS["position"], BOUNDS["velocity"], np.inf, BOUNDS["rate"]], 3)
+_STATE_LIMITS = np.repeat([BOUNDS[_BOUNDED[k][0]] if k in _BOUNDED else np.inf for k in INITIAL_KEYS], 3)
 
 
 def within_bounds(x: np.ndarray) -> bool:
@@ -122,9 +127,6 @@ def within_bounds(x: np.ndarray) -> bool:
     return bool(np.isfinite(x).all() and (np.abs(x[:, 0:12]) <= _STATE_LIMITS).all())
 
 
-#: The ``[initial]`` vectors :data:`BOUNDS` limits: ``key: (bound, unit, symbol)``.
-_BOUNDED = {"position": ("position", "m", "|P|"), "velocity": ("velocity", "m/s", "|V|"),
-            "rates": ("rate", "rad/s", "|Omega|")}
 _TOP_KEYS = ("name", "description", "duration", "reference", "initial", "disturbance")
 
 
