@@ -416,7 +416,7 @@ class Ticker:
 
 
 def count_bar(label: str, total: int, unit: str, progress: bool | None, min_total: int = 4,
-              bar_unit: str | None = None, stage: str | None = None) -> Any:
+              bar_unit: str | None = None, stage: str | None = None, delay: float | None = None) -> Any:
     """A count of ``total`` items as a flight shows it: a :class:`Ticker` off a terminal, a tqdm bar on one.
 
     Parameters
@@ -435,7 +435,10 @@ def count_bar(label: str, total: int, unit: str, progress: bool | None, min_tota
     bar_unit : str, optional
         The tqdm bar's unit (it shows rates, ``<unit>/s``); default ``unit``.
     stage : str, optional
-        The :class:`Ticker`'s first stage (the work before the items).
+        The first stage (the work before the items): the :class:`Ticker`'s lines say it, a tqdm
+        bar shows it beside the count (:func:`set_stage`).
+    delay : float, optional
+        Seconds before the :class:`Ticker`'s first line (default: a period, :data:`TICK_S`).
 
     Returns
     -------
@@ -445,10 +448,13 @@ def count_bar(label: str, total: int, unit: str, progress: bool | None, min_tota
     if progress is False or (total < min_total and not EAGER):
         return None
     if progress is None and not sys.stderr.isatty():
-        return Ticker(label, total, unit, stage=stage)
+        return Ticker(label, total, unit, stage=stage, delay=delay)
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=label, unit=bar_unit or unit, leave=False, file=sys.stderr)
+    bar = tqdm(total=total, desc=label, unit=bar_unit or unit, leave=False, file=sys.stderr)
+    if stage:
+        set_stage(bar, stage)
+    return bar
 
 
 def set_stage(bar: Any, stage: str | None) -> None:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import sys
 import time
 import uuid
 from contextlib import ExitStack
@@ -26,7 +25,7 @@ from heli_sym import __version__, disk_cache, jit
 from heli_sym.analysis.reproduce_space import Space, bin_index
 from heli_sym.conventions import PAPER_CONTROLLERS
 from heli_sym.errors import ClusterLostError, SimulationError
-from heli_sym.progress import DELAY_S, Ticker, note, say
+from heli_sym.progress import DELAY_S, count_bar, note, say
 from heli_sym.wording import counted
 
 __all__ = ["CACHE_VERSION", "fly", "fly_batch", "flight_cache_dir", "Flights"]
@@ -162,14 +161,22 @@ class Flights:
             if self.scheduler is None and n <= 1:  # one worker process would only add its start-up
                 return None
             # seconds (a minute on a busy machine) before the first flight: its stage said within DELAY_S
-            with Ticker("heli-sym reproduce", n_missing, "flights", stage=cluster_stage(n, self.scheduler),
-                        delay=DELAY_S, quiet=not (self.tick or self.progress)):
+            bar = count_bar("heli-sym reproduce", n_missing, "flights", self._shown(), min_total=0,
+                            bar_unit="flight", stage=cluster_stage(n, self.scheduler), delay=DELAY_S)
+            try:
                 self.client = self.stack.enter_context(cluster_client(n, self.scheduler))
+            finally:
+                if bar is not None:
+                    bar.close()
             if self.scheduler is None:
                 self.executor = f"dask LocalCluster ({n} workers)"
             self.startup_s = time.perf_counter() - t0
             say(f"reproduce: {self.executor} ready in {self.startup_s:.1f} s")
         return self.client
+
+    def _shown(self) -> bool | None:
+        """:func:`~heli_sym.progress.count_bar`'s ``progress``: a tqdm bar, a Ticker's lines, or nothing."""
+        return True if self.progress else (None if self.tick else False)
 
     def used(self) -> str:
         """Where the flights of the study were flown."""
@@ -235,12 +242,9 @@ class Flights:
             f"{len(missing)} to fly" + (f" ({self.executor if client is not None else 'in-process'})" if missing else ""))
         if not missing:
             return
-        if self.progress:
-            from tqdm import tqdm
-
-            bar: Any = tqdm(total=len(missing), desc="reproduce", unit="flight", leave=False, file=sys.stderr)
-        else:  # off a terminal: the count every few seconds (None when progress was turned off)
-            bar = Ticker("heli-sym reproduce", len(missing), "flights") if self.tick else _NoBar()
+        # a bar on a terminal, off one the count every few seconds, nothing when progress was turned off
+        bar = count_bar("heli-sym reproduce", len(missing), "flights", self._shown(), min_total=0,
+                        bar_unit="flight") or _NoBar()
         try:
             if client is None:
                 self.in_process += len(missing)

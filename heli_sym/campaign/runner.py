@@ -23,7 +23,6 @@ from __future__ import annotations
 import logging
 import os
 import signal
-import sys
 import threading
 import time
 import uuid
@@ -39,7 +38,7 @@ from heli_sym.campaign.tasks import failed_row, run_batch, warm_task
 from heli_sym.control.registry import MPC_CONTROLLERS
 from heli_sym.errors import ClusterLostError, WorkerCodeError
 from heli_sym.identity import package_hash, run_checked
-from heli_sym.progress import DELAY_S, Ticker, set_stage
+from heli_sym.progress import DELAY_S, count_bar, set_stage
 from heli_sym.wording import counted
 
 __all__ = ["MAX_BATCH", "TASKS_PER_WORKER", "WORKER_TTL_S", "WORKERS_START_S", "execute", "batches",
@@ -215,17 +214,8 @@ def campaign_bar(label: str, total: int, progress: bool | None, prep: dict[str, 
     object or None
         With ``update(n)``, for :func:`~heli_sym.progress.set_stage`; None when nothing is shown.
     """
-    show = sys.stderr.isatty() if progress is None else bool(progress)
-    first = cluster_stage(prep["workers"], prep["scheduler"])
-    if show:
-        from tqdm import tqdm
-
-        bar: Any = tqdm(total=total, desc=label, unit="run", leave=False, file=sys.stderr)
-        set_stage(bar, first)
-    elif progress is None:
-        bar = Ticker(f"heli-sym {label}", total, "runs", stage=first, delay=DELAY_S)
-    else:
-        bar = None
+    bar = count_bar(f"heli-sym {label}", total, "runs", progress, min_total=0, bar_unit="run",
+                    stage=cluster_stage(prep["workers"], prep["scheduler"]), delay=DELAY_S)
     try:
         yield bar
     finally:

@@ -403,7 +403,7 @@ def test_off_a_terminal_a_campaign_writes_a_count_line_every_few_seconds(schedul
             self.stages.append(self.stage)
             super().update(n)
 
-    monkeypatch.setattr(runner, "Ticker", Recording)
+    monkeypatch.setattr(progress, "Ticker", Recording)  # what count_bar makes off a terminal
     montecarlo("csmc", "hover", runs=4, seed=0, scheduler=scheduler, duration=0.5)  # progress=None: not a tty
     assert len(made) == 1 and made[0].label == "heli-sym montecarlo" and made[0].done == 4
     assert made[0].stages == [None] * len(made[0].stages) and not made[0]._thread.is_alive()  # counts, then closed

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import sys
 import threading
 import time
 
@@ -242,3 +243,20 @@ def test_a_delayed_first_line_never_comes_after_close():
     bar.close(failed=True)
     time.sleep(0.15)
     assert stream.getvalue() == ""
+
+
+def test_a_count_bar_on_a_terminal_shows_its_first_stage_beside_the_count(monkeypatch):
+    """reproduce's cluster start wrote a Ticker's plain lines on a terminal where a campaign showed a tqdm bar."""
+    from heli_sym import progress
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    bar = progress.count_bar("heli-sym reproduce", 3, "flights", True, min_total=0, stage="starting 2 workers")
+    try:
+        assert not isinstance(bar, progress.Ticker) and bar.postfix == "starting 2 workers"
+    finally:
+        bar.close()
+    off = progress.count_bar("heli-sym reproduce", 3, "flights", None, min_total=0, stage="starting", delay=5.0)
+    try:  # off a terminal: a Ticker naming the stage, its first line after the delay
+        assert isinstance(off, progress.Ticker) and off.stage == "starting"
+    finally:
+        off.close()
