@@ -394,7 +394,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     _emit_json(bench_document(res), args.json)
     missed = missed_targets(res)
     if missed and args.strict:
-        print(f"heli-sym: {len(missed)} benchmark target(s) missed: {', '.join(missed)}", file=sys.stderr)
+        print(f"heli-sym: error: {counted(len(missed), 'benchmark target')} missed (--strict): {', '.join(missed)}",
+              file=sys.stderr)
         return 1
     return 0
 

@@ -33,6 +33,7 @@ from heli_sym._validate import check_keys, number
 from heli_sym.conventions import MAX_DURATION
 from heli_sym.errors import ConfigError, HeliSymError, ParameterError
 from heli_sym.fileio import load_user_toml, user_path
+from heli_sym.wording import beside
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
@@ -477,7 +478,7 @@ def mpc_rules(values: Any, prefix: str, error: type[HeliSymError]) -> None:
     if values.dt <= 0:
         raise error(f"{prefix}dt: must be > 0, got {values.dt}")
     if values.horizon_s > MAX_DURATION:  # also bounds dt, and so dt / h and the plant steps of a sample
-        raise error(f"{prefix}horizon_s: at most {MAX_DURATION:g} s (the longest flight), got {values.horizon_s:g} s")
+        raise error(f"{prefix}horizon_s: at most {MAX_DURATION:g} s (the longest flight), got {beside(values.horizon_s, MAX_DURATION)} s")
     if values.dt > values.horizon_s:
         raise error(f"{prefix}dt: {values.dt} s is longer than the horizon {values.horizon_s} s")
     n = values.horizon_s / values.dt  # inf for a dt near 0 (5e-324), which round() cannot take

@@ -106,8 +106,10 @@ def _target_value(v: Any, target: float, unit: str = "") -> str:
 
     1.7992 printed as "1.8x" beside "target >= 1.8x   MISS" reads as a pass.
     """
+    if not isinstance(v, (int, float)):
+        return "n/a"  # a stage not run, or no compiler
     shown = _fmt(v, unit)
-    if isinstance(v, (int, float)) and v != target and shown == _fmt(target, unit):
+    if v != target and shown == _fmt(target, unit):
         shown = _fmt(v, unit, 6)
     return shown
 

@@ -25,7 +25,7 @@ from heli_sym.fileio import folder_problem
 from heli_sym.params import load_gains
 from heli_sym.sim.disturbance import disturbance_table, make_disturbance
 from heli_sym.sim.scenario import Scenario, load_scenario
-from heli_sym.wording import counted
+from heli_sym.wording import beside, counted
 
 __all__ = ["MAX_TASKS", "MAX_WORKERS", "MAX_FLIGHT_S", "known_controllers", "prepare", "check_size", "check_out_dir",
            "cap_workers",
@@ -59,8 +59,8 @@ def check_size(n_tasks: int, duration: float, what: str = "campaign") -> None:
         raise ConfigError(f"{what} of {n_tasks} runs exceeds {MAX_TASKS}; use fewer runs"
                           + (", values" if what == "sweep" else "") + " or controllers")
     if n_tasks * duration > MAX_FLIGHT_S:
-        raise ConfigError(f"{what} of {n_tasks} runs of {duration:g} s is {n_tasks * duration:.3g} s of flight, more "
-                          f"than {MAX_FLIGHT_S:g} s; use fewer or shorter runs")
+        raise ConfigError(f"{what} of {n_tasks} runs of {duration:g} s is {beside(n_tasks * duration, MAX_FLIGHT_S)} s "
+                          f"of flight, more than {MAX_FLIGHT_S:g} s; use fewer or shorter runs")
 
 
 def known_controllers() -> list[str]:

@@ -86,7 +86,7 @@ _MAX_LEN = 500
 #: Calls of :data:`FUNCTIONS` inside one another at most (``sin(cos(t))`` is 2).
 MAX_CALL_DEPTH = 4
 #: Depth of an expression's syntax tree at most: each operator or call inside another is a level, so a chain
-#: ``t+t+...+t`` is as deep as it has terms (grouped, ``(t+t+t)+(t+t+t)``, it is not).
+#: ``t+t+...+t`` of n terms is n + 1 deep (grouped, ``(t+t+t)+(t+t+t)``, it is not).
 MAX_TREE_DEPTH = 60
 #: Operations (``sympy.count_ops``) of each derivative of a piece at most: the law reads orders up to
 #: :data:`MAX_ORDER`, whose size grows with nesting (20 nested sines took 83 s and 0.7 GB before this).
@@ -166,8 +166,8 @@ def parse_expression(text: Any, where: str, allow_t: bool = True) -> sp.Expr:
                           f"{MAX_CALL_DEPTH}): write it out flatter{tail}")
     if depth > MAX_TREE_DEPTH:  # a chain nests its operators: ((t + t) + t) + t
         raise ConfigError(f"{where}: expression nested too deeply (its syntax tree is {depth} deep, limit "
-                          f"{MAX_TREE_DEPTH}; each operator inside another is a level, so a chain t+t+...+t is as "
-                          f"deep as it has terms): group a long chain in parentheses, (t+t+t)+(t+t+t), or "
+                          f"{MAX_TREE_DEPTH}; each operator inside another is a level, so a chain t+t+...+t of n terms "
+                          f"is n + 1 deep): group a long chain in parentheses, (t+t+t)+(t+t+t), or "
                           f"shorten it, 6*t{tail}")
     _constant_value(tree.body, f"{where}: ", tail)
     local = {"t": T, "pi": sp.pi} | {name: f for name, (f, _) in FUNCTIONS.items()}

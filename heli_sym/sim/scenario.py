@@ -43,6 +43,7 @@ import numpy as np
 from heli_sym._validate import label, label_from, number
 from heli_sym.conventions import MAX_DURATION, H
 from heli_sym.errors import ConfigError
+from heli_sym.wording import beside
 from heli_sym.fileio import load_user_toml, user_path
 from heli_sym.sim.reference import PiecewiseReference, builtin_reference, parse_expression
 from heli_sym.sim.disturbance_config import DisturbanceConfig
@@ -189,8 +190,7 @@ def check_initial(values: Sequence[float], where: str, key: str) -> None:
         bound, unit, symbol = _BOUNDED[key]
         for i, v in enumerate(values):
             if abs(v) > BOUNDS[bound]:
-                shown = f"{v:g}" if f"{abs(v):g}" != f"{BOUNDS[bound]:g}" else repr(v)  # 50.0000001, not 50
-                raise ConfigError(f"{where}[{i}]: {shown} {unit} is beyond the {BOUNDS[bound]:g} {unit} at which a "
+                raise ConfigError(f"{where}[{i}]: {beside(v, BOUNDS[bound])} {unit} is beyond the {BOUNDS[bound]:g} {unit} at which a "
                                   f"flight stops as diverged ({symbol} > {BOUNDS[bound]:g} {unit}); start within it")
     if key == "attitude":
         for i, angle in ((0, "phi"), (1, "theta")):

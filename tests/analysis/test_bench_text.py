@@ -22,7 +22,7 @@ def test_short_lines_and_table_rows_are_left_as_they_are():
 def test_a_value_that_rounds_to_its_target_shows_more_digits():
     assert bench._target_value(1.7991542989501803, 1.8, "x") == "1.79915x"  # a miss, not "1.8x"
     assert bench._target_value(1.8, 1.8, "x") == "1.8x" and bench._target_value(2.5, 1.8, "x") == "2.5x"
-    assert bench._target_value(None, 1.8) == "None"
+    assert bench._target_value(None, 1.8) == "n/a"  # not measured
 
 
 def test_the_json_document_takes_numpy_arrays_booleans_and_non_finite_numbers():

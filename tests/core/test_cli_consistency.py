@@ -81,7 +81,7 @@ def test_bench_json_has_every_printed_figure_and_strict_exits_1_on_a_miss(monkey
     out, err = capsys.readouterr()
     assert "targets" in out and ("MISS" in out) == missed
     assert "[1/" not in err
-    assert ("benchmark target(s) missed: loop_vs_numpy" in err) == missed
+    assert (err == "heli-sym: error: 1 benchmark target missed (--strict): loop_vs_numpy\n") == missed
     assert "x faster" in out and "0.99x faster" not in out
 
 

@@ -115,6 +115,22 @@ def test_a_ctrl_c_during_the_imports_is_one_line():
     assert proc.returncode == 130 and proc.stderr == "heli-sym: interrupted\n", proc.stderr
 
 
+def test_a_sigterm_during_the_imports_is_one_line_and_143():
+    """Python's default action killed the process without its line (a parent saw -15) (fault sweep 13)."""
+    code = ("import builtins, os, signal, sys, time\n"
+            "real = builtins.__import__\n"
+            "def imp(name, *a, **k):\n"
+            "    if name == 'heli_sym.cli':\n"
+            "        os.kill(os.getpid(), signal.SIGTERM)\n"
+            "        time.sleep(5)\n"
+            "    return real(name, *a, **k)\n"
+            "builtins.__import__ = imp\n"
+            "from heli_sym.entry import main\n"
+            "sys.exit(main())\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 143 and proc.stderr == "heli-sym: terminated\n", (proc.returncode, proc.stderr)
+
+
 def test_only_the_first_signal_raises_a_second_is_recorded():
     """A second Ctrl-C raised again could land in the rollback of the first one's unwinding (review)."""
     seen = []

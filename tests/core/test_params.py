@@ -218,7 +218,8 @@ def test_surface_coefficients_beyond_their_bound_are_one_line_naming_the_entry(f
 
 @pytest.mark.parametrize("mpc,needle", [({"dt": 5e-324}, "over 1.8e+308 intervals, more than the 200 allowed"),
                                         ({"horizon_s": 1e308, "dt": 1e-10}, "horizon_s: at most 3600 s"),
-                                        ({"horizon_s": 1e308, "dt": 1e308}, "horizon_s: at most 3600 s")])
+                                        ({"horizon_s": 1e308, "dt": 1e308}, "horizon_s: at most 3600 s"),
+                                        ({"horizon_s": 3600.0000001, "dt": 60.0}, "got 3600.0000001 s")])
 def test_an_mpc_horizon_over_a_step_that_overflows_is_one_line(mpc, needle):
     """horizon_s / dt = inf was an OverflowError of round() (dt = 5e-324); dt = horizon_s = 1e308 passed and then
     verify's dt / h overflowed the same way: the horizon is at most the longest flight, which bounds dt too."""

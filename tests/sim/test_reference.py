@@ -192,7 +192,7 @@ BAD_SPECS = [
     ({"x": [{"expr": "sin(sin(sin(sin(sin(t)))))"}]}, r"reference\.x\[0\].*nested too deeply \(5 calls"),
     # a long chain is a deep tree: the error says so and how to write it (it named a limit the docs did not state)
     ({"x": [{"expr": "+".join(["t"] * 250)}]}, r"reference\.x\[0\].*syntax tree is 251 deep, limit 60; .*a chain "
-                                               r"t\+t\+\.\.\.\+t is as deep as it has terms\): group a long chain"),
+                                               r"t\+t\+\.\.\.\+t of n terms is n \+ 1 deep\): group a long chain"),
     ({"x": [{"expr": "9" * 30 + "*t"}]}, r"reference\.x\[0\].*integer of 30 digits is beyond 2\^53"),
     ({"x": [{"expr": "99**9*t"}]}, r"reference\.x\[0\].*exact number beyond 2\^53 \(913517247483640899\)"),
     ({"x": [{"expr": "1/99**9"}]}, r"reference\.x\[0\].*beyond 2\^53 \(1 / 913517247483640899\)"),
