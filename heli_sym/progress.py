@@ -91,13 +91,19 @@ def note(message: str) -> None:
         if message in _NOTED:
             return
         _NOTED.add(message)
-        if not _RELAY:
-            print(one_line(f"heli-sym: {message}", None), file=sys.stderr)  # a path's tab or ESC escaped
-    if _RELAY:  # outside the lock: the relay may block briefly
+        relay = _RELAY[0] if _RELAY else None
+        if relay is None:
+            _stderr_line(f"heli-sym: {message}")
+    if relay is not None:  # outside the lock: the relay may block briefly
         try:
-            _RELAY[0](message)
+            relay(message)
         except Exception:  # noqa: BLE001 - a worker shutting down: the note is printed here, not lost
-            print(one_line(f"heli-sym: {message}", None), file=sys.stderr)
+            _stderr_line(f"heli-sym: {message}")
+
+
+def _stderr_line(line: str) -> None:
+    """``line`` on stderr, its control characters escaped (a quoted path's tab or ESC)."""
+    print(one_line(line, None), file=sys.stderr)
 
 
 def relay_notes(send: Callable[[str], None] | None) -> None:
@@ -124,7 +130,7 @@ def say(line: str) -> None:
         The line, its control characters escaped (it may quote a path).
     """
     if not SILENT:
-        print(one_line(line, None), file=sys.stderr)
+        _stderr_line(line)
 
 
 def _line_text(label: str, done: int, total: int, t0: float, text: str) -> str:

@@ -411,15 +411,14 @@ def run_benchmarks(quick: bool = False, progress: Callable[[str], None] | None =
         "stages": list(run),
     }
     say = progress or (lambda stage: None)
-    measure = {"loading": lambda: _loading(have_cc),  # first: compiles into a temporary cache
-               "closed-loop": lambda: _closed_loop(quick, have_cc), "step": lambda: _step(quick, have_cc),
-               "nmpc": lambda: _mpc(quick, have_cc), "campaign": lambda: _campaign(quick, have_cc)}
-    keys = {"loading": "loading", "closed-loop": "closed_loop", "step": "step", "nmpc": "mpc", "campaign": "campaign"}
-    for name, label in zip(STAGE_NAMES, STAGES):
-        res[keys[name]] = {}
+    measures = (("loading", lambda: _loading(have_cc)),  # first: compiles into a temporary cache (STAGE_NAMES order)
+                ("closed_loop", lambda: _closed_loop(quick, have_cc)), ("step", lambda: _step(quick, have_cc)),
+                ("mpc", lambda: _mpc(quick, have_cc)), ("campaign", lambda: _campaign(quick, have_cc)))
+    for name, label, (key, measure) in zip(STAGE_NAMES, STAGES, measures, strict=True):
+        res[key] = {}
         if name in run:
             say(label)
-            res[keys[name]] = measure[name]()
+            res[key] = measure()
     res["disturbance"] = wind_table_figures(quick) if "closed-loop" in run else {}
     cl, st, ld, mp = res["closed_loop"], res["step"], res["loading"], res["mpc"]
     side = (mp.get("rti_solvers") or {}).get(mp.get("rti_solver")) or {}

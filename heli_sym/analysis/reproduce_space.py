@@ -45,7 +45,7 @@ from heli_sym.fileio import load_user_toml, user_path
 from heli_sym.errors import ConfigError, HeliSymError
 from heli_sym.params import gains_from_dict
 from heli_sym.sim.disturbance_config import DisturbanceConfig
-from heli_sym.sim.scenario import INITIAL_KEYS, Scenario, available_scenarios, initial_vector, load_scenario
+from heli_sym.sim.scenario import INITIAL_KEYS, Scenario, initial_vector, load_scenario, scenario_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -316,8 +316,9 @@ def _space(data: Any, source: str, quick: bool) -> Space:
     dup = next((n for n in names if names.count(n) > 1), None)
     if dup is not None:
         raise ConfigError(f"assumption: name {dup!r} appears twice")
-    scenario_file = None if named in available_scenarios() else str(Path(named).resolve())  # load_scenario's rule
-    space = Space(source, scenario, seeds_t, tuple(assumptions), max_fact, max_passes, scenario_file)
+    read = scenario_file(named)  # the file load_scenario read (None: a built-in)
+    space = Space(source, scenario, seeds_t, tuple(assumptions), max_fact, max_passes,
+                  None if read is None else str(read.resolve()))
     space = space.quick() if quick else space
     flights = space.max_hypotheses() * len(seeds_t) * len(PAPER_CONTROLLERS)
     if flights * scenario.duration > MAX_FLIGHT_S:

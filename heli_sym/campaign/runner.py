@@ -143,7 +143,6 @@ def execute(specs: list[dict[str, Any]], prep: dict[str, Any], bar: Any, warmup:
     info: dict[str, Any] = {"timing": {}, "warmup": []}
     t_start = time.perf_counter()
     token = uuid.uuid4().hex[:8]  # in every task key: two campaigns on one shared scheduler never share results
-    set_stage(bar, cluster_stage(prep["workers"], prep["scheduler"]))
     with cluster_client(prep["workers"], prep["scheduler"]) as client, ExitStack() as stack:
         info["scheduler"] = "LocalCluster" if prep["scheduler"] is None else prep["scheduler"]
         pids: dict[str, int] = client.run(os.getpid)

@@ -36,6 +36,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from os import PathLike
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -43,10 +44,10 @@ import numpy as np
 from heli_sym._validate import label, label_from, number
 from heli_sym.conventions import MAX_DURATION, H
 from heli_sym.errors import ConfigError
-from heli_sym.wording import beside
 from heli_sym.fileio import load_user_toml, user_path
 from heli_sym.sim.reference import PiecewiseReference, builtin_reference, parse_expression
 from heli_sym.sim.disturbance_config import DisturbanceConfig
+from heli_sym.wording import beside
 
 __all__ = [
     "MAX_DURATION",
@@ -60,6 +61,7 @@ __all__ = [
     "Scenario",
     "scenario_from_dict",
     "available_scenarios",
+    "scenario_file",
     "load_scenario",
 ]
 
@@ -190,8 +192,8 @@ def check_initial(values: Sequence[float], where: str, key: str) -> None:
         bound, unit, symbol = _BOUNDED[key]
         for i, v in enumerate(values):
             if abs(v) > BOUNDS[bound]:
-                raise ConfigError(f"{where}[{i}]: {beside(v, BOUNDS[bound])} {unit} is beyond the {BOUNDS[bound]:g} {unit} at which a "
-                                  f"flight stops as diverged ({symbol} > {BOUNDS[bound]:g} {unit}); start within it")
+                raise ConfigError(f"{where}[{i}]: {beside(v, BOUNDS[bound])} {unit} is beyond the {BOUNDS[bound]:g} "
+                                  f"{unit} at which a flight stops as diverged ({symbol} > {BOUNDS[bound]:g} {unit}); start within it")
     if key == "attitude":
         for i, angle in ((0, "phi"), (1, "theta")):
             least = GUARD_MIN[f"cos_{angle}"]
@@ -395,6 +397,29 @@ def available_scenarios() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in _data_dir().iterdir() if p.name.endswith(".toml")))
 
 
+def scenario_file(name_or_path: str | PathLike[str]) -> Path | None:
+    """The file :func:`load_scenario` reads for ``name_or_path``; None for a built-in name.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+
+    Returns
+    -------
+    Path or None
+
+    Raises
+    ------
+    ConfigError
+        Neither a name nor a path, or an empty path.
+    """
+    if isinstance(name_or_path, str) and name_or_path in available_scenarios():
+        return None
+    if not isinstance(name_or_path, (str, PathLike)):
+        raise ConfigError(f"scenario: expected a name or a path, got {type(name_or_path).__name__}")
+    return user_path(name_or_path, "scenario", available_scenarios())
+
+
 def load_scenario(name_or_path: str | PathLike[str]) -> Scenario:
     """Load a built-in scenario by name or a user scenario from a ``.toml`` file.
 
@@ -412,17 +437,14 @@ def load_scenario(name_or_path: str | PathLike[str]) -> Scenario:
     ConfigError
         Unknown name, missing or unreadable file, malformed TOML, or a bad field.
     """
-    builtins = available_scenarios()
-    if isinstance(name_or_path, str) and name_or_path in builtins:
-        source, stem = f"builtin scenario {name_or_path!r}", name_or_path
+    path = scenario_file(name_or_path)
+    if path is None:
+        source, stem = f"builtin scenario {name_or_path!r}", str(name_or_path)
         data = tomllib.loads(_data_dir().joinpath(f"{name_or_path}.toml").read_text(encoding="utf-8"))
     else:
-        if not isinstance(name_or_path, (str, PathLike)):
-            raise ConfigError(f"scenario: expected a name or a path, got {type(name_or_path).__name__}")
-        path = user_path(name_or_path, "scenario", builtins)
         if not (path.exists() or path.is_symlink()):  # a FIFO, a device or a link loop: load_user_toml says what
             raise ConfigError(f"scenario {str(name_or_path)!r} not found: not a builtin "
-                              f"({', '.join(builtins)}) and no such file")
+                              f"({', '.join(available_scenarios())}) and no such file")
         source, stem = str(path), label_from(path.stem)  # the file name is no name the user wrote: made one
         data = load_user_toml(path, "scenario")
     return scenario_from_dict(data, source=source, default_name=stem)

@@ -236,7 +236,8 @@ def test_a_block_that_raises_closes_its_progress_without_a_last_line_and_no_tick
     assert bar._ticks is not None and not bar._ticks.is_alive()  # its tick thread ran, and ended with the block
 
 
-def test_a_delayed_first_line_never_comes_after_close():
+def test_a_failed_close_before_the_first_line_writes_nothing_later():
+    """(The timer firing while close() holds the lock is guarded in _go_live; too narrow a race to force here.)"""
     stream = io.StringIO()
     bar = Progress("heli-sym test", 1, stream=stream, delay=0.05)
     bar("a stage")
